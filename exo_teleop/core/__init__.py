@@ -1,0 +1,1 @@
+"""Pure numpy/pinocchio algorithms: model, observer, controllers, admittance, plant. No rclpy."""

@@ -1,0 +1,178 @@
+"""Rigid-body model of the exoskeleton (pinocchio), loaded from `config/exo.urdf`.
+
+Dynamics sign convention (DESIGN section 3), used everywhere in the package:
+
+    M(q) q'' + C(q, q') q' + g(q) = tau_motor + tau_ext - tau_f
+
+with tau_ext = J_elbow^T f_elbow + J_hand^T f_hand the torque the human applies (f: force and
+moment applied by the arm on the exoskeleton at the sensor point, in `exo_base` axes) and
+tau_f the joint (Bowden-cable) friction. Jacobians are LOCAL_WORLD_ALIGNED, linear rows first.
+
+One `ExoModel` (the pinocchio Model, treated as constant) is shared; every user makes its own
+`ModelState` (its own pinocchio Data and buffers) with `ExoModel.state()`.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..paths import config_path
+from .tables import JOINT_NAMES, LINK_NAMES, N_JOINTS, POINT_FRAMES, check_vector
+
+DEFAULT_FRAME_XYZ_M = {
+    'elbow_ft': (0.25, 0.0, 0.0),
+    'hand_ft': (0.25, 0.0, 0.0),
+    'hand': (0.30, 0.0, 0.0),
+}
+
+
+@dataclass(frozen=True)
+class ModelParams:
+    """Model options that the paper does not fix (all are assumptions, see README)."""
+
+    urdf_path: str = ''  # empty: config/exo.urdf
+    gravity_m_s2: tuple = (0.0, 0.0, -9.81)  # in exo_base
+    elbow_ft_xyz_m: tuple = DEFAULT_FRAME_XYZ_M['elbow_ft']  # on link_3
+    hand_ft_xyz_m: tuple = DEFAULT_FRAME_XYZ_M['hand_ft']  # on link_4
+    hand_xyz_m: tuple = DEFAULT_FRAME_XYZ_M['hand']  # on link_4
+    armature_kgm2: tuple = (0.0, 0.0, 0.0, 0.0)  # reflected actuator inertia per joint
+
+    def __post_init__(self):
+        check_vector('gravity_m_s2', self.gravity_m_s2, 3)
+        for name in POINT_FRAMES:
+            check_vector(f'{name}_xyz_m', getattr(self, f'{name}_xyz_m'), 3)
+        armature = check_vector('armature_kgm2', self.armature_kgm2, N_JOINTS)
+        if np.any(armature < 0.0):
+            raise ValueError(f'armature_kgm2: must be >= 0, got {armature.tolist()}')
+
+
+@dataclass(frozen=True)
+class Violation:
+    """A physical-consistency problem of one link's inertial data."""
+
+    link: str
+    problem: str
+
+
+def check_link_inertia(link: str, mass_kg: float, inertia_kgm2: np.ndarray,
+                       rel_tol: float = 1e-9) -> list[Violation]:
+    """Check mass > 0, inertia (about the CoG) symmetric positive definite, triangle inequality.
+
+    The triangle inequality of the principal moments (I_a <= I_b + I_c) holds for every real
+    body; equality is a planar lamina, accepted within `rel_tol`.
+    """
+    found = []
+    if not mass_kg > 0.0:
+        found.append(Violation(link, f'mass {mass_kg:g} kg is not positive'))
+    inertia = np.asarray(inertia_kgm2, dtype=float)
+    if not np.allclose(inertia, inertia.T, rtol=0.0, atol=1e-12):
+        found.append(Violation(link, 'inertia matrix is not symmetric'))
+    moments = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
+    if moments[0] <= 0.0:
+        found.append(Violation(
+            link, f'inertia not positive definite: principal moments {_fmt(moments)} kg m^2'))
+    tol = rel_tol * max(moments.sum(), 1e-300)
+    for k in range(3):
+        others = moments.sum() - moments[k]
+        if moments[k] > others + tol:
+            found.append(Violation(
+                link, f'triangle inequality violated: principal moment {moments[k]:.4g} > '
+                f'{others:.4g} = sum of the other two (moments {_fmt(moments)} kg m^2)'))
+    return found
+
+
+def _fmt(values) -> str:
+    return '[' + ', '.join(f'{v:.4g}' for v in values) + ']'
+
+
+class ExoModel:
+    """The pinocchio model of the exoskeleton with named joints and point frames."""
+
+    def __init__(self, params: ModelParams = ModelParams()):
+        self.params = params
+        path = params.urdf_path or str(config_path('exo.urdf'))
+        with open(path, encoding='utf-8') as f:
+            self.model = pin.buildModelFromXML(f.read())
+        if tuple(self.model.names[1:]) != JOINT_NAMES:
+            raise ValueError(f'{path}: joints must be {JOINT_NAMES}, got '
+                             f'{tuple(self.model.names[1:])}')
+        self.model.gravity.linear = np.asarray(params.gravity_m_s2, dtype=float)
+        self.model.armature = np.asarray(params.armature_kgm2, dtype=float)
+        self.frame_ids = {name: self.model.getFrameId(name)
+                          for name in ('exo_base', *LINK_NAMES, *POINT_FRAMES)}
+        for name in POINT_FRAMES:
+            frame = self.model.frames[self.frame_ids[name]]
+            frame.placement = pin.SE3(np.eye(3), np.asarray(getattr(params, f'{name}_xyz_m')))
+            self.model.frames[self.frame_ids[name]] = frame
+        self.violations = self._check_links()
+        self.q_min_rad = np.array(self.model.lowerPositionLimit)
+        self.q_max_rad = np.array(self.model.upperPositionLimit)
+
+    def _check_links(self) -> list[Violation]:
+        found = []
+        for joint_id, link in enumerate(LINK_NAMES, start=1):
+            inertia = self.model.inertias[joint_id]
+            found += check_link_inertia(link, inertia.mass, inertia.inertia)
+        return found
+
+    def state(self) -> 'ModelState':
+        """Return a new ModelState (own pinocchio Data) for one user."""
+        return ModelState(self)
+
+
+class ModelState:
+    """Per-user evaluation of the model terms at one (q, q').
+
+    After `update(q, qd)` the attributes hold M, g, C, C q', C^T q', the sensor Jacobians and
+    positions. They are this object's buffers: copy what you keep past the next update.
+    """
+
+    def __init__(self, exo: ExoModel):
+        self.exo = exo
+        self.model = exo.model
+        self.data = exo.model.createData()
+        self._fid_elbow = exo.frame_ids['elbow_ft']
+        self._fid_hand = exo.frame_ids['hand_ft']
+        self.M = np.zeros((N_JOINTS, N_JOINTS))  # [kg m^2], includes the armature
+        self.g = np.zeros(N_JOINTS)  # [N m]
+        self.C = np.zeros((N_JOINTS, N_JOINTS))  # Coriolis matrix, Mdot - 2C skew
+        self.Cqd = np.zeros(N_JOINTS)  # [N m]
+        self.CTqd = np.zeros(N_JOINTS)  # [N m]
+        self.J_elbow = np.zeros((6, N_JOINTS))
+        self.J_hand = np.zeros((6, N_JOINTS))
+        self.p_elbow = np.zeros(3)  # elbow_ft position in exo_base [m]
+        self.p_hand = np.zeros(3)  # hand_ft position in exo_base [m]
+
+    def update(self, q: np.ndarray, qd: np.ndarray, coriolis: bool = True) -> 'ModelState':
+        """Evaluate every term at (q [rad], qd [rad/s]); `coriolis=False` leaves C at zero."""
+        model, data = self.model, self.data
+        pin.computeAllTerms(model, data, q, qd)
+        M = data.M
+        self.M[:] = np.triu(M) + np.triu(M, 1).T
+        self.g[:] = data.g
+        if coriolis:
+            self.C[:] = pin.computeCoriolisMatrix(model, data, q, qd)
+            np.dot(self.C, qd, out=self.Cqd)
+            np.dot(qd, self.C, out=self.CTqd)
+        pin.updateFramePlacements(model, data)
+        self.J_elbow[:] = pin.getFrameJacobian(model, data, self._fid_elbow,
+                                               pin.LOCAL_WORLD_ALIGNED)
+        self.J_hand[:] = pin.getFrameJacobian(model, data, self._fid_hand,
+                                              pin.LOCAL_WORLD_ALIGNED)
+        self.p_elbow[:] = data.oMf[self._fid_elbow].translation
+        self.p_hand[:] = data.oMf[self._fid_hand].translation
+        return self
+
+    def frame_pose(self, name: str) -> np.ndarray:
+        """4x4 homogeneous transform exo_base -> frame `name` at the last update (a copy)."""
+        return np.array(self.data.oMf[self.exo.frame_ids[name]].homogeneous)
+
+    def frame_jacobian(self, name: str) -> np.ndarray:
+        """6x4 LOCAL_WORLD_ALIGNED Jacobian of frame `name` at the last update (a copy)."""
+        return np.array(pin.getFrameJacobian(self.model, self.data, self.exo.frame_ids[name],
+                                             pin.LOCAL_WORLD_ALIGNED))
+
+    def potential_energy(self, q: np.ndarray) -> float:
+        """Gravitational potential energy [J] at q (for tests and energy balances)."""
+        return float(pin.computePotentialEnergy(self.model, self.data, q))

@@ -1,0 +1,1 @@
+"""Device emulators around the core plant (mock hardware)."""

@@ -1,0 +1,1 @@
+"""The `exo-teleop` command line."""

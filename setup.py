@@ -1,0 +1,33 @@
+"""ament_python build for exo_teleop (colcon on a ROS install, pip in the project venv)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'exo_teleop'
+
+# One console script per node (DESIGN section 9) plus the `exo-teleop` command.
+CONSOLE_SCRIPTS = [
+    'exo-teleop = exo_teleop.tools.cli:main',
+]
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'bench']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob('config/*.yaml') + glob('config/*.urdf')),
+    ],
+    # Empty as in ROS packages: a ROS install satisfies the dependencies (package.xml);
+    # the project venv installs the pinned wheels from requirements.txt.
+    install_requires=[],
+    zip_safe=True,
+    maintainer='exo_teleop developers',
+    maintainer_email='dev@exo-teleop.local',
+    description='Haptic exoskeleton teleoperation: drivers, observer, controllers, mock hardware',
+    license='Apache-2.0',
+    extras_require={'test': ['pytest']},
+    entry_points={'console_scripts': CONSOLE_SCRIPTS},
+)
