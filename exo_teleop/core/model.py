@@ -20,6 +20,7 @@ import pinocchio as pin
 from ..paths import config_path
 from .tables import JOINT_NAMES, LINK_NAMES, N_JOINTS, POINT_FRAMES, check_vector
 
+_LOWER = np.tril_indices(N_JOINTS, -1)
 DEFAULT_FRAME_XYZ_M = {
     'elbow_ft': (0.25, 0.0, 0.0),
     'hand_ft': (0.25, 0.0, 0.0),
@@ -148,8 +149,8 @@ class ModelState:
         """Evaluate every term at (q [rad], qd [rad/s]); `coriolis=False` leaves C at zero."""
         model, data = self.model, self.data
         pin.computeAllTerms(model, data, q, qd)
-        M = data.M
-        self.M[:] = np.triu(M) + np.triu(M, 1).T
+        self.M[:] = data.M  # pinocchio fills the upper triangle only
+        self.M[_LOWER] = data.M.T[_LOWER]
         self.g[:] = data.g
         if coriolis:
             self.C[:] = pin.computeCoriolisMatrix(model, data, q, qd)

@@ -3,11 +3,12 @@
 import argparse
 import sys
 
-from . import model_cmd, urdf_cmd
+from . import model_cmd, sim_cmd, urdf_cmd
 
 SUBCOMMANDS = {
     'model': model_cmd,
     'urdf': urdf_cmd,
+    'sim': sim_cmd,
 }
 
 

@@ -1,0 +1,170 @@
+"""Joint-space controllers of the paper (section II-A), all saturated at the torque limit.
+
+Every controller maps (q, q', q_ref, q_ref', g(q), tau_f_hat) to a motor torque [N m]:
+- `zero`:  0 (transparency baseline)
+- `pd`:    Kp (q_ref - q) + Kd (q_ref' - q') + g(q)
+- `pd_mo`: the above + tau_f_hat (friction feed-forward from the momentum observer)
+- `rbf`:   the PD + g + W phi(x), x = [q, q'], W' = beta s phi^T, s = e' + lambda e (eq. 5)
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .tables import N_JOINTS, JointLimits, check_positive, check_vector, clip_inplace
+
+MODES = ('zero', 'pd', 'pd_mo', 'rbf')
+
+
+def _check_gains(name: str, value) -> np.ndarray:
+    arr = check_vector(name, value, N_JOINTS)
+    if np.any(arr < 0.0):
+        raise ValueError(f'{name}: gains must be >= 0, got {arr.tolist()}')
+    return arr
+
+
+@dataclass(frozen=True)
+class PDParams:
+    """PD + gravity gains (paper Table IV) and the output torque limit."""
+
+    kp_nm_rad: tuple = (50.0,) * N_JOINTS
+    kd_nm_s_rad: tuple = (20.0,) * N_JOINTS
+    torque_limit_nm: float = 20.0
+
+    def __post_init__(self):
+        _check_gains('kp_nm_rad', self.kp_nm_rad)
+        _check_gains('kd_nm_s_rad', self.kd_nm_s_rad)
+        check_positive('torque_limit_nm', self.torque_limit_nm)
+
+
+@dataclass(frozen=True)
+class RBFParams:
+    """Adaptive RBF term (eq. 5, Table IV). Centres uniform in the state domain, seeded."""
+
+    n_centres: int = 100  # 100 in simulation, 50 on hardware
+    width: float = 1.2  # b
+    lam_per_s: float = 20.0  # lambda in s = e' + lambda e
+    learning_rate: float = 20.0  # beta
+    seed: int = 0
+    weight_init_std_nm: float = 0.01  # W(0) ~ N(0, std^2) (paper: "a random matrix")
+    weight_norm_max_nm: float = 100.0  # projection radius of ||W||_F (keeps W bounded)
+    limits: JointLimits = field(default_factory=JointLimits)
+
+    def __post_init__(self):
+        if int(self.n_centres) != self.n_centres or self.n_centres < 1:
+            raise ValueError(f'n_centres: must be an integer >= 1, got {self.n_centres}')
+        check_positive('width', self.width)
+        check_positive('lam_per_s', self.lam_per_s, allow_zero=True)
+        check_positive('learning_rate', self.learning_rate, allow_zero=True)
+        check_positive('weight_init_std_nm', self.weight_init_std_nm, allow_zero=True)
+        check_positive('weight_norm_max_nm', self.weight_norm_max_nm)
+
+
+class PDController:
+    """`pd` (PD + gravity) or, with `friction_feedforward`, `pd_mo`."""
+
+    def __init__(self, params: PDParams = PDParams(), friction_feedforward: bool = False):
+        self.params = params
+        self.friction_feedforward = friction_feedforward
+        self._kp = np.asarray(params.kp_nm_rad, dtype=float)
+        self._kd = np.asarray(params.kd_nm_s_rad, dtype=float)
+        self._limit = params.torque_limit_nm
+        self.tau = np.zeros(N_JOINTS)
+
+    def reset(self) -> None:
+        """No internal state beyond the last output."""
+        self.tau[:] = 0.0
+
+    def pd_gravity(self, q, qd, q_ref, qd_ref, g) -> np.ndarray:
+        """Kp e + Kd e' + g, unsaturated (a new array)."""
+        return self._kp * (q_ref - q) + self._kd * (qd_ref - qd) + g
+
+    def step(self, q, qd, q_ref, qd_ref, g, tau_f_hat, dt: float) -> np.ndarray:
+        """Motor torque [N m], saturated at +-torque_limit_nm (this object's buffer)."""
+        tau = self.pd_gravity(q, qd, q_ref, qd_ref, g)
+        if self.friction_feedforward:
+            tau += tau_f_hat
+        self.tau[:] = tau
+        return clip_inplace(self.tau, -self._limit, self._limit)
+
+
+class RBFController(PDController):
+    """PD + gravity + adaptive RBF compensation of unmodeled dynamics (mostly friction).
+
+    Weight bound: after each update W is projected onto ||W||_F <= weight_norm_max_nm, so
+    a long run cannot diverge; tau_rbf = W phi is then bounded by that radius too.
+    Uses |x - m|^2 = |x|^2 - 2 m.x + |m|^2 with |m|^2 precomputed (one matvec per step).
+    """
+
+    def __init__(self, params: PDParams = PDParams(), rbf: RBFParams = RBFParams()):
+        super().__init__(params)
+        self.rbf = rbf
+        rng = np.random.default_rng(rbf.seed)
+        lim = rbf.limits
+        low = np.concatenate([lim.q_min_rad, -np.full(N_JOINTS, lim.velocity_limit_rad_s)])
+        high = np.concatenate([lim.q_max_rad, np.full(N_JOINTS, lim.velocity_limit_rad_s)])
+        self.centres = rng.uniform(low, high, size=(rbf.n_centres, 2 * N_JOINTS))
+        self._w0 = rng.normal(0.0, rbf.weight_init_std_nm, size=(N_JOINTS, rbf.n_centres))
+        self._centres_sq = np.einsum('ij,ij->i', self.centres, self.centres)
+        self._inv_2b2 = 1.0 / (2.0 * rbf.width ** 2)
+        self._lam = rbf.lam_per_s
+        self._beta = rbf.learning_rate
+        self._w_max_sq = rbf.weight_norm_max_nm ** 2
+        self.W = np.empty_like(self._w0)
+        self.phi = np.zeros(rbf.n_centres)
+        self.tau_rbf = np.zeros(N_JOINTS)
+        self._x = np.zeros(2 * N_JOINTS)
+        self._dW = np.empty_like(self._w0)
+        self.reset()
+
+    def reset(self) -> None:
+        """Weights back to their seeded random initial value."""
+        super().reset()
+        self.W[:] = self._w0
+        self.tau_rbf[:] = 0.0
+
+    def step(self, q, qd, q_ref, qd_ref, g, tau_f_hat, dt: float) -> np.ndarray:
+        """Motor torque [N m]; adapts W with the tracking error of this step."""
+        x, phi = self._x, self.phi
+        x[:N_JOINTS] = q
+        x[N_JOINTS:] = qd
+        np.dot(self.centres, x, out=phi)
+        phi *= 2.0
+        phi -= self._centres_sq
+        phi -= x @ x
+        phi *= self._inv_2b2
+        np.exp(phi, out=phi)
+        np.dot(self.W, phi, out=self.tau_rbf)
+        e = q_ref - q
+        s = qd_ref - qd
+        s += self._lam * e
+        s *= self._beta * dt
+        np.multiply.outer(s, phi, out=self._dW)
+        self.W += self._dW
+        norm_sq = np.vdot(self.W, self.W)
+        if norm_sq > self._w_max_sq:
+            self.W *= (self._w_max_sq / norm_sq) ** 0.5
+        tau = self._kp * e + self._kd * (qd_ref - qd) + g + self.tau_rbf
+        self.tau[:] = tau
+        return clip_inplace(self.tau, -self._limit, self._limit)
+
+
+class ZeroController(PDController):
+    """Zero motor torque (the transparency baseline)."""
+
+    def step(self, q, qd, q_ref, qd_ref, g, tau_f_hat, dt: float) -> np.ndarray:
+        """Always 0 N m."""
+        return self.tau
+
+
+def make_controller(mode: str, pd: PDParams = PDParams(), rbf: RBFParams = RBFParams()):
+    """Controller for `mode` in MODES; ValueError naming the mode otherwise."""
+    if mode == 'zero':
+        return ZeroController(pd)
+    if mode == 'pd':
+        return PDController(pd)
+    if mode == 'pd_mo':
+        return PDController(pd, friction_feedforward=True)
+    if mode == 'rbf':
+        return RBFController(pd, rbf)
+    raise ValueError(f'mode: must be one of {MODES}, got {mode!r}')

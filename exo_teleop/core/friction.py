@@ -1,0 +1,64 @@
+"""Bowden-cable joint friction: Coulomb + Stribeck + viscous with Karnopp stick-slip.
+
+Sign: tau_f is the friction torque in the dynamics
+`M q'' + C q' + g = tau_motor + tau_ext - tau_f`, i.e. it opposes motion (tau_f . q' >= 0).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .tables import N_JOINTS, check_vector
+
+
+@dataclass(frozen=True)
+class FrictionParams:
+    """Per-joint friction parameters (DESIGN section 6 defaults)."""
+
+    coulomb_nm: tuple = (1.5,) * N_JOINTS  # Fc
+    static_nm: tuple = (2.0,) * N_JOINTS  # Fs, break-away torque
+    stribeck_velocity_rad_s: tuple = (0.05,) * N_JOINTS  # vs
+    viscous_nm_s_rad: tuple = (0.8,) * N_JOINTS  # Fv
+
+    def __post_init__(self):
+        for name in ('coulomb_nm', 'static_nm', 'stribeck_velocity_rad_s', 'viscous_nm_s_rad'):
+            arr = check_vector(name, getattr(self, name), N_JOINTS)
+            if np.any(arr < 0.0) or (name == 'stribeck_velocity_rad_s' and np.any(arr == 0.0)):
+                raise ValueError(f'{name}: must be {"> 0" if "stribeck" in name else ">= 0"}')
+        if np.any(np.asarray(self.static_nm) < np.asarray(self.coulomb_nm)):
+            raise ValueError('static_nm must be >= coulomb_nm for every joint')
+
+
+class KarnoppFriction:
+    """Stick-slip friction for an explicit Euler step.
+
+    Per joint: `stop` is the friction torque that would bring the joint to rest at the end of
+    the step, given the free velocity `v_free` (no friction) and the effective inverse
+    inertia `minv_diag` = diag(M^-1): stop = v_free / (minv_diag dt). If |stop| <= Fs the
+    joint sticks and friction equals `stop`; otherwise it slides with
+    sign(v_free) (Fc + (Fs - Fc) exp(-(v/vs)^2)) + Fv v.
+    """
+
+    def __init__(self, params: FrictionParams = FrictionParams()):
+        self.params = params
+        self._fc = np.asarray(params.coulomb_nm, dtype=float)
+        self._fs = np.asarray(params.static_nm, dtype=float)
+        self._fs_minus_fc = self._fs - self._fc
+        self._inv_vs2 = 1.0 / np.asarray(params.stribeck_velocity_rad_s, dtype=float) ** 2
+        self._fv = np.asarray(params.viscous_nm_s_rad, dtype=float)
+        self.stuck = np.zeros(N_JOINTS, dtype=bool)
+
+    def torque(self, v: np.ndarray, v_free: np.ndarray, minv_diag: np.ndarray,
+               dt: float) -> np.ndarray:
+        """Friction torque [N m] for velocity v [rad/s] and free end-of-step velocity v_free."""
+        stop = v_free / (minv_diag * dt)
+        kinetic = np.copysign(self._fc + self._fs_minus_fc * np.exp(-(v * v) * self._inv_vs2),
+                              v_free)
+        kinetic += self._fv * v
+        np.less_equal(np.abs(stop), self._fs, out=self.stuck)
+        return np.where(self.stuck, stop, kinetic)
+
+    def kinetic(self, v: np.ndarray) -> np.ndarray:
+        """Sliding friction torque [N m] at velocity v (the static curve, for plots and tests)."""
+        return (np.sign(v) * (self._fc + self._fs_minus_fc * np.exp(-(v * v) * self._inv_vs2))
+                + self._fv * v)

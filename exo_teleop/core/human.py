@@ -1,0 +1,80 @@
+"""The human arm of the simulation: a prescribed motion, not moved by the interaction.
+
+Same kinematic structure as the exoskeleton, its shoulder centre offset from the
+exoskeleton's by `shoulder_offset_m` (paper: 5 cm). Its joints move in sinusoids around a
+centre posture, scaled by a smooth 0 -> 1 ramp so the motion starts from rest.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .kinematics import point_positions
+from .model import ExoModel
+from .tables import N_JOINTS, SENSOR_FRAMES, check_positive, check_vector
+
+
+def smooth_ramp(t_s: np.ndarray, ramp_s: float) -> np.ndarray:
+    """Quintic smoothstep 0 -> 1 over [0, ramp_s] (zero velocity and acceleration at ends)."""
+    if ramp_s <= 0.0:
+        return np.ones_like(np.asarray(t_s, dtype=float))
+    x = np.clip(np.asarray(t_s, dtype=float) / ramp_s, 0.0, 1.0)
+    return x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+
+
+@dataclass(frozen=True)
+class HumanArmParams:
+    """Prescribed arm motion: q(t) = centre + ramp(t) * amplitude * sin(2 pi t / period + phase)."""
+
+    shoulder_offset_m: tuple = (0.0, 0.0, 0.05)  # arm shoulder centre - exo shoulder, exo_base
+    centre_rad: tuple = (0.0, 0.3, 0.0, 0.6)  # q_home
+    amplitude_rad: tuple = (0.3, 0.25, 0.3, 0.4)
+    phase_rad: tuple = (0.0, 0.0, 0.0, 0.0)
+    period_s: float = 4.0
+    ramp_s: float = 1.0
+
+    def __post_init__(self):
+        check_vector('shoulder_offset_m', self.shoulder_offset_m, 3)
+        for name in ('centre_rad', 'amplitude_rad', 'phase_rad'):
+            check_vector(name, getattr(self, name), N_JOINTS)
+        check_positive('period_s', self.period_s)
+        check_positive('ramp_s', self.ramp_s, allow_zero=True)
+
+    @property
+    def free_length_m(self) -> float:
+        """Cuff spring free length [m] = the shoulder offset distance (paper section III-A)."""
+        return float(np.linalg.norm(self.shoulder_offset_m))
+
+
+class HumanArm:
+    """Joint motion and cuff-point positions/velocities of the prescribed arm."""
+
+    def __init__(self, exo: ExoModel, params: HumanArmParams = HumanArmParams()):
+        self.exo = exo
+        self.params = params
+        self._centre = np.asarray(params.centre_rad, dtype=float)
+        self._amplitude = np.asarray(params.amplitude_rad, dtype=float)
+        self._phase = np.asarray(params.phase_rad, dtype=float)
+        self._offset = np.asarray(params.shoulder_offset_m, dtype=float)
+
+    def joint_positions(self, t_s: np.ndarray) -> np.ndarray:
+        """Arm joint angles [rad] at times t_s (N,) -> (N, 4)."""
+        t = np.asarray(t_s, dtype=float)[:, None]
+        omega = 2.0 * np.pi / self.params.period_s
+        ramp = smooth_ramp(t, self.params.ramp_s)
+        return self._centre + ramp * self._amplitude * np.sin(omega * t + self._phase)
+
+    def cuff_points(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Cuff points (elbow_ft, hand_ft of the arm) at times t_s: positions and velocities.
+
+        Returns (N, 6) arrays [m], [m/s]: columns 0-2 elbow cuff, 3-5 hand cuff, in exo_base.
+        Velocities are central differences over a 1e-4 s step (error ~1e-9 m/s here).
+        """
+        t = np.asarray(t_s, dtype=float)
+        h = 1e-4
+        positions = []
+        for tk in (t - h, t, t + h):
+            pts = point_positions(self.exo, self.joint_positions(tk), SENSOR_FRAMES)
+            positions.append(np.hstack([pts['elbow_ft'], pts['hand_ft']])
+                             + np.tile(self._offset, 2))
+        return positions[1], (positions[2] - positions[0]) / (2.0 * h)

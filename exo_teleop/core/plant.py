@@ -1,0 +1,111 @@
+"""The simulated exoskeleton: rigid-body model + reflected actuator inertia + Bowden friction,
+coupled to the human arm by spring-damper cuffs. Explicit Euler, step-wise.
+
+Dynamics (DESIGN section 3): `(M + armature) q'' + C q' + g = tau_motor + tau_ext - tau_f`,
+tau_ext = J_elbow_lin^T f_elbow + J_hand_lin^T f_hand, with f the cuff force that the arm
+applies on the exoskeleton at the sensor point (exo_base axes): the F/T readings.
+
+Use: `sense(arm_pos, arm_vel)` evaluates everything at the current (q, q') and time (what the
+sensors read, what a controller sees), then `step(tau_motor, dt)` advances one Euler step.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from .friction import FrictionParams, KarnoppFriction
+from .model import ExoModel, ModelParams
+from .tables import N_JOINTS, check_positive, check_vector
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Simulation plant parameters (DESIGN section 6 defaults)."""
+
+    model: ModelParams = field(default_factory=lambda: ModelParams(armature_kgm2=(0.05,) * 4))
+    friction: FrictionParams = field(default_factory=FrictionParams)
+    cuff_stiffness_n_m: float = 2000.0  # K of each cuff spring
+    cuff_damping_n_s_m: float = 20.0  # D of each cuff (on the relative velocity vector)
+    cuff_free_length_m: float = 0.05  # = shoulder offset distance
+    coriolis: bool = True  # the paper neglects Coriolis/centrifugal terms; on by default
+    q0_rad: tuple = (0.0, 0.3, 0.0, 0.6)  # initial posture (q_home)
+
+    def __post_init__(self):
+        check_positive('cuff_stiffness_n_m', self.cuff_stiffness_n_m, allow_zero=True)
+        check_positive('cuff_damping_n_s_m', self.cuff_damping_n_s_m, allow_zero=True)
+        check_positive('cuff_free_length_m', self.cuff_free_length_m, allow_zero=True)
+        check_vector('q0_rad', self.q0_rad, N_JOINTS)
+
+
+class Plant:
+    """Exoskeleton + cuffs. State q [rad], qd [rad/s]; ground truth in attributes."""
+
+    def __init__(self, params: PlantParams = PlantParams(), exo: ExoModel | None = None):
+        self.params = params
+        self.exo = exo or ExoModel(params.model)
+        self.state = self.exo.state()  # terms at the current (q, qd) after sense()
+        self.friction = KarnoppFriction(params.friction)
+        self.q = np.zeros(N_JOINTS)
+        self.qd = np.zeros(N_JOINTS)
+        self.f_elbow = np.zeros(3)  # [N] force of the arm on the exo at elbow_ft
+        self.f_hand = np.zeros(3)  # [N] at hand_ft
+        self.tau_ext = np.zeros(N_JOINTS)  # [N m] true human torque
+        self.tau_f = np.zeros(N_JOINTS)  # [N m] true friction of the last step
+        self._k = params.cuff_stiffness_n_m
+        self._d = params.cuff_damping_n_s_m
+        self._l0 = params.cuff_free_length_m
+        self.reset()
+
+    def reset(self, q0: np.ndarray | None = None) -> None:
+        """Back to rest at q0 (default params.q0_rad)."""
+        self.q[:] = self.params.q0_rad if q0 is None else q0
+        self.qd[:] = 0.0
+        self.f_elbow[:] = 0.0
+        self.f_hand[:] = 0.0
+        self.tau_ext[:] = 0.0
+        self.tau_f[:] = 0.0
+
+    def sense(self, arm_pos: np.ndarray | None = None,
+              arm_vel: np.ndarray | None = None) -> None:
+        """Evaluate the model and the cuff forces at the current state.
+
+        arm_pos, arm_vel: (6,) arm cuff points [elbow xyz, hand xyz] in exo_base [m], [m/s];
+        None = arm detached (no interaction).
+        """
+        st = self.state.update(self.q, self.qd, self.params.coriolis)
+        if arm_pos is None:
+            self.f_elbow[:] = 0.0
+            self.f_hand[:] = 0.0
+            self.tau_ext[:] = 0.0
+            return
+        Je, Jh = st.J_elbow[:3], st.J_hand[:3]
+        self.f_elbow[:] = self._cuff_force(arm_pos[:3] - st.p_elbow, arm_vel[:3] - Je @ self.qd)
+        self.f_hand[:] = self._cuff_force(arm_pos[3:] - st.p_hand, arm_vel[3:] - Jh @ self.qd)
+        np.add(self.f_elbow @ Je, self.f_hand @ Jh, out=self.tau_ext)
+
+    def _cuff_force(self, d: np.ndarray, v_rel: np.ndarray) -> np.ndarray:
+        """Spring K (|d| - L0) d/|d| + damper D v_rel; d = arm point - exo point."""
+        dist = (d @ d) ** 0.5
+        if dist < 1e-12:
+            return self._d * v_rel
+        return d * (self._k * (dist - self._l0) / dist) + self._d * v_rel
+
+    def step(self, tau_motor: np.ndarray, dt: float) -> None:
+        """One explicit Euler step with motor torque tau_motor [N m], after sense()."""
+        st = self.state
+        Minv = pin.computeMinverse(self.exo.model, st.data, self.q)
+        tau_net = tau_motor + self.tau_ext - st.g
+        if self.params.coriolis:
+            tau_net -= st.Cqd
+        a_free = Minv @ tau_net
+        v_free = self.qd + a_free * dt
+        self.tau_f[:] = self.friction.torque(self.qd, v_free, np.diagonal(Minv), dt)
+        a = a_free - Minv @ self.tau_f
+        self.q += self.qd * dt
+        self.qd += a * dt
+
+    def energy(self) -> tuple[float, float]:
+        """(kinetic, potential) energy [J] of the exoskeleton at the current state."""
+        M = self.state.update(self.q, self.qd).M
+        return 0.5 * float(self.qd @ M @ self.qd), self.state.potential_energy(self.q)
