@@ -57,12 +57,12 @@ def override(obj, changes: dict, prefix: str = ''):
     kwargs = {}
     for key, value in changes.items():
         if key not in names:
-            raise ValueError(f'unknown config key {prefix}{key!r}; expected one of '
+            raise ValueError(f'unknown config key {prefix + key!r}; expected one of '
                              f'{sorted(names)}')
         current = getattr(obj, key)
         if dataclasses.is_dataclass(current):
             if not isinstance(value, dict):
-                raise ValueError(f'config key {prefix}{key!r} must be a mapping')
+                raise ValueError(f'config key {prefix + key!r} must be a mapping')
             kwargs[key] = override(current, value, f'{prefix}{key}.')
         elif isinstance(current, tuple):
             kwargs[key] = tuple(value) if isinstance(value, list | tuple) else (value,) * len(
