@@ -105,8 +105,11 @@ class RBFController(PDController):
         high = np.concatenate([lim.q_max_rad, np.full(N_JOINTS, lim.velocity_limit_rad_s)])
         self.centres = rng.uniform(low, high, size=(rbf.n_centres, 2 * N_JOINTS))
         self._w0 = rng.normal(0.0, rbf.weight_init_std_nm, size=(N_JOINTS, rbf.n_centres))
-        self._centres_sq = np.einsum('ij,ij->i', self.centres, self.centres)
         self._inv_2b2 = 1.0 / (2.0 * rbf.width ** 2)
+        # -|x - m|^2 / 2b^2 = (2 m / 2b^2) . x - |m|^2 / 2b^2 - |x|^2 / 2b^2
+        self._centres_scaled = 2.0 * self._inv_2b2 * self.centres
+        self._centres_sq_scaled = self._inv_2b2 * np.einsum('ij,ij->i', self.centres,
+                                                            self.centres)
         self._lam = rbf.lam_per_s
         self._beta = rbf.learning_rate
         self._w_max_sq = rbf.weight_norm_max_nm ** 2
@@ -128,23 +131,20 @@ class RBFController(PDController):
         x, phi = self._x, self.phi
         x[:N_JOINTS] = q
         x[N_JOINTS:] = qd
-        np.dot(self.centres, x, out=phi)
-        phi *= 2.0
-        phi -= self._centres_sq
-        phi -= x @ x
-        phi *= self._inv_2b2
+        np.dot(self._centres_scaled, x, out=phi)
+        phi -= self._centres_sq_scaled
+        phi -= (x @ x) * self._inv_2b2
         np.exp(phi, out=phi)
         np.dot(self.W, phi, out=self.tau_rbf)
         e = q_ref - q
-        s = qd_ref - qd
-        s += self._lam * e
-        s *= self._beta * dt
+        ed = qd_ref - qd
+        s = (ed + self._lam * e) * (self._beta * dt)
         np.multiply.outer(s, phi, out=self._dW)
         self.W += self._dW
         norm_sq = np.vdot(self.W, self.W)
         if norm_sq > self._w_max_sq:
             self.W *= (self._w_max_sq / norm_sq) ** 0.5
-        tau = self._kp * e + self._kd * (qd_ref - qd) + g + self.tau_rbf
+        tau = self._kp * e + self._kd * ed + g + self.tau_rbf
         self.tau[:] = tau
         return clip_inplace(self.tau, -self._limit, self._limit)
 

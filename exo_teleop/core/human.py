@@ -67,7 +67,7 @@ class HumanArm:
     def cuff_points(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Cuff points (elbow_ft, hand_ft of the arm) at times t_s: positions and velocities.
 
-        Returns (N, 6) arrays [m], [m/s]: columns 0-2 elbow cuff, 3-5 hand cuff, in exo_base.
+        Returns (N, 2, 3) arrays [m], [m/s]: [elbow cuff, hand cuff] in exo_base.
         Velocities are central differences over a 1e-4 s step (error ~1e-9 m/s here).
         """
         t = np.asarray(t_s, dtype=float)
@@ -75,6 +75,6 @@ class HumanArm:
         positions = []
         for tk in (t - h, t, t + h):
             pts = point_positions(self.exo, self.joint_positions(tk), SENSOR_FRAMES)
-            positions.append(np.hstack([pts['elbow_ft'], pts['hand_ft']])
-                             + np.tile(self._offset, 2))
+            positions.append(np.stack([pts['elbow_ft'], pts['hand_ft']], axis=1)
+                             + self._offset)
         return positions[1], (positions[2] - positions[0]) / (2.0 * h)

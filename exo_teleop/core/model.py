@@ -20,7 +20,7 @@ import pinocchio as pin
 from ..paths import config_path
 from .tables import JOINT_NAMES, LINK_NAMES, N_JOINTS, POINT_FRAMES, check_vector
 
-_LOWER = np.tril_indices(N_JOINTS, -1)
+_LOWER_MASK = np.tri(N_JOINTS, k=-1, dtype=bool)  # strictly lower triangle
 DEFAULT_FRAME_XYZ_M = {
     'elbow_ft': (0.25, 0.0, 0.0),
     'hand_ft': (0.25, 0.0, 0.0),
@@ -140,29 +140,34 @@ class ModelState:
         self.C = np.zeros((N_JOINTS, N_JOINTS))  # Coriolis matrix, Mdot - 2C skew
         self.Cqd = np.zeros(N_JOINTS)  # [N m]
         self.CTqd = np.zeros(N_JOINTS)  # [N m]
-        self.J_elbow = np.zeros((6, N_JOINTS))
-        self.J_hand = np.zeros((6, N_JOINTS))
-        self.p_elbow = np.zeros(3)  # elbow_ft position in exo_base [m]
-        self.p_hand = np.zeros(3)  # hand_ft position in exo_base [m]
+        self.J_sensors = np.zeros((2, 6, N_JOINTS))  # [elbow_ft, hand_ft]
+        self.J_elbow = self.J_sensors[0]  # views
+        self.J_hand = self.J_sensors[1]
+        self.p_sensors = np.zeros((2, 3))  # [elbow_ft, hand_ft] positions in exo_base [m]
+        self.p_elbow = self.p_sensors[0]  # views
+        self.p_hand = self.p_sensors[1]
 
     def update(self, q: np.ndarray, qd: np.ndarray, coriolis: bool = True) -> 'ModelState':
         """Evaluate every term at (q [rad], qd [rad/s]); `coriolis=False` leaves C at zero."""
         model, data = self.model, self.data
-        pin.computeAllTerms(model, data, q, qd)
-        self.M[:] = data.M  # pinocchio fills the upper triangle only
-        self.M[_LOWER] = data.M.T[_LOWER]
-        self.g[:] = data.g
+        M = pin.crba(model, data, q)  # upper triangle only
+        self.M[:] = M
+        np.copyto(self.M, M.T, where=_LOWER_MASK)
+        self.g[:] = pin.computeGeneralizedGravity(model, data, q)
         if coriolis:
-            self.C[:] = pin.computeCoriolisMatrix(model, data, q, qd)
-            np.dot(self.C, qd, out=self.Cqd)
-            np.dot(qd, self.C, out=self.CTqd)
+            C = pin.computeCoriolisMatrix(model, data, q, qd)
+            self.C[:] = C
+            np.dot(C, qd, out=self.Cqd)
+            np.dot(qd, C, out=self.CTqd)
+        pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
         self.J_elbow[:] = pin.getFrameJacobian(model, data, self._fid_elbow,
                                                pin.LOCAL_WORLD_ALIGNED)
         self.J_hand[:] = pin.getFrameJacobian(model, data, self._fid_hand,
                                               pin.LOCAL_WORLD_ALIGNED)
-        self.p_elbow[:] = data.oMf[self._fid_elbow].translation
-        self.p_hand[:] = data.oMf[self._fid_hand].translation
+        oMf = data.oMf
+        self.p_elbow[:] = oMf[self._fid_elbow].translation
+        self.p_hand[:] = oMf[self._fid_hand].translation
         return self
 
     def frame_pose(self, name: str) -> np.ndarray:

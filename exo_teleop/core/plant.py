@@ -48,8 +48,9 @@ class Plant:
         self.friction = KarnoppFriction(params.friction)
         self.q = np.zeros(N_JOINTS)
         self.qd = np.zeros(N_JOINTS)
-        self.f_elbow = np.zeros(3)  # [N] force of the arm on the exo at elbow_ft
-        self.f_hand = np.zeros(3)  # [N] at hand_ft
+        self.f_cuffs = np.zeros((2, 3))  # [N] force of the arm on the exo [elbow, hand]
+        self.f_elbow = self.f_cuffs[0]  # views
+        self.f_hand = self.f_cuffs[1]
         self.tau_ext = np.zeros(N_JOINTS)  # [N m] true human torque
         self.tau_f = np.zeros(N_JOINTS)  # [N m] true friction of the last step
         self._k = params.cuff_stiffness_n_m
@@ -61,8 +62,7 @@ class Plant:
         """Back to rest at q0 (default params.q0_rad)."""
         self.q[:] = self.params.q0_rad if q0 is None else q0
         self.qd[:] = 0.0
-        self.f_elbow[:] = 0.0
-        self.f_hand[:] = 0.0
+        self.f_cuffs[:] = 0.0
         self.tau_ext[:] = 0.0
         self.tau_f[:] = 0.0
 
@@ -70,26 +70,24 @@ class Plant:
               arm_vel: np.ndarray | None = None) -> None:
         """Evaluate the model and the cuff forces at the current state.
 
-        arm_pos, arm_vel: (6,) arm cuff points [elbow xyz, hand xyz] in exo_base [m], [m/s];
-        None = arm detached (no interaction).
+        arm_pos, arm_vel: (2, 3) arm cuff points [elbow, hand] in exo_base [m], [m/s];
+        None = arm detached (no interaction). Cuff force on the exoskeleton:
+        K (|d| - L0) d / |d| + D (v_arm - v_exo), d = arm point - exo point.
         """
         st = self.state.update(self.q, self.qd, self.params.coriolis)
         if arm_pos is None:
-            self.f_elbow[:] = 0.0
-            self.f_hand[:] = 0.0
+            self.f_cuffs[:] = 0.0
             self.tau_ext[:] = 0.0
             return
-        Je, Jh = st.J_elbow[:3], st.J_hand[:3]
-        self.f_elbow[:] = self._cuff_force(arm_pos[:3] - st.p_elbow, arm_vel[:3] - Je @ self.qd)
-        self.f_hand[:] = self._cuff_force(arm_pos[3:] - st.p_hand, arm_vel[3:] - Jh @ self.qd)
-        np.add(self.f_elbow @ Je, self.f_hand @ Jh, out=self.tau_ext)
-
-    def _cuff_force(self, d: np.ndarray, v_rel: np.ndarray) -> np.ndarray:
-        """Spring K (|d| - L0) d/|d| + damper D v_rel; d = arm point - exo point."""
-        dist = (d @ d) ** 0.5
-        if dist < 1e-12:
-            return self._d * v_rel
-        return d * (self._k * (dist - self._l0) / dist) + self._d * v_rel
+        J_lin = st.J_sensors[:, :3, :]  # (2, 3, 4)
+        d = arm_pos - st.p_sensors  # arm point - exo point
+        dist = np.sqrt(np.einsum('ij,ij->i', d, d))
+        np.maximum(dist, 1e-12, out=dist)
+        spring = self._k * (dist - self._l0) / dist
+        f = self.f_cuffs
+        np.multiply(d, spring[:, None], out=f)
+        f += self._d * (arm_vel - J_lin @ self.qd)
+        np.add(f[0] @ J_lin[0], f[1] @ J_lin[1], out=self.tau_ext)
 
     def step(self, tau_motor: np.ndarray, dt: float) -> None:
         """One explicit Euler step with motor torque tau_motor [N m], after sense()."""

@@ -152,8 +152,7 @@ class ClosedLoop:
             rec.q_ref[k] = q_ref
             rec.tau_motor[k] = tau
             rec.tau_ext[k] = plant.tau_ext
-            rec.f_cuff[k, :3] = plant.f_elbow
-            rec.f_cuff[k, 3:] = plant.f_hand
+            rec.f_cuff[k] = plant.f_cuffs.ravel()
             rec.tau_f_mo[k] = observer.tau_f_hat
             if rbf is not None:
                 rec.tau_rbf[k] = rbf.tau_rbf
@@ -182,8 +181,10 @@ def tracking_metrics(loop: ClosedLoop, run: Run) -> dict:
     }
 
 
-def interaction_force_rms(run: Run, mask: np.ndarray) -> float:
-    """RMS over time of the norm of both cuff forces stacked (6-vector) [N]."""
+def interaction_force_rms(run: Run, mask: np.ndarray) -> float | None:
+    """RMS over time of the norm of both cuff forces stacked (6-vector) [N]; None if empty."""
+    if not mask.any():
+        return None
     return float(np.sqrt(np.mean(np.sum(np.square(run.f_cuff[mask]), axis=1))))
 
 
@@ -194,8 +195,9 @@ def transparency_metrics(run: Run, switch_s: float) -> dict:
     return {
         'interaction_force_rms_N': {'on': interaction_force_rms(run, on),
                                     'off': interaction_force_rms(run, off)},
-        'interaction_torque_rms_Nm': {'on': _rms(run.tau_ext[on]).tolist(),
-                                      'off': _rms(run.tau_ext[off]).tolist()},
+        'interaction_torque_rms_Nm': {'on': _rms(run.tau_ext[on]).tolist() if on.any() else None,
+                                      'off': _rms(run.tau_ext[off]).tolist() if off.any()
+                                      else None},
     }
 
 

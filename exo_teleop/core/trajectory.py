@@ -26,7 +26,8 @@ class CircleParams:
     q_home_rad: tuple = (0.0, 0.3, 0.0, 0.6)
     ik_damping: float = 1e-3  # DLS damping lambda [m]
     ik_posture_gain: float = 0.2  # null-space pull towards q_home per iteration
-    ik_iterations: int = 3  # per sample, warm-started
+    ik_iterations: int = 2  # per sample, warm-started (the first sample gets 20)
+    ik_step_s: float = 0.005  # IK sample spacing; positions/velocities interpolated between
 
     def __post_init__(self):
         check_positive('radius_m', self.radius_m, allow_zero=True)
@@ -34,6 +35,7 @@ class CircleParams:
         check_positive('ramp_s', self.ramp_s, allow_zero=True)
         check_vector('q_home_rad', self.q_home_rad, N_JOINTS)
         check_positive('ik_damping', self.ik_damping)
+        check_positive('ik_step_s', self.ik_step_s)
 
 
 class CirclePath:
@@ -65,15 +67,15 @@ def solve_ik(exo: ExoModel, targets_m: np.ndarray, params: CircleParams) -> np.n
     q = q_home.copy()
     lam2 = params.ik_damping ** 2
     out = np.empty((len(targets_m), N_JOINTS))
+    eye3, eye4 = np.eye(3), np.eye(N_JOINTS)
     for k, target in enumerate(targets_m):
-        for _ in range(params.ik_iterations):
+        for _ in range(params.ik_iterations if k else 20):
             pin.forwardKinematics(model, data, q)
             pin.updateFramePlacement(model, data, fid)
             J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
             err = target - data.oMf[fid].translation
-            JJt = J @ J.T + lam2 * np.eye(3)
-            J_pinv = J.T @ np.linalg.inv(JJt)
-            null = np.eye(N_JOINTS) - J_pinv @ J
+            J_pinv = J.T @ np.linalg.inv(J @ J.T + lam2 * eye3)
+            null = eye4 - J_pinv @ J
             q = q + J_pinv @ err + params.ik_posture_gain * null @ (q_home - q)
         out[k] = q
     return out
@@ -82,13 +84,15 @@ def solve_ik(exo: ExoModel, targets_m: np.ndarray, params: CircleParams) -> np.n
 class JointReference:
     """A sampled joint reference (q_ref, q_ref') on a fixed time grid, read step by step.
 
-    For the circle: IK is solved over the ramp plus one period and then repeated with the
-    period (the converged solution is periodic), velocities by central differences.
+    For the circle: IK is solved every `ik_step_s` over the ramp plus one period (positions
+    and central-difference velocities linearly interpolated to the loop step; the error of
+    that is ~1e-6 rad here) and then repeated with the period (the IK solution is periodic).
     """
 
-    def __init__(self, q_ref: np.ndarray, dt: float, period_start: int | None = None):
+    def __init__(self, q_ref: np.ndarray, qd_ref: np.ndarray, dt: float,
+                 period_start: int | None = None):
         self.q_ref = np.asarray(q_ref, dtype=float)
-        self.qd_ref = np.gradient(self.q_ref, dt, axis=0)
+        self.qd_ref = np.asarray(qd_ref, dtype=float)
         self.dt = dt
         self._start = period_start
 
@@ -107,9 +111,12 @@ class JointReference:
         path = CirclePath(exo, params)
         n_ramp = int(round(params.ramp_s / dt))
         n_period = int(round(params.period_s / dt))
-        t = np.arange(n_ramp + n_period + 1) * dt
-        q = solve_ik(exo, path.position(t), params)
-        # drop the duplicate end sample: row n_ramp + n_period equals row n_ramp
-        ref = cls(q, dt, period_start=n_ramp)
-        ref.q_ref, ref.qd_ref = ref.q_ref[:-1], ref.qd_ref[:-1]
-        return ref
+        t_end = (n_ramp + n_period) * dt
+        t_coarse = np.arange(0.0, t_end + params.ik_step_s, params.ik_step_s)
+        q_coarse = solve_ik(exo, path.position(t_coarse), params)
+        qd_coarse = np.gradient(q_coarse, t_coarse, axis=0)
+        t = np.arange(n_ramp + n_period) * dt  # the end sample equals row n_ramp: dropped
+        q = np.column_stack([np.interp(t, t_coarse, q_coarse[:, j]) for j in range(N_JOINTS)])
+        qd = np.column_stack([np.interp(t, t_coarse, qd_coarse[:, j])
+                              for j in range(N_JOINTS)])
+        return cls(q, qd, dt, period_start=n_ramp)

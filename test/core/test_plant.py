@@ -61,14 +61,14 @@ def test_cuff_spring_force_is_hand_computable():
     plant = Plant(PlantParams())
     q = plant.q
     offset = np.array([0.0, 0.0, 0.05])
-    exo_pts = np.concatenate([ref.point(q, 'elbow_ft'), ref.point(q, 'hand_ft')])
-    plant.sense(exo_pts + np.tile(offset, 2), np.zeros(6))
+    exo_pts = np.stack([ref.point(q, 'elbow_ft'), ref.point(q, 'hand_ft')])
+    plant.sense(exo_pts + offset, np.zeros((2, 3)))
     np.testing.assert_allclose(plant.f_elbow, 0.0, atol=1e-9)
     np.testing.assert_allclose(plant.f_hand, 0.0, atol=1e-9)
-    plant.sense(exo_pts + np.tile(1.2 * offset, 2), np.zeros(6))
+    plant.sense(exo_pts + 1.2 * offset, np.zeros((2, 3)))
     np.testing.assert_allclose(plant.f_hand, [0.0, 0.0, 2000.0 * 0.01], atol=1e-9)
     # damper: relative velocity 0.1 m/s along x -> D * 0.1 = 2 N
-    plant.sense(exo_pts + np.tile(offset, 2), np.array([0.1, 0, 0, 0.1, 0, 0]))
+    plant.sense(exo_pts + offset, np.array([[0.1, 0, 0], [0.1, 0, 0]]))
     np.testing.assert_allclose(plant.f_elbow, [2.0, 0.0, 0.0], atol=1e-9)
     # interaction torque = J^T f, with the reference Jacobians
     J = ref.point_jacobian(q, *ref.POINTS['elbow_ft'])[:3]
