@@ -5,7 +5,7 @@ VENV ?= .venv
 STAMP := $(VENV)/.exo-installed
 RUN := source ./env.sh &&
 
-.PHONY: demo test lint pytest bench urdf clean
+.PHONY: demo test bench study urdf clean
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -23,6 +23,9 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(RUN) python bench/bench_sim.py
+
+study: $(STAMP)
+	$(RUN) python -m exo_teleop.tools.study --out docs/figures
 
 urdf: $(STAMP)
 	$(RUN) exo-teleop urdf

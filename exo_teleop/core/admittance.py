@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .tables import N_JOINTS, JointLimits, check_vector, clip_inplace
+from .tables import N_JOINTS, JointLimits, check_vector
 
 
 @dataclass(frozen=True)
@@ -44,25 +44,36 @@ class Admittance:
         self._q_min = params.limits.q_min_rad
         self._q_max = params.limits.q_max_rad
         self._v_max = params.limits.velocity_limit_rad_s
+        self._m_list, self._d_list, self._k_list = (self._m.tolist(), self._d.tolist(),
+                                                    self._k.tolist())
+        self._q_min_list, self._q_max_list = self._q_min.tolist(), self._q_max.tolist()
         self.q_anchor = np.array(params.limits.q_home_rad, dtype=float)
         self.q_ref = self.q_anchor.copy()
         self.qd_ref = np.zeros(N_JOINTS)
+        self.reset(self.q_anchor)
 
     def reset(self, q_now: np.ndarray, q_anchor: np.ndarray | None = None) -> None:
         """Start at rest at the measured posture; anchor q_0 = q_anchor (default: q_now)."""
         self.q_ref[:] = np.clip(q_now, self._q_min, self._q_max)
         self.q_anchor[:] = self.q_ref if q_anchor is None else q_anchor
         self.qd_ref[:] = 0.0
+        self._q_list, self._qd_list = self.q_ref.tolist(), self.qd_ref.tolist()
+        self._anchor_list = self.q_anchor.tolist()
 
     def step(self, tau_ext: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Advance one step; returns this object's (q_ref, qd_ref) buffers."""
-        e = self.q_ref - self.q_anchor
-        qdd = (tau_ext - self._d * self.qd_ref - self._k * e) / self._m
-        self.qd_ref += qdd * dt
-        clip_inplace(self.qd_ref, -self._v_max, self._v_max)
-        self.q_ref += self.qd_ref * dt
-        low, high = self.q_ref < self._q_min, self.q_ref > self._q_max
-        if low.any() or high.any():
-            clip_inplace(self.q_ref, self._q_min, self._q_max)
-            self.qd_ref[(low & (self.qd_ref < 0.0)) | (high & (self.qd_ref > 0.0))] = 0.0
+        q_ref, qd_ref = self._q_list, self._qd_list
+        v_max = self._v_max
+        for i, tau in enumerate(tau_ext.tolist()):  # plain floats: 3x cheaper on 4 joints
+            e = q_ref[i] - self._anchor_list[i]
+            qdd = (tau - self._d_list[i] * qd_ref[i] - self._k_list[i] * e) / self._m_list[i]
+            v = min(max(qd_ref[i] + qdd * dt, -v_max), v_max)
+            q = q_ref[i] + v * dt
+            if q < self._q_min_list[i]:
+                q, v = self._q_min_list[i], max(v, 0.0)
+            elif q > self._q_max_list[i]:
+                q, v = self._q_max_list[i], min(v, 0.0)
+            q_ref[i], qd_ref[i] = q, v
+        self.q_ref[:] = q_ref
+        self.qd_ref[:] = qd_ref
         return self.q_ref, self.qd_ref

@@ -4,6 +4,7 @@ Sign: tau_f is the friction torque in the dynamics
 `M q'' + C q' + g = tau_motor + tau_ext - tau_f`, i.e. it opposes motion (tau_f . q' >= 0).
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,21 +45,33 @@ class KarnoppFriction:
         self._fc = np.asarray(params.coulomb_nm, dtype=float)
         self._fs = np.asarray(params.static_nm, dtype=float)
         self._fs_minus_fc = self._fs - self._fc
-        self._inv_vs2 = 1.0 / np.asarray(params.stribeck_velocity_rad_s, dtype=float) ** 2
+        self._minus_inv_vs2 = -1.0 / np.asarray(params.stribeck_velocity_rad_s, dtype=float) ** 2
         self._fv = np.asarray(params.viscous_nm_s_rad, dtype=float)
         self.stuck = np.zeros(N_JOINTS, dtype=bool)
+        # per-joint loop in plain floats: 3x cheaper than numpy on 4-vectors
+        self._fc_list, self._fs_list = self._fc.tolist(), self._fs.tolist()
+        self._dfs_list, self._fv_list = self._fs_minus_fc.tolist(), self._fv.tolist()
+        self._minus_inv_vs2_list = self._minus_inv_vs2.tolist()
+        self._out = [0.0] * N_JOINTS
 
     def torque(self, v: np.ndarray, v_free: np.ndarray, minv_diag: np.ndarray,
                dt: float) -> np.ndarray:
         """Friction torque [N m] for velocity v [rad/s] and free end-of-step velocity v_free."""
-        stop = v_free / (minv_diag * dt)
-        kinetic = np.copysign(self._fc + self._fs_minus_fc * np.exp(-(v * v) * self._inv_vs2),
-                              v_free)
-        kinetic += self._fv * v
-        np.less_equal(np.abs(stop), self._fs, out=self.stuck)
-        return np.where(self.stuck, stop, kinetic)
+        out = self._out
+        for i, (vi, vf, minv) in enumerate(zip(v.tolist(), v_free.tolist(),
+                                               minv_diag.tolist(), strict=True)):
+            stop = vf / (minv * dt)
+            stuck = abs(stop) <= self._fs_list[i]
+            self.stuck[i] = stuck
+            if stuck:
+                out[i] = stop
+            else:
+                out[i] = (math.copysign(self._fc_list[i] + self._dfs_list[i]
+                                        * math.exp(vi * vi * self._minus_inv_vs2_list[i]), vf)
+                          + self._fv_list[i] * vi)
+        return np.array(out)
 
     def kinetic(self, v: np.ndarray) -> np.ndarray:
         """Sliding friction torque [N m] at velocity v (the static curve, for plots and tests)."""
-        return (np.sign(v) * (self._fc + self._fs_minus_fc * np.exp(-(v * v) * self._inv_vs2))
+        return (np.sign(v) * (self._fc + self._fs_minus_fc * np.exp(v * v * self._minus_inv_vs2))
                 + self._fv * v)

@@ -24,7 +24,7 @@ def smooth_ramp(t_s: np.ndarray, ramp_s: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class HumanArmParams:
-    """Prescribed arm motion: q(t) = centre + ramp(t) * amplitude * sin(2 pi t / period + phase)."""
+    """Prescribed arm motion: q(t) = centre + ramp(t) amplitude sin(2 pi t / period + phase)."""
 
     shoulder_offset_m: tuple = (0.0, 0.0, 0.05)  # arm shoulder centre - exo shoulder, exo_base
     centre_rad: tuple = (0.0, 0.3, 0.0, 0.6)  # q_home

@@ -136,16 +136,17 @@ class ModelState:
         self._fid_elbow = exo.frame_ids['elbow_ft']
         self._fid_hand = exo.frame_ids['hand_ft']
         self.M = np.zeros((N_JOINTS, N_JOINTS))  # [kg m^2], includes the armature
-        self.g = np.zeros(N_JOINTS)  # [N m]
+        self.g = self.data.g  # [N m] (a view into data, updated in place)
         self.C = np.zeros((N_JOINTS, N_JOINTS))  # Coriolis matrix, Mdot - 2C skew
         self.Cqd = np.zeros(N_JOINTS)  # [N m]
         self.CTqd = np.zeros(N_JOINTS)  # [N m]
         self.J_sensors = np.zeros((2, 6, N_JOINTS))  # [elbow_ft, hand_ft]
         self.J_elbow = self.J_sensors[0]  # views
         self.J_hand = self.J_sensors[1]
-        self.p_sensors = np.zeros((2, 3))  # [elbow_ft, hand_ft] positions in exo_base [m]
-        self.p_elbow = self.p_sensors[0]  # views
-        self.p_hand = self.p_sensors[1]
+        self.J_lin = np.zeros((6, N_JOINTS))  # linear rows: elbow_ft 0-2, hand_ft 3-5
+        # elbow_ft / hand_ft positions in exo_base [m]: views into data.oMf, updated in place
+        self.p_elbow = self.data.oMf[self._fid_elbow].translation
+        self.p_hand = self.data.oMf[self._fid_hand].translation
 
     def update(self, q: np.ndarray, qd: np.ndarray, coriolis: bool = True) -> 'ModelState':
         """Evaluate every term at (q [rad], qd [rad/s]); `coriolis=False` leaves C at zero."""
@@ -153,7 +154,7 @@ class ModelState:
         M = pin.crba(model, data, q)  # upper triangle only
         self.M[:] = M
         np.copyto(self.M, M.T, where=_LOWER_MASK)
-        self.g[:] = pin.computeGeneralizedGravity(model, data, q)
+        pin.computeGeneralizedGravity(model, data, q)  # into data.g = self.g
         if coriolis:
             C = pin.computeCoriolisMatrix(model, data, q, qd)
             self.C[:] = C
@@ -165,9 +166,8 @@ class ModelState:
                                                pin.LOCAL_WORLD_ALIGNED)
         self.J_hand[:] = pin.getFrameJacobian(model, data, self._fid_hand,
                                               pin.LOCAL_WORLD_ALIGNED)
-        oMf = data.oMf
-        self.p_elbow[:] = oMf[self._fid_elbow].translation
-        self.p_hand[:] = oMf[self._fid_hand].translation
+        self.J_lin[:3] = self.J_elbow[:3]
+        self.J_lin[3:] = self.J_hand[:3]
         return self
 
     def frame_pose(self, name: str) -> np.ndarray:

@@ -9,6 +9,7 @@ Use: `sense(arm_pos, arm_vel)` evaluates everything at the current (q, q') and t
 sensors read, what a controller sees), then `step(tau_motor, dt)` advances one Euler step.
 """
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -79,15 +80,23 @@ class Plant:
             self.f_cuffs[:] = 0.0
             self.tau_ext[:] = 0.0
             return
-        J_lin = st.J_sensors[:, :3, :]  # (2, 3, 4)
-        d = arm_pos - st.p_sensors  # arm point - exo point
-        dist = np.sqrt(np.einsum('ij,ij->i', d, d))
-        np.maximum(dist, 1e-12, out=dist)
-        spring = self._k * (dist - self._l0) / dist
-        f = self.f_cuffs
-        np.multiply(d, spring[:, None], out=f)
-        f += self._d * (arm_vel - J_lin @ self.qd)
-        np.add(f[0] @ J_lin[0], f[1] @ J_lin[1], out=self.tau_ext)
+        # Per cuff, scalar math (6 numbers: 5x cheaper than numpy calls on arrays this small)
+        v_exo = (st.J_lin @ self.qd).tolist()
+        exo_pos = st.p_elbow.tolist() + st.p_hand.tolist()
+        pos, vel = arm_pos.ravel().tolist(), arm_vel.ravel().tolist()
+        forces = [0.0] * 6
+        for c in (0, 3):
+            dx = pos[c] - exo_pos[c]
+            dy = pos[c + 1] - exo_pos[c + 1]
+            dz = pos[c + 2] - exo_pos[c + 2]
+            dist = max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-12)
+            spring = self._k * (dist - self._l0) / dist
+            forces[c] = spring * dx + self._d * (vel[c] - v_exo[c])
+            forces[c + 1] = spring * dy + self._d * (vel[c + 1] - v_exo[c + 1])
+            forces[c + 2] = spring * dz + self._d * (vel[c + 2] - v_exo[c + 2])
+        f = self.f_cuffs.reshape(6)
+        f[:] = forces
+        np.dot(f, st.J_lin, out=self.tau_ext)
 
     def step(self, tau_motor: np.ndarray, dt: float) -> None:
         """One explicit Euler step with motor torque tau_motor [N m], after sense()."""

@@ -36,7 +36,7 @@ class SimConfig:
     dt_s: float = 0.001
     duration_s: float = 20.0
     seed: int = 0
-    switch_off_s: float = 10.0  # transparency: admittance + controller on before, zero torque after
+    switch_off_s: float = 10.0  # transparency: controller on before, zero torque after
     plant: PlantParams = field(default_factory=PlantParams)
     arm: HumanArmParams = field(default_factory=HumanArmParams)
     circle: CircleParams = field(default_factory=CircleParams)
@@ -130,34 +130,37 @@ class ClosedLoop:
         zero = np.zeros(N_JOINTS)
         k_off = n if off_after_s is None else int(round(off_after_s / dt))
         rbf = controller if isinstance(controller, RBFController) else None
+        admittance, reference, arm = self.admittance, self.reference, self.arm is not None
+        rec_q, rec_qd, rec_q_ref, rec_tau = rec.q, rec.qd, rec.q_ref, rec.tau_motor
+        rec_ext, rec_f, rec_mo, rec_rbf, rec_fric = (rec.tau_ext, rec.f_cuff, rec.tau_f_mo,
+                                                     rec.tau_rbf, rec.tau_f)
+        q, qd, st = plant.q, plant.qd, plant.state  # buffers updated in place
         for k in range(n):
-            if self.arm:
+            if arm:
                 plant.sense(arm_pos[k], arm_vel[k])
             else:
                 plant.sense()
-            st = plant.state
-            q, qd = plant.q, plant.qd
             observer.step(qd, tau, st.M, st.CTqd, st.g, plant.tau_ext, dt)
-            if self.admittance:
-                q_ref, qd_ref = self.admittance.step(plant.tau_ext, dt)
+            if admittance is not None:
+                q_ref, qd_ref = admittance.step(plant.tau_ext, dt)
             else:
-                row = self.reference.index(k)
-                q_ref, qd_ref = self.reference.q_ref[row], self.reference.qd_ref[row]
+                row = reference.index(k)
+                q_ref, qd_ref = reference.q_ref[row], reference.qd_ref[row]
             if k < k_off:
                 tau = controller.step(q, qd, q_ref, qd_ref, st.g, observer.tau_f_hat, dt)
             else:
                 tau = zero
-            rec.q[k] = q
-            rec.qd[k] = qd
-            rec.q_ref[k] = q_ref
-            rec.tau_motor[k] = tau
-            rec.tau_ext[k] = plant.tau_ext
-            rec.f_cuff[k] = plant.f_cuffs.ravel()
-            rec.tau_f_mo[k] = observer.tau_f_hat
+            rec_q[k] = q
+            rec_qd[k] = qd
+            rec_q_ref[k] = q_ref
+            rec_tau[k] = tau
+            rec_ext[k] = plant.tau_ext
+            rec_f[k] = plant.f_cuffs.reshape(6)
+            rec_mo[k] = observer.tau_f_hat
             if rbf is not None:
-                rec.tau_rbf[k] = rbf.tau_rbf
+                rec_rbf[k] = rbf.tau_rbf
             plant.step(tau, dt)
-            rec.tau_f[k] = plant.tau_f
+            rec_fric[k] = plant.tau_f
             if on_progress is not None and k % PROGRESS_EVERY == 0:
                 on_progress(k, n)
         return rec

@@ -3,8 +3,13 @@
 import numpy as np
 import pytest
 
-from exo_teleop.core.controllers import (PDController, PDParams, RBFController, RBFParams,
-                                         make_controller)
+from exo_teleop.core.controllers import (
+    PDController,
+    PDParams,
+    RBFController,
+    RBFParams,
+    make_controller,
+)
 
 G = np.array([0.0, -0.87, -0.05, -0.05])
 
