@@ -16,6 +16,7 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 demo: $(STAMP)
 	$(RUN) exo-teleop model --check
 	$(RUN) exo-teleop model --q 0,0.3,0,0.6 --qd 0.2,0.1,-0.1,0.3
+	$(RUN) exo-teleop sim transparency-compare --duration 8 --plot out/demo
 
 test: $(STAMP)
 	$(RUN) ruff check exo_teleop test bench

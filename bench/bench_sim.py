@@ -73,13 +73,13 @@ def main() -> None:
     parser.add_argument('--duration', type=float, default=20.0)
     parser.add_argument('--repeat', type=int, default=2)
     args = parser.parse_args()
-    print(f'## Scenario speed (dt = 1 ms, {args.duration:g} s simulated per run, best of '
-          f'{args.repeat})\n')
+    print(f'**Scenario speed (dt = 1 ms, {args.duration:g} s simulated per run, best of '
+          f'{args.repeat})**\n')
     print('| scenario | sim s / wall s | wall s |')
     print('|---|---|---|')
     for label, speed, wall in scenario_speed(args.duration, args.repeat):
         print(f'| {label} | {speed:.1f} | {wall:.2f} |')
-    print('\n## Per-cycle cost [us] (observer + admittance + controller; model update apart)\n')
+    print('\n**Per-cycle cost [us]** (observer + admittance + controller; model update apart)\n')
     print('| part | median | p99 |')
     print('|---|---|---|')
     for mode in ('pd', 'pd_mo', 'rbf'):
