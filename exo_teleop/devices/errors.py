@@ -1,0 +1,17 @@
+"""One exception hierarchy for every device (like python-can's CanError family)."""
+
+
+class DeviceError(Exception):
+    """Base of every device error."""
+
+
+class DeviceConfigError(DeviceError, ValueError):
+    """A device parameter is invalid (the message names it)."""
+
+
+class MalformedFrame(DeviceError, ValueError):
+    """A CAN frame or UDP packet does not have the expected layout."""
+
+
+class DeviceTimeout(DeviceError, TimeoutError):
+    """A device did not answer in time."""
