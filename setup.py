@@ -9,6 +9,9 @@ PACKAGE = 'exo_teleop'
 # One console script per node (DESIGN section 9) plus the `exo-teleop` command.
 CONSOLE_SCRIPTS = [
     'exo-teleop = exo_teleop.tools.cli:main',
+    'motor_driver = exo_teleop.nodes.motor_driver:main',
+    'ft_sensor = exo_teleop.nodes.ft_sensor:main',
+    'mock_hardware = exo_teleop.nodes.mock_hardware:main',
 ]
 
 setup(

@@ -49,16 +49,22 @@ class HumanArmParams:
 class HumanArm:
     """Joint motion and cuff-point positions/velocities of the prescribed arm."""
 
-    def __init__(self, exo: ExoModel, params: HumanArmParams = HumanArmParams()):
+    def __init__(self, exo: ExoModel, params: HumanArmParams = HumanArmParams(),
+                 joint_motion=None):
+        """joint_motion: optional callable t (N,) -> q (N, 4) replacing the sinusoids."""
         self.exo = exo
         self.params = params
+        self.joint_motion = joint_motion
         self._centre = np.asarray(params.centre_rad, dtype=float)
         self._amplitude = np.asarray(params.amplitude_rad, dtype=float)
         self._phase = np.asarray(params.phase_rad, dtype=float)
         self._offset = np.asarray(params.shoulder_offset_m, dtype=float)
+        self._state = None  # pinocchio state for cuff_points_at, made on first use
 
     def joint_positions(self, t_s: np.ndarray) -> np.ndarray:
         """Arm joint angles [rad] at times t_s (N,) -> (N, 4)."""
+        if self.joint_motion is not None:
+            return self.joint_motion(np.asarray(t_s, dtype=float))
         t = np.asarray(t_s, dtype=float)[:, None]
         omega = 2.0 * np.pi / self.params.period_s
         ramp = smooth_ramp(t, self.params.ramp_s)
@@ -78,3 +84,34 @@ class HumanArm:
             positions.append(np.stack([pts['elbow_ft'], pts['hand_ft']], axis=1)
                              + self._offset)
         return positions[1], (positions[2] - positions[0]) / (2.0 * h)
+
+    def cuff_points_at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """One sample of `cuff_points` ((2, 3) position, velocity) with pinocchio: ~10x cheaper
+        than the vectorized path for a single time (the mock hardware's real-time loop)."""
+        if self._state is None:
+            self._state = self.exo.state()
+        h = 1e-4
+        q_arm = self.joint_positions(np.array([t_s - h, t_s, t_s + h]))
+        qd_arm = (q_arm[2] - q_arm[0]) / (2.0 * h)
+        st = self._state.update(q_arm[1], qd_arm, coriolis=False)
+        pos = np.stack([st.p_elbow, st.p_hand]) + self._offset
+        vel = (st.J_lin @ qd_arm).reshape(2, 3)
+        return pos, vel
+
+
+def random_smooth_motion(params: HumanArmParams, seed: int, n_sines: int = 3):
+    """A seeded sum of `n_sines` sinusoids per joint (0.05-0.3 Hz), |q - centre| <= amplitude."""
+    rng = np.random.default_rng(seed)
+    freq_hz = rng.uniform(0.05, 0.3, size=(n_sines, N_JOINTS))
+    phase = rng.uniform(0.0, 2.0 * np.pi, size=(n_sines, N_JOINTS))
+    weight = rng.uniform(0.5, 1.0, size=(n_sines, N_JOINTS))
+    weight /= weight.sum(axis=0)
+    centre = np.asarray(params.centre_rad, dtype=float)
+    amplitude = np.asarray(params.amplitude_rad, dtype=float)
+
+    def motion(t_s: np.ndarray) -> np.ndarray:
+        t = np.asarray(t_s, dtype=float)[:, None, None]
+        wave = np.sum(weight * (np.sin(2 * np.pi * freq_hz * t + phase) - np.sin(phase)), axis=1)
+        return centre + smooth_ramp(t[:, 0], params.ramp_s) * amplitude * 0.5 * wave
+
+    return motion

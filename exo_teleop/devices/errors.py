@@ -9,9 +9,9 @@ class DeviceConfigError(DeviceError, ValueError):
     """A device parameter is invalid (the message names it)."""
 
 
-class MalformedFrame(DeviceError, ValueError):
+class MalformedFrameError(DeviceError, ValueError):
     """A CAN frame or UDP packet does not have the expected layout."""
 
 
-class DeviceTimeout(DeviceError, TimeoutError):
+class DeviceTimeoutError(DeviceError, TimeoutError):
     """A device did not answer in time."""

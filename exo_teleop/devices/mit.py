@@ -11,7 +11,7 @@ Special frames: FF x7 then FC (enter motor mode), FD (exit), FE (set zero).
 import math
 from dataclasses import dataclass
 
-from .errors import DeviceConfigError, MalformedFrame
+from .errors import DeviceConfigError, MalformedFrameError
 
 ENTER_MOTOR_MODE = bytes([0xFF] * 7 + [0xFC])
 EXIT_MOTOR_MODE = bytes([0xFF] * 7 + [0xFD])
@@ -113,7 +113,7 @@ def torque_command(t_ff: float, ranges: MotorRanges) -> bytes:
 def decode_command(data: bytes, ranges: MotorRanges) -> MitCommand:
     """Decode an 8-byte command (the motor firmware's side)."""
     if len(data) != 8:
-        raise MalformedFrame(f'MIT command must have 8 bytes, got {len(data)}')
+        raise MalformedFrameError(f'MIT command must have 8 bytes, got {len(data)}')
     p_u = (data[0] << 8) | data[1]
     v_u = (data[2] << 4) | (data[3] >> 4)
     kp_u = ((data[3] & 0xF) << 8) | data[4]
@@ -144,7 +144,7 @@ def encode_reply(motor_id: int, p: float, v: float, t: float, temperature_c: int
 def decode_reply(data: bytes, ranges: MotorRanges) -> MitReply:
     """Decode an 8-byte reply; the motor is identified by data[0] (any arbitration id)."""
     if len(data) != 8:
-        raise MalformedFrame(f'MIT reply must have 8 bytes, got {len(data)}')
+        raise MalformedFrameError(f'MIT reply must have 8 bytes, got {len(data)}')
     p_u = (data[1] << 8) | data[2]
     v_u = (data[3] << 4) | (data[4] >> 4)
     t_u = ((data[4] & 0xF) << 8) | data[5]

@@ -8,7 +8,7 @@ Forces [N] = counts / counts_per_force, torques [N m] = counts / counts_per_torq
 import struct
 from dataclasses import dataclass
 
-from .errors import MalformedFrame
+from .errors import MalformedFrameError
 
 RDT_PORT = 49152
 HEADER = 0x1234
@@ -54,12 +54,12 @@ def encode_request(command: int, sample_count: int = 0) -> bytes:
 def decode_request(data: bytes) -> tuple[int, int]:
     """(command, sample_count) of a request (the sensor's side)."""
     if len(data) != REQUEST_SIZE:
-        raise MalformedFrame(f'RDT request must have 8 bytes, got {len(data)}')
+        raise MalformedFrameError(f'RDT request must have 8 bytes, got {len(data)}')
     header, command, count = _REQUEST.unpack(data)
     if header != HEADER:
-        raise MalformedFrame(f'RDT request header must be 0x1234, got {header:#06x}')
+        raise MalformedFrameError(f'RDT request header must be 0x1234, got {header:#06x}')
     if command not in COMMANDS:
-        raise MalformedFrame(f'unknown RDT command {command:#06x}')
+        raise MalformedFrameError(f'unknown RDT command {command:#06x}')
     return command, count
 
 
@@ -71,9 +71,9 @@ def encode_record(rdt_sequence: int, ft_sequence: int, status: int, counts) -> b
 
 
 def decode_record(data: bytes) -> RdtRecord:
-    """Decode a 36-byte record; any other length raises MalformedFrame."""
+    """Decode a 36-byte record; any other length raises MalformedFrameError."""
     if len(data) != RECORD_SIZE:
-        raise MalformedFrame(f'RDT record must have 36 bytes, got {len(data)}')
+        raise MalformedFrameError(f'RDT record must have 36 bytes, got {len(data)}')
     values = _RECORD.unpack(data)
     return RdtRecord(values[0], values[1], values[2], tuple(values[3:]))
 

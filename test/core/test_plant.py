@@ -87,3 +87,15 @@ def test_pd_hold_is_stable_with_the_armature():
         plant.step(tau, DT)
     np.testing.assert_allclose(plant.q, q_goal, atol=1e-3)
     assert np.all(np.isfinite(plant.qd))
+
+
+def test_single_sample_cuff_points_match_the_vectorized_path():
+    from exo_teleop.core.human import HumanArm
+    from exo_teleop.core.model import ExoModel
+    arm = HumanArm(ExoModel())
+    t = np.array([0.37, 1.9, 3.3])
+    pos, vel = arm.cuff_points(t)
+    for k, tk in enumerate(t):
+        p1, v1 = arm.cuff_points_at(float(tk))
+        np.testing.assert_allclose(p1, pos[k], atol=1e-12)
+        np.testing.assert_allclose(v1, vel[k], atol=1e-6)

@@ -5,7 +5,7 @@ import math
 import pytest
 
 from exo_teleop.devices import mit
-from exo_teleop.devices.errors import DeviceConfigError, MalformedFrame
+from exo_teleop.devices.errors import DeviceConfigError, MalformedFrameError
 
 AK10_9 = mit.MotorRanges()
 
@@ -61,9 +61,9 @@ def test_reply_round_trip_and_bad_lengths():
     assert (reply.motor_id, reply.temperature_c, reply.error) == (7, 55, 0)
     assert abs(reply.p + 3.2) <= 25 / 65535 and abs(reply.t + 12.0) <= 130 / 4095
     for bad in (b'', bytes(7), bytes(9)):
-        with pytest.raises(MalformedFrame):
+        with pytest.raises(MalformedFrameError):
             mit.decode_reply(bad, AK10_9)
-        with pytest.raises(MalformedFrame):
+        with pytest.raises(MalformedFrameError):
             mit.decode_command(bad, AK10_9)
 
 

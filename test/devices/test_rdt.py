@@ -3,7 +3,7 @@
 import pytest
 
 from exo_teleop.devices import rdt
-from exo_teleop.devices.errors import MalformedFrame
+from exo_teleop.devices.errors import MalformedFrameError
 
 
 def test_start_request_hand_written():
@@ -30,14 +30,14 @@ def test_counts_are_clipped_to_int32():
 
 @pytest.mark.parametrize('data', [b'', bytes(35), bytes(37), bytes(8)])
 def test_wrong_length_records_raise(data):
-    with pytest.raises(MalformedFrame):
+    with pytest.raises(MalformedFrameError):
         rdt.decode_record(data)
 
 
 def test_bad_requests_raise():
-    with pytest.raises(MalformedFrame, match='header'):
+    with pytest.raises(MalformedFrameError, match='header'):
         rdt.decode_request(bytes.fromhex('4321000200000000'))
-    with pytest.raises(MalformedFrame, match='command'):
+    with pytest.raises(MalformedFrameError, match='command'):
         rdt.decode_request(bytes.fromhex('1234777700000000'))
 
 

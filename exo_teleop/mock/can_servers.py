@@ -1,0 +1,157 @@
+"""Put an emulated MotorBank on the wire: a python-can `virtual` channel (same process) or a
+socketcand-protocol TCP server on 127.0.0.1 (separate processes, python-can's `socketcand`).
+
+socketcand rawmode, as python-can speaks it: server `< hi >`; client `< open CH >` -> `< ok >`,
+`< rawmode >` -> `< ok >`; client frames `< send ID DLC b0 b1 ... >` (hex); server frames
+`< frame ID SECS.USECS DATAHEX >`.
+"""
+
+import socket
+import threading
+import time
+
+import can
+
+from .mit_firmware import MotorBank
+
+
+class VirtualCanServer:
+    """Answers frames on a python-can virtual channel from a background thread."""
+
+    def __init__(self, bank: MotorBank, channel: str):
+        self.bank = bank
+        self.bus = can.Bus(interface='virtual', channel=channel, receive_own_messages=False)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name='mock-can-virtual', daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            msg = self.bus.recv(0.05)
+            if msg is None:
+                continue
+            for arb_id, data in self.bank.handle_frame(msg.arbitration_id, bytes(msg.data)):
+                self.send(arb_id, data)
+
+    def send(self, arbitration_id: int, data: bytes) -> None:
+        """Put any frame on the bus (also used to inject garbage)."""
+        self.bus.send(can.Message(arbitration_id=arbitration_id, data=data,
+                                  is_extended_id=False))
+
+    def close(self) -> None:
+        """Stop the thread and release the channel."""
+        self._stop.set()
+        self._thread.join(timeout=1.0)
+        self.bus.shutdown()
+
+
+def format_frame(arbitration_id: int, data: bytes, stamp_s: float) -> bytes:
+    """`< frame ID SECS.USECS DATAHEX >` as socketcand sends it."""
+    return f'< frame {arbitration_id:03X} {stamp_s:.6f} {data.hex().upper()} >'.encode('ascii')
+
+
+def parse_send(command: str) -> tuple[int, bytes] | None:
+    """(id, data) of `send ID DLC b0 ...` (inner text of one `< ... >`); None if malformed."""
+    parts = command.split()
+    if len(parts) < 3 or parts[0] != 'send':
+        return None
+    try:
+        arbitration_id, dlc = int(parts[1], 16), int(parts[2], 16)
+        data = bytes(int(b, 16) for b in parts[3:])
+    except ValueError:
+        return None
+    return (arbitration_id, data) if len(data) == dlc else None
+
+
+class SocketcandServer:
+    """A socketcand rawmode server for one bus on 127.0.0.1:port (one thread per client)."""
+
+    def __init__(self, bank: MotorBank, channel: str, port: int, host: str = '127.0.0.1'):
+        self.bank = bank
+        self.channel = channel
+        self._listener = socket.create_server((host, port), reuse_port=False)
+        self._listener.settimeout(0.2)
+        self.port = self._listener.getsockname()[1]
+        self._clients: list[socket.socket] = []
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self.bad_commands = 0
+        self._thread = threading.Thread(target=self._accept, name='mock-socketcand', daemon=True)
+        self._thread.start()
+
+    def _accept(self) -> None:
+        while not self._stop.is_set():
+            try:
+                conn, _ = self._listener.accept()
+            except (TimeoutError, OSError):
+                continue
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            threading.Thread(target=self._serve, args=(conn,), daemon=True,
+                             name='mock-socketcand-client').start()
+
+    def _serve(self, conn: socket.socket) -> None:
+        buffer = ''
+        rawmode = False
+        try:
+            conn.sendall(b'< hi >')
+            conn.settimeout(0.2)
+            while not self._stop.is_set():
+                try:
+                    chunk = conn.recv(4096)
+                except TimeoutError:
+                    continue
+                if not chunk:
+                    break
+                buffer += chunk.decode('ascii', errors='replace')
+                while '>' in buffer:
+                    head, buffer = buffer.split('>', 1)
+                    start = head.find('<')
+                    if start < 0:
+                        self.bad_commands += 1
+                        continue
+                    rawmode = self._command(conn, head[start + 1:].strip(), rawmode)
+        except OSError:
+            pass
+        finally:
+            with self._lock:
+                if conn in self._clients:
+                    self._clients.remove(conn)
+            conn.close()
+
+    def _command(self, conn: socket.socket, command: str, rawmode: bool) -> bool:
+        if command == f'open {self.channel}':
+            conn.sendall(b'< ok >')
+            return rawmode
+        if command == 'rawmode':
+            conn.sendall(b'< ok >')
+            with self._lock:
+                self._clients.append(conn)
+            return True
+        parsed = parse_send(command) if rawmode else None
+        if parsed is None:
+            self.bad_commands += 1
+            return rawmode
+        for arb_id, data in self.bank.handle_frame(*parsed):
+            self.send(arb_id, data)
+        return rawmode
+
+    def send(self, arbitration_id: int, data: bytes) -> None:
+        """Send a frame to every client in rawmode (a bus: everyone hears it)."""
+        packet = format_frame(arbitration_id, data, time.time())
+        with self._lock:
+            clients = list(self._clients)
+        for conn in clients:
+            try:
+                conn.sendall(packet)
+            except OSError:
+                pass
+
+    def close(self) -> None:
+        """Stop accepting and close every connection."""
+        self._stop.set()
+        self._thread.join(timeout=1.0)
+        self._listener.close()
+        with self._lock:
+            for conn in self._clients:
+                conn.close()
+            self._clients.clear()

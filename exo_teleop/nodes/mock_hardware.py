@@ -1,0 +1,315 @@
+"""`mock_hardware`: the core plant behind emulated devices, so the drivers run unchanged.
+
+- MIT-mode motors on a python-can `virtual` channel (drivers composed in this process) or a
+  socketcand-protocol server on 127.0.0.1:socketcand_port (drivers in other processes).
+- ATI RDT sensors on 127.0.0.1 UDP ports, the cuff forces in each sensor's frame.
+- The human arm follows `scenario` (idle, sinusoid, circle, random_smooth).
+- Ground truth on /mock/truth/* (exo joint states, arm joint states, friction, external
+  torque, cuff wrenches in exo_base), at truth_rate_hz.
+- Fault injection by parameter, at run time: fault_silent_motor, fault_error_motor +
+  fault_error_code, fault_sensor_stall, fault_sensor_saturate, fault_garbage.
+"""
+
+import threading
+import time
+
+import numpy as np
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from ..core.human import HumanArm, HumanArmParams, random_smooth_motion
+from ..core.plant import Plant, PlantParams
+from ..core.tables import JOINT_NAMES, N_JOINTS
+from ..core.trajectory import CircleParams, JointReference
+from ..devices import mit
+from ..devices.errors import DeviceConfigError
+from ..devices.motors import MotorConfig
+from ..mock.can_servers import SocketcandServer, VirtualCanServer
+from ..mock.mit_firmware import MotorBank
+from ..mock.rdt_sensor import RdtSensorServer
+from .common import ParameterError, accept, declare, reject, run_node
+
+SCENARIOS = ('idle', 'sinusoid', 'circle', 'random_smooth')
+MAX_CATCH_UP_STEPS = 50  # after a stall longer than 50 steps, plant time is dropped
+SENSOR_FRAMES = {'elbow': 'elbow_ft', 'hand': 'hand_ft'}
+
+
+class MockHardware(Node):
+    """Plant + emulated motors and sensors (see module docstring)."""
+
+    NAME = 'mock_hardware'
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NAME, **kwargs)
+        p = self.p = self._declare()
+        self._check(p)
+        self.plant = Plant(PlantParams())
+        self.dt = 1.0 / p['rate_hz']
+        self.arm = self._make_arm(p['scenario'], p['seed'])
+        configs = [MotorConfig(joint=j, motor_id=int(m), channel=p['can_channel'],
+                               direction=int(d), zero_offset_rad=z, transmission_ratio=r)
+                   for j, m, d, z, r in zip(JOINT_NAMES, p['motor_ids'], p['direction'],
+                                            p['zero_offset_rad'], p['transmission_ratio'],
+                                            strict=True)]
+        self.motor_ids = [c.motor_id for c in configs]
+        self.bank = MotorBank(configs)
+        self.bank.set_joint_states(self.motor_ids, self.plant.q, self.plant.qd)
+        try:
+            if p['can_interface'] == 'virtual':
+                self.can = VirtualCanServer(self.bank, p['can_channel'])
+            else:
+                self.can = SocketcandServer(self.bank, p['can_channel'], p['socketcand_port'])
+        except OSError as err:
+            raise ParameterError(f'socketcand_port: cannot listen on 127.0.0.1:'
+                                 f'{p["socketcand_port"]} ({err})') from err
+        self._wrench_lock = threading.Lock()
+        self._sensor_wrench = {name: (0.0,) * 6 for name in p['sensors']}
+        self.sensors = {}
+        for name in p['sensors']:
+            self.sensors[name] = RdtSensorServer(
+                name, p[f'{name}.port'], self._wrench_source(name), p['ft_rate_hz'],
+                p['counts_per_force'], p['counts_per_torque'])
+        self.t_sim = 0.0
+        self.steps = 0
+        self.dropped_steps = 0
+        self.applied_torque = np.zeros(N_JOINTS)
+        self._plant_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._truth = {name: self.create_publisher(JointState, f'/mock/truth/{name}', 10)
+                       for name in ('joint_states', 'arm_joint_states', 'friction',
+                                    'external_torque')}
+        self._truth_wrench = {name: self.create_publisher(
+            WrenchStamped, f'/mock/truth/wrench/{name}', 10) for name in p['sensors']}
+        self.add_on_set_parameters_callback(self._on_parameters)
+        self._apply_faults(p)
+        self.create_timer(1.0 / p['truth_rate_hz'], self._publish_truth)
+        self._plant_thread = threading.Thread(target=self._run_plant, name='mock-plant',
+                                              daemon=True)
+        self._plant_thread.start()
+        self.get_logger().info(
+            f'plant at {p["rate_hz"]:g} Hz, scenario {p["scenario"]}, motors {self.motor_ids} '
+            f'on {p["can_interface"]} {p["can_channel"]}'
+            + (f' (socketcand 127.0.0.1:{self.can.port})' if p['can_interface'] != 'virtual'
+               else '')
+            + ', sensors ' + ', '.join(f'{n} udp 127.0.0.1:{s.port}'
+                                       for n, s in self.sensors.items()))
+
+    def _declare(self) -> dict:
+        p = {
+            'rate_hz': declare(self, 'rate_hz', 1000.0, 'plant step rate [Hz]', read_only=True,
+                               min_value=10.0, max_value=5000.0),
+            'can_interface': declare(self, 'can_interface', 'socketcand',
+                                     'virtual (same process) or socketcand (TCP 127.0.0.1)',
+                                     read_only=True),
+            'can_channel': declare(self, 'can_channel', 'can0', 'CAN channel name',
+                                   read_only=True),
+            'socketcand_port': declare(self, 'socketcand_port', 29536,
+                                       'socketcand server port on 127.0.0.1 (0 = any)',
+                                       read_only=True, min_value=0, max_value=65535),
+            'motor_ids': declare(self, 'motor_ids', [1, 2, 3, 4], 'CAN id per joint',
+                                 read_only=True),
+            'direction': declare(self, 'direction', [1] * N_JOINTS, 'per motor +1 / -1',
+                                 read_only=True),
+            'zero_offset_rad': declare(self, 'zero_offset_rad', [0.0] * N_JOINTS,
+                                       'per motor joint angle at motor zero', read_only=True),
+            'transmission_ratio': declare(self, 'transmission_ratio', [1.0] * N_JOINTS,
+                                          'per motor joint / motor pulley', read_only=True),
+            'sensors': declare(self, 'sensors', ['elbow', 'hand'], 'emulated F/T sensors',
+                               read_only=True),
+            'ft_rate_hz': declare(self, 'ft_rate_hz', 1000.0, 'RDT stream rate [Hz]',
+                                  read_only=True, min_value=1.0, max_value=7000.0),
+            'counts_per_force': declare(self, 'counts_per_force', 1e6, 'counts per N',
+                                        read_only=True, min_value=1.0),
+            'counts_per_torque': declare(self, 'counts_per_torque', 1e6, 'counts per N m',
+                                         read_only=True, min_value=1.0),
+            'scenario': declare(self, 'scenario', 'idle', f'human arm: {", ".join(SCENARIOS)}',
+                                read_only=True),
+            'seed': declare(self, 'seed', 0, 'seed of random_smooth', read_only=True),
+            'truth_rate_hz': declare(self, 'truth_rate_hz', 100.0,
+                                     'ground-truth publish rate [Hz]', read_only=True,
+                                     min_value=1.0, max_value=1000.0),
+            'fault_silent_motor': declare(self, 'fault_silent_motor', 0,
+                                          'CAN id of a motor that stops answering (0 none)'),
+            'fault_error_motor': declare(self, 'fault_error_motor', 0,
+                                         'CAN id of a motor that reports fault_error_code'),
+            'fault_error_code': declare(self, 'fault_error_code', 1,
+                                        'error code 1..6 (see devices.mit.ERROR_CODES)',
+                                        min_value=1, max_value=6),
+            'fault_sensor_stall': declare(self, 'fault_sensor_stall', '',
+                                          'sensor that stops sending (empty none)'),
+            'fault_sensor_saturate': declare(self, 'fault_sensor_saturate', '',
+                                             'sensor that reports saturation (empty none)'),
+            'fault_garbage': declare(self, 'fault_garbage', False,
+                                     'also send malformed frames and packets'),
+        }
+        for i, name in enumerate(p['sensors']):
+            p[f'{name}.port'] = declare(self, f'{name}.port', 49152 + i,
+                                        f'UDP port of sensor {name} on 127.0.0.1',
+                                        read_only=True, min_value=0, max_value=65535)
+        return p
+
+    @staticmethod
+    def _check(p: dict) -> None:
+        if p['can_interface'] not in ('virtual', 'socketcand'):
+            raise ParameterError(f'can_interface: the mock serves virtual or socketcand, got '
+                                 f'{p["can_interface"]!r}')
+        if p['scenario'] not in SCENARIOS:
+            raise ParameterError(f'scenario: must be one of {SCENARIOS}, got {p["scenario"]!r}')
+        for name in ('motor_ids', 'direction', 'zero_offset_rad', 'transmission_ratio'):
+            if len(p[name]) != N_JOINTS:
+                raise ParameterError(f'{name}: needs {N_JOINTS} values, got {len(p[name])}')
+        if len(set(p['motor_ids'])) != N_JOINTS:
+            raise ParameterError(f'motor_ids: duplicate CAN id in {list(p["motor_ids"])}')
+        unknown = set(p['sensors']) - set(SENSOR_FRAMES)
+        if unknown:
+            raise ParameterError(f'sensors: unknown {sorted(unknown)}; known '
+                                 f'{list(SENSOR_FRAMES)}')
+        try:
+            for m, d, r in zip(p['motor_ids'], p['direction'], p['transmission_ratio'],
+                               strict=True):
+                MotorConfig(joint='x', motor_id=int(m), direction=int(d),
+                            transmission_ratio=r)
+        except DeviceConfigError as err:
+            raise ParameterError(str(err)) from err
+
+    def _make_arm(self, scenario: str, seed: int) -> HumanArm:
+        exo = self.plant.exo
+        params = HumanArmParams()
+        if scenario == 'sinusoid':
+            return HumanArm(exo, params)
+        if scenario == 'random_smooth':
+            return HumanArm(exo, params, random_smooth_motion(params, seed))
+        if scenario == 'circle':
+            ref = JointReference.circle(exo, CircleParams(), self.dt)
+            return HumanArm(exo, params, lambda t: ref.q_ref[[ref.index(int(round(x / self.dt)))
+                                                                for x in t]])
+        centre = np.asarray(params.centre_rad, dtype=float)
+        return HumanArm(exo, params, lambda t: np.tile(centre, (len(t), 1)))
+
+    def _wrench_source(self, name: str):
+        def source() -> tuple:
+            with self._wrench_lock:
+                return self._sensor_wrench[name]
+        return source
+
+    def close(self) -> None:
+        """Stop the plant and the emulated devices."""
+        self._stop.set()
+        self._plant_thread.join(timeout=1.0)
+        self.can.close()
+        for sensor in self.sensors.values():
+            sensor.close()
+
+    # -- faults -------------------------------------------------------------------------
+    def _on_parameters(self, params):
+        changes = {p.name: p.value for p in params}
+        for name in ('fault_silent_motor', 'fault_error_motor'):
+            if name in changes and changes[name] not in (0, *self.motor_ids):
+                return reject(f'{name}: must be 0 or one of {self.motor_ids}')
+        for name in ('fault_sensor_stall', 'fault_sensor_saturate'):
+            if name in changes and changes[name] not in ('', *self.sensors):
+                return reject(f'{name}: must be empty or one of {list(self.sensors)}')
+        self.p = dict(self.p, **changes)
+        self._apply_faults(self.p)
+        return accept()
+
+    def _apply_faults(self, p: dict) -> None:
+        with self.bank.lock:
+            for motor_id, motor in self.bank.motors.items():
+                motor.silent = motor_id == p['fault_silent_motor']
+                motor.error = p['fault_error_code'] if motor_id == p['fault_error_motor'] else 0
+        for name, sensor in self.sensors.items():
+            sensor.stall = p['fault_sensor_stall'] == name
+            sensor.saturate = p['fault_sensor_saturate'] == name
+            sensor.garbage = p['fault_garbage']
+        self._garbage_next = 0.0
+
+    def _send_garbage(self) -> None:
+        """A wrong-DLC reply and a reply from an unknown motor id."""
+        self.can.send(0x000, bytes([self.motor_ids[0], 1, 2]))
+        self.can.send(0x000, mit.encode_reply(0x7E, 0.0, 0.0, 0.0, 30, 0, mit.MotorRanges()))
+
+    # -- the plant ------------------------------------------------------------------------
+    def _run_plant(self) -> None:
+        """Real-time plant loop in its own thread (like hardware: independent of the executor).
+
+        Sleeps to each 1/rate_hz deadline; after a stall it catches up at most
+        MAX_CATCH_UP_STEPS steps and drops the rest (plant time then lags wall time).
+        """
+        next_deadline = time.monotonic()
+        while not self._stop.is_set():
+            self._step_plant()
+            next_deadline += self.dt
+            now = time.monotonic()
+            if now - next_deadline > MAX_CATCH_UP_STEPS * self.dt:
+                self.dropped_steps += int((now - next_deadline) / self.dt)
+                next_deadline = now
+            delay = next_deadline - now
+            if delay > 0:
+                time.sleep(delay)
+
+    def _step_plant(self) -> None:
+        plant = self.plant
+        pos, vel = self.arm.cuff_points_at(self.t_sim)
+        with self._plant_lock:
+            plant.sense(pos, vel)
+            tau = np.array(self.bank.joint_torques(self.motor_ids))
+            self.applied_torque = tau
+            plant.step(tau, self.dt)
+            self.t_sim += self.dt
+            self.steps += 1
+            self.bank.set_joint_states(self.motor_ids, plant.q, plant.qd)
+            self._update_sensor_wrenches()
+        if self.p['fault_garbage'] and time.monotonic() >= self._garbage_next:
+            self._garbage_next = time.monotonic() + 0.1
+            self._send_garbage()
+
+    def _update_sensor_wrenches(self) -> None:
+        data, exo = self.plant.state.data, self.plant.exo
+        forces = {'elbow': self.plant.f_elbow, 'hand': self.plant.f_hand}
+        wrenches = {}
+        for name in self.sensors:
+            R = data.oMf[exo.frame_ids[SENSOR_FRAMES[name]]].rotation
+            wrenches[name] = (*(R.T @ forces[name]).tolist(), 0.0, 0.0, 0.0)
+        with self._wrench_lock:
+            self._sensor_wrench.update(wrenches)
+
+    def _joint_msg(self, stamp, position=None, velocity=None, effort=None) -> JointState:
+        msg = JointState()
+        msg.header.stamp = stamp
+        msg.name = list(JOINT_NAMES)
+        msg.position = [] if position is None else [float(x) for x in position]
+        msg.velocity = [] if velocity is None else [float(x) for x in velocity]
+        msg.effort = [] if effort is None else [float(x) for x in effort]
+        return msg
+
+    def _publish_truth(self) -> None:
+        stamp = self.get_clock().now().to_msg()
+        with self._plant_lock:
+            self._publish_truth_locked(stamp)
+
+    def _publish_truth_locked(self, stamp) -> None:
+        plant = self.plant
+        self._truth['joint_states'].publish(self._joint_msg(stamp, plant.q, plant.qd,
+                                                            self.applied_torque))
+        arm_q = self.arm.joint_positions(np.array([self.t_sim]))[0]
+        self._truth['arm_joint_states'].publish(self._joint_msg(stamp, arm_q))
+        self._truth['friction'].publish(self._joint_msg(stamp, effort=plant.tau_f))
+        self._truth['external_torque'].publish(self._joint_msg(stamp, effort=plant.tau_ext))
+        forces = {'elbow': plant.f_elbow, 'hand': plant.f_hand}
+        for name, pub in self._truth_wrench.items():
+            msg = WrenchStamped()
+            msg.header.stamp = stamp
+            msg.header.frame_id = 'exo_base'
+            msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = forces[name].tolist()
+            pub.publish(msg)
+
+
+def main(args=None):
+    """ros2 run exo_teleop mock_hardware."""
+    return run_node(MockHardware, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,341 @@
+"""`motor_driver`: MIT-mode CAN motors <-> /exo/joint_states and /exo/command.
+
+Every cycle (rate_hz): drain late replies, decide the torque, send one torque-mode frame per
+motor, wait up to a fraction of the period for the replies, publish /exo/joint_states
+(position, velocity, effort = measured joint torque; stamp = reply time).
+
+Always enforced, whatever arrives on /exo/command: torque limit, speed limit, joint limits
+(core.safety). Watchdog: no fresh command for command_timeout_s -> zero torque and a WARN.
+Fault (a motor silent for 3 cycles or a reply error code) -> zero torque to every motor and
+ERROR on /diagnostics until `~/enable` is called.
+"""
+
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from rclpy.time import Time
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from ..core.safety import SafetyParams, TorqueSafety
+from ..core.tables import JOINT_NAMES, JointLimits, load_tables
+from ..devices import mit
+from ..devices.can_bus import INTERFACES, open_bus
+from ..devices.errors import DeviceConfigError
+from ..devices.motors import MitMotorChain, MotorConfig
+from .common import ParameterError, accept, declare, joint_vector, reject, run_node
+
+SILENT_CYCLES_FAULT = 3
+REPLY_WAIT_FRACTION = 0.4  # of the period, waiting for this cycle's replies
+CAN_BITRATE = 1_000_000
+BUS_LOAD_WARN = 0.8
+RUNTIME_PARAMETERS = ('command_timeout_s', 'torque_limit_nm', 'velocity_limit_rad_s')
+
+
+def declare_driver_parameters(node) -> dict:
+    """Declare every parameter of DESIGN section 9 (+ joint limits); return their values."""
+    limits = load_tables().limits
+    n = len(JOINT_NAMES)
+    p = {
+        'joints': declare(node, 'joints', list(JOINT_NAMES), 'joint names, chain order',
+                          read_only=True),
+        'motor_ids': declare(node, 'motor_ids', [1, 2, 3, 4], 'CAN id per joint',
+                             read_only=True),
+        'can_interface': declare(node, 'can_interface', 'socketcan',
+                                 f'python-can interface: {", ".join(INTERFACES)}',
+                                 read_only=True),
+        'can_channel': declare(node, 'can_channel', 'can0', 'CAN channel', read_only=True),
+        'motor_channels': declare(node, 'motor_channels', [''] * n,
+                                  'channel per motor; empty = can_channel', read_only=True),
+        'socketcand_host': declare(node, 'socketcand_host', '127.0.0.1',
+                                   'socketcand daemon host', read_only=True),
+        'socketcand_port': declare(node, 'socketcand_port', 29536, 'socketcand daemon port',
+                                   read_only=True, min_value=1, max_value=65535),
+        'rate_hz': declare(node, 'rate_hz', 1000.0, 'command/state loop rate [Hz]',
+                           read_only=True, min_value=1.0, max_value=5000.0),
+        'command_timeout_s': declare(node, 'command_timeout_s', 0.02,
+                                     'watchdog: zero torque without a fresh command [s]',
+                                     min_value=1e-4, max_value=10.0),
+        'torque_limit_nm': declare(node, 'torque_limit_nm', limits.torque_limit_nm,
+                                   'joint torque limit, always enforced [N m]',
+                                   min_value=1e-6, max_value=1000.0),
+        'velocity_limit_rad_s': declare(node, 'velocity_limit_rad_s',
+                                        limits.velocity_limit_rad_s,
+                                        'joint speed limit, always enforced [rad/s]',
+                                        min_value=1e-6, max_value=100.0),
+        'q_min_rad': declare(node, 'q_min_rad', limits.q_min_rad.tolist(),
+                             'lower joint limits [rad]', read_only=True),
+        'q_max_rad': declare(node, 'q_max_rad', limits.q_max_rad.tolist(),
+                             'upper joint limits [rad]', read_only=True),
+    }
+    defaults = mit.MotorRanges()
+    for name, default, text in (
+            ('p_max', defaults.p_max, 'position range +- [rad]'),
+            ('v_max', defaults.v_max, 'velocity range +- [rad/s]'),
+            ('t_max', defaults.t_max, 'torque range +- [N m]'),
+            ('kp_max', defaults.kp_max, 'kp range max'),
+            ('kd_max', defaults.kd_max, 'kd range max'),
+            ('direction', 1, 'motor direction +1 / -1'),
+            ('zero_offset_rad', 0.0, 'joint angle at motor zero [rad]'),
+            ('transmission_ratio', 1.0, 'joint pulley / motor pulley')):
+        value = [default] * n
+        p[name] = declare(node, name, value, f'per motor: {text}', read_only=True)
+    return p
+
+
+def check_driver_parameters(p: dict) -> tuple[list[MotorConfig], JointLimits]:
+    """Validate; raise ParameterError naming the parameter. Returns motor configs, limits."""
+    n = len(p['joints'])
+    if list(p['joints']) != list(JOINT_NAMES):
+        raise ParameterError(f'joints: must be {list(JOINT_NAMES)} (chain order), got '
+                             f'{list(p["joints"])}')
+    if p['can_interface'] not in INTERFACES:
+        raise ParameterError(f'can_interface: must be one of {INTERFACES}, got '
+                             f'{p["can_interface"]!r}')
+    for name in ('motor_ids', 'motor_channels', 'p_max', 'v_max', 't_max', 'kp_max', 'kd_max',
+                 'direction', 'zero_offset_rad', 'transmission_ratio'):
+        if len(p[name]) != n:
+            raise ParameterError(f'{name}: needs {n} values (one per joint), got {len(p[name])}')
+    if len(set(p['motor_ids'])) != n:
+        raise ParameterError(f'motor_ids: duplicate CAN id in {list(p["motor_ids"])}')
+    for name in ('rate_hz', *RUNTIME_PARAMETERS):
+        if not p[name] > 0.0:
+            raise ParameterError(f'{name}: must be > 0, got {p[name]}')
+    try:
+        limits = JointLimits(q_min_rad=list(p['q_min_rad']), q_max_rad=list(p['q_max_rad']),
+                             q_home_rad=load_tables().limits.q_home_rad,
+                             velocity_limit_rad_s=p['velocity_limit_rad_s'],
+                             torque_limit_nm=p['torque_limit_nm'])
+        configs = [MotorConfig(
+            joint=p['joints'][i], motor_id=int(p['motor_ids'][i]),
+            channel=p['motor_channels'][i] or p['can_channel'],
+            ranges=mit.MotorRanges(p['p_max'][i], p['v_max'][i], p['t_max'][i],
+                                   p['kp_max'][i], p['kd_max'][i]),
+            direction=int(p['direction'][i]), zero_offset_rad=p['zero_offset_rad'][i],
+            transmission_ratio=p['transmission_ratio'][i]) for i in range(n)]
+    except (DeviceConfigError, ValueError) as err:
+        raise ParameterError(str(err)) from err
+    return configs, limits
+
+
+class MotorDriver(Node):
+    """The motor driver node (see module docstring)."""
+
+    NAME = 'motor_driver'
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NAME, **kwargs)
+        self.p = declare_driver_parameters(self)
+        self.configs, limits = check_driver_parameters(self.p)
+        self._set_safety(limits)
+        channels = sorted({c.channel for c in self.configs})
+        try:
+            buses = {ch: open_bus(self.p['can_interface'], ch, self.p['socketcand_host'],
+                                  self.p['socketcand_port']) for ch in channels}
+        except DeviceConfigError as err:
+            raise ParameterError(str(err)) from err
+        self.chain = MitMotorChain(self.configs, buses)
+        self.period_s = 1.0 / self.p['rate_hz']
+        self.enabled = False
+        self.fault = ''  # reason, empty when healthy
+        self.stale = True
+        self.command = None  # joint torques [N m]
+        self.command_time = 0.0
+        self.commands_rejected = 0
+        self.cycles = 0
+        self.stale_cycles = 0
+        self.last_torque = [0.0] * len(self.configs)
+        self._load_t0 = time.monotonic()
+        self._load_frames = {ch: 0 for ch in buses}
+        self.state_pub = self.create_publisher(JointState, '/exo/joint_states', 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(JointState, '/exo/command', self._on_command, 10)
+        self.create_service(Trigger, '~/enable', self._on_enable)
+        self.create_service(Trigger, '~/disable', self._on_disable)
+        self.create_service(Trigger, '~/zero', self._on_zero)
+        self.add_on_set_parameters_callback(self._on_parameters)
+        self.timer = self.create_timer(self.period_s, self._tick)
+        self.diag_timer = self.create_timer(0.5, self._publish_diagnostics)
+        self.get_logger().info(
+            f'{len(self.configs)} motors on {self.p["can_interface"]} {channels}, '
+            f'{self.p["rate_hz"]:g} Hz, limits {self.p["torque_limit_nm"]:g} N m '
+            f'{self.p["velocity_limit_rad_s"]:g} rad/s; disabled until ~/enable')
+
+    def _set_safety(self, limits: JointLimits) -> None:
+        self.limits = limits
+        self.safety = TorqueSafety(SafetyParams(limits=limits))
+
+    def close(self) -> None:
+        """Zero torque and exit motor mode, then release the buses."""
+        try:
+            self.chain.send_torques([0.0] * len(self.configs))
+            self.chain.send_special(mit.EXIT_MOTOR_MODE)
+        except Exception:  # noqa: BLE001 - best effort on the way out
+            pass
+        self.chain.close()
+
+    # -- inputs -------------------------------------------------------------------------
+    def _on_command(self, msg: JointState) -> None:
+        try:
+            self.command = joint_vector(msg, 'effort')
+        except ValueError as err:
+            self.commands_rejected += 1
+            self.get_logger().warn(f'/exo/command rejected: {err}', throttle_duration_sec=1.0)
+            return
+        self.command_time = time.monotonic()
+
+    def _on_parameters(self, params):
+        changes = {p.name: p.value for p in params}
+        candidate = dict(self.p, **changes)
+        for name, value in changes.items():
+            if name in RUNTIME_PARAMETERS and not (isinstance(value, float) and value > 0.0):
+                return reject(f'{name}: must be a float > 0, got {value!r}')
+        try:
+            limits = JointLimits(q_min_rad=list(candidate['q_min_rad']),
+                                 q_max_rad=list(candidate['q_max_rad']),
+                                 q_home_rad=self.limits.q_home_rad,
+                                 velocity_limit_rad_s=candidate['velocity_limit_rad_s'],
+                                 torque_limit_nm=candidate['torque_limit_nm'])
+        except ValueError as err:
+            return reject(str(err))
+        self.p = candidate
+        self._set_safety(limits)
+        return accept()
+
+    # -- services -----------------------------------------------------------------------
+    def _on_enable(self, request, response):
+        self.fault = ''
+        for st in self.chain.states:
+            st.silent_cycles = 0
+        self.chain.send_special(mit.ENTER_MOTOR_MODE)
+        self.enabled = True
+        response.success, response.message = True, 'motors in motor mode'
+        self.get_logger().info('enabled')
+        return response
+
+    def _on_disable(self, request, response):
+        self.chain.send_torques([0.0] * len(self.configs))
+        self.chain.send_special(mit.EXIT_MOTOR_MODE)
+        self.enabled = False
+        response.success, response.message = True, 'motors out of motor mode'
+        self.get_logger().info('disabled')
+        return response
+
+    def _on_zero(self, request, response):
+        if self.enabled:
+            response.success, response.message = False, 'refused while enabled: disable first'
+            return response
+        self.chain.send_special(mit.SET_ZERO)
+        response.success = True
+        response.message = 'zero set at the current position (motors pause ~1 s)'
+        return response
+
+    # -- the loop -----------------------------------------------------------------------
+    def _check_faults(self) -> None:
+        for cfg, st in zip(self.configs, self.chain.states, strict=True):
+            pending = st.silent_cycles + (0 if st.replied or not st.sent_time_s else 1)
+            if pending >= SILENT_CYCLES_FAULT and not self.fault:
+                self._set_fault(f'motor {cfg.motor_id} ({cfg.joint}) silent for {pending} '
+                                'cycles')
+            if st.error and not self.fault:
+                self._set_fault(f'motor {cfg.motor_id} ({cfg.joint}) error {st.error}: '
+                                f'{mit.ERROR_CODES.get(st.error, "unknown")}')
+
+    def _set_fault(self, reason: str) -> None:
+        self.fault = reason
+        self.get_logger().error(f'FAULT: {reason}; all motors at zero torque until ~/enable')
+
+    def _torque(self) -> list[float]:
+        n = len(self.configs)
+        if self.fault or not self.enabled:
+            return [0.0] * n
+        fresh = self.command is not None and \
+            time.monotonic() - self.command_time <= self.p['command_timeout_s']
+        if not fresh:
+            if not self.stale:
+                self.get_logger().warn(f'no fresh /exo/command for '
+                                       f'{self.p["command_timeout_s"] * 1e3:.0f} ms: zero torque')
+            self.stale = True
+            self.stale_cycles += 1
+            return [0.0] * n
+        self.stale = False
+        states = self.chain.states
+        return self.safety.apply([s.q_rad for s in states], [s.qd_rad_s for s in states],
+                                 self.command)
+
+    def _tick(self) -> None:
+        self.chain.poll(0.0)
+        self._check_faults()
+        self.last_torque = self._torque()
+        self.chain.send_torques(self.last_torque)
+        self.chain.poll(REPLY_WAIT_FRACTION * self.period_s)
+        self.cycles += 1
+        self._publish_state()
+
+    def _publish_state(self) -> None:
+        states = self.chain.states
+        newest = max(s.reply_time_s for s in states)
+        if newest == 0.0:
+            return  # nothing heard yet
+        msg = JointState()
+        msg.header.stamp = Time(nanoseconds=int(newest * 1e9)).to_msg()
+        msg.name = [c.joint for c in self.configs]
+        msg.position = [s.q_rad for s in states]
+        msg.velocity = [s.qd_rad_s for s in states]
+        msg.effort = [s.tau_nm for s in states]
+        self.state_pub.publish(msg)
+
+    # -- diagnostics ----------------------------------------------------------------------
+    def bus_load(self) -> dict[str, float]:
+        """Fraction of CAN_BITRATE used per channel since the last call (worst-case stuffing)."""
+        now = time.monotonic()
+        span = max(now - self._load_t0, 1e-6)
+        frames = {ch: self.chain.frames_sent[ch] + self.chain.frames_received[ch]
+                  for ch in self.chain.buses}
+        load = {ch: (frames[ch] - self._load_frames[ch]) * mit.frame_bits(8) / span / CAN_BITRATE
+                for ch in frames}
+        self._load_t0, self._load_frames = now, frames
+        return load
+
+    def _publish_diagnostics(self) -> None:
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        for cfg, st in zip(self.configs, self.chain.states, strict=True):
+            status = DiagnosticStatus(name=f'motor_driver: {cfg.joint}',
+                                      hardware_id=f'can id {cfg.motor_id} on {cfg.channel}')
+            if self.fault or st.error:
+                status.level, status.message = DiagnosticStatus.ERROR, self.fault or 'error'
+            elif self.enabled and self.stale:
+                status.level, status.message = DiagnosticStatus.WARN, 'stale command: zero torque'
+            else:
+                status.level = DiagnosticStatus.OK
+                status.message = 'enabled' if self.enabled else 'disabled'
+            status.values = [KeyValue(key=k, value=str(v)) for k, v in (
+                ('temperature_c', st.temperature_c), ('error', st.error),
+                ('error_text', mit.ERROR_CODES.get(st.error, 'unknown')),
+                ('reply_latency_ms', f'{st.latency_s * 1e3:.3f}'),
+                ('frames_lost', st.frames_lost), ('position_rad', f'{st.q_rad:.4f}'))]
+            array.status.append(status)
+        for ch, load in self.bus_load().items():
+            status = DiagnosticStatus(name=f'motor_driver: bus {ch}', hardware_id=ch)
+            status.level = DiagnosticStatus.WARN if load > BUS_LOAD_WARN else DiagnosticStatus.OK
+            status.message = f'bus load {100 * load:.0f} % of 1 Mbit/s (worst-case stuffing)'
+            status.values = [KeyValue(key='bus_load', value=f'{load:.3f}'),
+                             KeyValue(key='malformed_frames',
+                                      value=str(self.chain.malformed_frames)),
+                             KeyValue(key='unknown_id_frames',
+                                      value=str(self.chain.unknown_id_frames)),
+                             KeyValue(key='commands_rejected', value=str(self.commands_rejected)),
+                             KeyValue(key='stale_cycles', value=str(self.stale_cycles))]
+            array.status.append(status)
+        self.diag_pub.publish(array)
+
+
+def main(args=None):
+    """ros2 run exo_teleop motor_driver."""
+    return run_node(MotorDriver, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

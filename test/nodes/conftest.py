@@ -1,0 +1,11 @@
+"""rclpy context per test module."""
+
+import pytest
+import rclpy
+
+
+@pytest.fixture(scope='module')
+def ros():
+    rclpy.init()
+    yield
+    rclpy.shutdown()

@@ -1,0 +1,69 @@
+"""Helpers for node tests without launch_testing: an executor in a thread, waiting, probes."""
+
+import sys
+import threading
+import time
+
+from rclpy.executors import SingleThreadedExecutor
+
+from exo_teleop.nodes.common import GIL_SWITCH_INTERVAL_S
+
+
+class Graph:
+    """Nodes spinning in one background executor; `close()` stops and destroys them."""
+
+    def __init__(self, *nodes):
+        sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+        self.nodes = list(nodes)
+        self.executor = SingleThreadedExecutor()
+        for node in self.nodes:
+            self.executor.add_node(node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def add(self, node):
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def close(self):
+        for node in self.nodes:
+            self.executor.remove_node(node)
+        self.executor.shutdown(timeout_sec=2.0)
+        self.thread.join(timeout=2.0)
+        for node in self.nodes:
+            if hasattr(node, 'close'):
+                node.close()
+            node.destroy_node()
+
+
+def wait_for(predicate, timeout_s=10.0, period_s=0.01):
+    """Poll until predicate() is truthy; return its value (or the last falsy one)."""
+    deadline = time.monotonic() + timeout_s
+    value = predicate()
+    while not value and time.monotonic() < deadline:
+        time.sleep(period_s)
+        value = predicate()
+    return value
+
+
+def call(node, srv_type, name, request=None, timeout_s=5.0):
+    """Call a service from `node` (spun elsewhere) and wait for the response."""
+    client = node.create_client(srv_type, name)
+    assert client.wait_for_service(timeout_sec=timeout_s), f'no service {name}'
+    future = client.call_async(request or srv_type.Request())
+    assert wait_for(future.done, timeout_s), f'{name} did not answer'
+    node.destroy_client(client)
+    return future.result()
+
+
+class Recorder:
+    """Keeps the messages of one topic."""
+
+    def __init__(self, node, msg_type, topic, depth=100):
+        self.messages = []
+        node.create_subscription(msg_type, topic, self.messages.append, depth)
+
+    @property
+    def last(self):
+        return self.messages[-1] if self.messages else None

@@ -1,0 +1,215 @@
+"""motor_driver against mock_hardware in one process (python-can virtual bus).
+
+Rates are lowered to 250 Hz so that one Python process on 2 cores keeps up; the logic under
+test does not depend on the rate.
+"""
+
+import itertools
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.parameter import Parameter
+from ros_helpers import Graph, Recorder, call, wait_for
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from exo_teleop.core.tables import JOINT_NAMES
+from exo_teleop.nodes.common import ParameterError
+from exo_teleop.nodes.mock_hardware import MockHardware
+from exo_teleop.nodes.motor_driver import MotorDriver
+
+TORQUE_QUANTUM = 130.0 / 4095  # AK10-9 torque field resolution [N m]
+_channels = itertools.count()
+
+
+def driver_params(channel, **extra):
+    values = {'can_interface': 'virtual', 'can_channel': channel, 'rate_hz': 250.0,
+              'command_timeout_s': 0.1, **extra}
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+@pytest.fixture
+def rig(ros):
+    channel = f'test_{next(_channels)}'
+    mock = MockHardware(parameter_overrides=[
+        Parameter('can_interface', value='virtual'), Parameter('can_channel', value=channel),
+        Parameter('sensors', value=['elbow']), Parameter('elbow.port', value=0),
+        Parameter('rate_hz', value=500.0)])
+    driver = MotorDriver(parameter_overrides=driver_params(channel))
+    probe = rclpy.create_node('probe')
+    graph = Graph(mock, driver, probe)
+    states = Recorder(probe, JointState, '/exo/joint_states')
+    diagnostics = Recorder(probe, DiagnosticArray, '/diagnostics')
+    command_pub = probe.create_publisher(JointState, '/exo/command', 10)
+    rig = type('Rig', (), {})()
+    rig.mock, rig.driver, rig.probe, rig.states, rig.diagnostics = (mock, driver, probe, states,
+                                                                    diagnostics)
+
+    def command(torques, names=JOINT_NAMES):
+        msg = JointState(name=list(names), effort=[float(t) for t in torques])
+        command_pub.publish(msg)
+    rig.command = command
+    yield rig
+    graph.close()
+
+
+def applied(rig):
+    return np.array(rig.mock.bank.joint_torques(rig.mock.motor_ids))
+
+
+def is_zero(tau):
+    """Zero torque as the protocol carries it: 0 N m is not a code point of the 12-bit field
+    (mid-scale 2047 decodes to -0.016 N m), so 'zero' means within one quantum."""
+    return bool(np.all(np.abs(tau) <= TORQUE_QUANTUM))
+
+
+def hold_command(rig, torques, seconds):
+    """Publish the command every 10 ms for `seconds`; returns the applied torques seen."""
+    seen = []
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rig.command(torques)
+        time.sleep(0.01)
+        seen.append(applied(rig))
+    return np.array(seen)
+
+
+def test_joint_states_report_the_plant(rig):
+    assert wait_for(lambda: len(rig.states.messages) > 20)
+    msg = rig.states.last
+    assert list(msg.name) == list(JOINT_NAMES)
+    np.testing.assert_allclose(msg.position, rig.mock.plant.q, atol=2e-3)
+    assert msg.header.stamp.sec > 0
+
+
+def test_enable_then_torque_reaches_the_motors_clipped_to_the_limit(rig):
+    assert call(rig.probe, Trigger, '/motor_driver/enable').success
+    # within limits: applied torque = command to one quantum
+    target = [0.5, -1.5, 0.8, 0.3]
+    hold_command(rig, target, 0.3)
+    np.testing.assert_allclose(applied(rig), target, atol=TORQUE_QUANTUM)
+    # over the limit: clipped to 20 N m, never more
+    seen = hold_command(rig, [50.0, -80.0, 0.0, 0.0], 0.2)
+    assert np.abs(seen).max() <= 20.0 + TORQUE_QUANTUM
+    assert seen[:, 0].max() > 20.0 - TORQUE_QUANTUM  # reached the limit before the speed limit
+    assert seen[:, 1].min() < -20.0 + TORQUE_QUANTUM
+    assert call(rig.probe, Trigger, '/motor_driver/disable').success
+    assert wait_for(lambda: is_zero(applied(rig)), 2.0)
+
+
+def test_speed_limit_removes_accelerating_torque(rig):
+    """4 N m on joint 1 would reach ~3.1 rad/s (4 = 1.5 + 0.8 v); the driver holds ~1 rad/s.
+
+    Bound: 1 rad/s + two 4 ms cycles of 4 N m on 0.086 kg m^2 (link + armature) = 1.37 rad/s.
+    """
+    call(rig.probe, Trigger, '/motor_driver/enable')
+    hold_command(rig, [4.0, 0.0, 0.0, 0.0], 1.2)
+    speeds = [m.velocity[0] for m in rig.states.messages]
+    assert max(speeds) > 0.9  # it did get to the limit
+    assert max(speeds) < 1.0 + 2 * 0.004 * 4.0 / 0.086
+    call(rig.probe, Trigger, '/motor_driver/disable')
+
+
+def test_stale_command_gives_zero_torque(rig):
+    call(rig.probe, Trigger, '/motor_driver/enable')
+    hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.2)
+    assert np.all(np.abs(applied(rig) - 1.0) <= TORQUE_QUANTUM)
+    assert wait_for(lambda: is_zero(applied(rig)), 1.0)  # timeout 0.1 s, no command
+    assert rig.driver.stale
+
+
+def test_bad_commands_are_counted_and_never_forwarded(rig):
+    call(rig.probe, Trigger, '/motor_driver/enable')
+    before = rig.driver.commands_rejected
+    for _ in range(10):
+        rig.command([1.0, 2.0, 3.0], names=JOINT_NAMES[:3])  # a joint missing
+        rig.command([float('nan'), 0.0, 0.0, 0.0])
+        time.sleep(0.01)
+    assert wait_for(lambda: rig.driver.commands_rejected >= before + 20, 2.0)
+    assert is_zero(applied(rig))
+    # names in another order are reordered by name
+    hold_command_names = list(reversed(JOINT_NAMES))
+    end = time.monotonic() + 0.3
+    while time.monotonic() < end:
+        rig.command([0.4, 0.3, 0.2, 0.1], names=hold_command_names)
+        time.sleep(0.01)
+    np.testing.assert_allclose(applied(rig), [0.1, 0.2, 0.3, 0.4], atol=TORQUE_QUANTUM)
+
+
+def test_silent_motor_faults_every_motor_to_zero_within_3_cycles(rig):
+    call(rig.probe, Trigger, '/motor_driver/enable')
+    hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.2)
+    rig.mock.set_parameters([Parameter('fault_silent_motor', value=2)])
+    t_silent = time.monotonic()
+    hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.3)
+    assert 'motor 2' in rig.driver.fault and 'silent' in rig.driver.fault
+    assert rig.driver.last_torque == [0.0] * 4
+    # the silent motor cannot hear us (it keeps its last command); every other one is at zero
+    assert is_zero(np.delete(applied(rig), 1))
+    # count the non-zero commands motor 1 got after motor 2 went silent: at most 3 cycles
+    history = list(rig.mock.bank.motors[1].received)
+    after = [t for stamp, t in history if stamp > t_silent]
+    nonzero = list(itertools.takewhile(lambda t: abs(t) > TORQUE_QUANTUM, after))
+    assert len(nonzero) <= 3, nonzero
+    assert wait_for(lambda: any(s.level == DiagnosticStatus.ERROR for m in
+                                rig.diagnostics.messages for s in m.status
+                                if s.name.startswith('motor_driver')), 2.0)
+    # recovery only by ~/enable, once the motor answers again
+    rig.mock.set_parameters([Parameter('fault_silent_motor', value=0)])
+    hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.2)
+    assert rig.driver.fault and is_zero(applied(rig))
+    call(rig.probe, Trigger, '/motor_driver/enable')
+    hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.3)
+    assert not rig.driver.fault
+    np.testing.assert_allclose(applied(rig), 1.0, atol=TORQUE_QUANTUM)
+
+
+def test_reply_error_code_faults(rig):
+    call(rig.probe, Trigger, '/motor_driver/enable')
+    rig.mock.set_parameters([Parameter('fault_error_motor', value=3),
+                             Parameter('fault_error_code', value=2)])
+    hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.3)
+    assert 'motor 3' in rig.driver.fault and 'over-current' in rig.driver.fault
+    assert is_zero(applied(rig))
+
+
+def test_garbage_frames_are_counted_and_the_driver_keeps_running(rig):
+    rig.mock.set_parameters([Parameter('fault_garbage', value=True)])
+    cycles = rig.driver.cycles
+    assert wait_for(lambda: rig.driver.chain.malformed_frames >= 3
+                    and rig.driver.chain.unknown_id_frames >= 3, 3.0)
+    time.sleep(0.5)
+    assert rig.driver.cycles > cycles + 50
+    assert not rig.driver.fault
+
+
+def test_zero_refused_while_enabled(rig):
+    call(rig.probe, Trigger, '/motor_driver/enable')
+    assert not call(rig.probe, Trigger, '/motor_driver/zero').success
+    call(rig.probe, Trigger, '/motor_driver/disable')
+    assert call(rig.probe, Trigger, '/motor_driver/zero').success
+    assert wait_for(lambda: rig.states.last is not None
+                    and abs(rig.states.last.position[1]) < 1e-3, 2.0)  # joint 2 was at 0.3
+
+
+def test_runtime_limit_change_is_validated(rig):
+    result = rig.driver.set_parameters([Parameter('torque_limit_nm', value=-1.0)])[0]
+    assert not result.successful and 'torque_limit_nm' in result.reason
+    assert rig.driver.set_parameters([Parameter('torque_limit_nm', value=5.0)])[0].successful
+    result = rig.driver.set_parameters([Parameter('rate_hz', value=10.0)])[0]
+    assert not result.successful  # read-only
+
+
+@pytest.mark.parametrize('extra,name', [
+    ({'can_interface': 'pcan_usb'}, 'can_interface'),
+    ({'motor_ids': [1, 2, 2, 4]}, 'motor_ids'),
+    ({'torque_limit_nm': 0.0}, 'torque_limit_nm'),
+    ({'direction': [1, 1, 2, 1]}, 'direction'),
+    ({'transmission_ratio': [1.0, 1.0, 1.0]}, 'transmission_ratio'),
+])
+def test_bad_parameters_refused_at_start(ros, extra, name):
+    with pytest.raises(ParameterError, match=name):
+        MotorDriver(parameter_overrides=driver_params('bad', **extra))
