@@ -91,6 +91,10 @@ class RdtSensorServer:
                 if self._remaining == 0:
                     self._client = None
 
+    def skip_sequence(self, n: int) -> None:
+        """Jump the sequence number by n, as if n records were lost on the way."""
+        self._sequence += n
+
     def close(self) -> None:
         """Stop streaming and close the socket."""
         self._stop.set()

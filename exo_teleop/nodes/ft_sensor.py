@@ -13,6 +13,7 @@ import socket
 import threading
 import time
 
+import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
@@ -77,7 +78,12 @@ class RdtClient:
         self.received += 1
         self.last_status = record.status
         self.last_receipt = time.monotonic()
-        self.on_record(record.wrench(self.cpf, self.cpt), record.status)
+        try:
+            self.on_record(record.wrench(self.cpf, self.cpt), record.status)
+        except Exception:  # noqa: BLE001 - the ROS context went away under us (shutdown)
+            if rclpy.ok():
+                raise
+            self._stop.set()
 
     def close(self) -> None:
         """Send stop, end the thread, close the socket."""

@@ -6,8 +6,9 @@ motor, wait up to a fraction of the period for the replies, publish /exo/joint_s
 
 Always enforced, whatever arrives on /exo/command: torque limit, speed limit, joint limits
 (core.safety). Watchdog: no fresh command for command_timeout_s -> zero torque and a WARN.
-Fault (a motor silent for 3 cycles or a reply error code) -> zero torque to every motor and
-ERROR on /diagnostics until `~/enable` is called.
+Fault, while enabled (a motor silent for silent_cycles_fault = 3 cycles, or a reply error
+code) -> zero torque to every motor and ERROR on /diagnostics until `~/enable` is called.
+`~/enable` is refused unless every motor answered within the last 100 ms.
 """
 
 import time
@@ -27,6 +28,7 @@ from ..devices.motors import MitMotorChain, MotorConfig
 from .common import ParameterError, accept, declare, joint_vector, reject, run_node
 
 SILENT_CYCLES_FAULT = 3
+ENABLE_REPLY_AGE_S = 0.1  # ~/enable needs a reply from every motor this recent
 REPLY_WAIT_FRACTION = 0.4  # of the period, waiting for this cycle's replies
 CAN_BITRATE = 1_000_000
 BUS_LOAD_WARN = 0.8
@@ -52,6 +54,9 @@ def declare_driver_parameters(node) -> dict:
                                    'socketcand daemon host', read_only=True),
         'socketcand_port': declare(node, 'socketcand_port', 29536, 'socketcand daemon port',
                                    read_only=True, min_value=1, max_value=65535),
+        'silent_cycles_fault': declare(node, 'silent_cycles_fault', SILENT_CYCLES_FAULT,
+                                       'unanswered commands in a row that fault the chain',
+                                       read_only=True, min_value=1, max_value=10000),
         'rate_hz': declare(node, 'rate_hz', 1000.0, 'command/state loop rate [Hz]',
                            read_only=True, min_value=1.0, max_value=5000.0),
         'command_timeout_s': declare(node, 'command_timeout_s', 0.02,
@@ -205,6 +210,14 @@ class MotorDriver(Node):
 
     # -- services -----------------------------------------------------------------------
     def _on_enable(self, request, response):
+        now = time.time()
+        for cfg, st in zip(self.configs, self.chain.states, strict=True):
+            if now - st.reply_time_s > ENABLE_REPLY_AGE_S:
+                response.success = False
+                response.message = (f'motor {cfg.motor_id} ({cfg.joint}) has not answered in '
+                                    f'the last {ENABLE_REPLY_AGE_S * 1e3:.0f} ms: not enabled')
+                self.get_logger().error(response.message)
+                return response
         self.fault = ''
         for st in self.chain.states:
             st.silent_cycles = 0
@@ -235,7 +248,7 @@ class MotorDriver(Node):
     def _check_faults(self) -> None:
         for cfg, st in zip(self.configs, self.chain.states, strict=True):
             pending = st.silent_cycles + (0 if st.replied or not st.sent_time_s else 1)
-            if pending >= SILENT_CYCLES_FAULT and not self.fault:
+            if pending >= self.p['silent_cycles_fault'] and not self.fault:
                 self._set_fault(f'motor {cfg.motor_id} ({cfg.joint}) silent for {pending} '
                                 'cycles')
             if st.error and not self.fault:
@@ -266,7 +279,8 @@ class MotorDriver(Node):
 
     def _tick(self) -> None:
         self.chain.poll(0.0)
-        self._check_faults()
+        if self.enabled:
+            self._check_faults()
         self.last_torque = self._torque()
         self.chain.send_torques(self.last_torque)
         self.chain.poll(REPLY_WAIT_FRACTION * self.period_s)
@@ -308,6 +322,8 @@ class MotorDriver(Node):
                 status.level, status.message = DiagnosticStatus.ERROR, self.fault or 'error'
             elif self.enabled and self.stale:
                 status.level, status.message = DiagnosticStatus.WARN, 'stale command: zero torque'
+            elif time.time() - st.reply_time_s > ENABLE_REPLY_AGE_S:
+                status.level, status.message = DiagnosticStatus.WARN, 'not answering'
             else:
                 status.level = DiagnosticStatus.OK
                 status.message = 'enabled' if self.enabled else 'disabled'
