@@ -12,7 +12,6 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 80))
 os.environ.setdefault('MPLBACKEND', 'Agg')
 sys.path.insert(0, str(Path(__file__).parent))
 
-REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture
@@ -20,3 +19,12 @@ def rng():
     """A seeded generator so every failure can be reproduced."""
     return np.random.default_rng(1234)
 
+
+
+@pytest.fixture(scope='module')
+def ros():
+    """An rclpy context for the module's node tests."""
+    import rclpy
+    rclpy.init()
+    yield
+    rclpy.shutdown()

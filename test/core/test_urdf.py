@@ -1,6 +1,6 @@
 """The checked-in URDF is what the generator makes from the tables."""
 
-from conftest import REPO
+from repo_paths import REPO
 
 from exo_teleop.core.tables import load_tables
 from exo_teleop.core.urdf import generate_urdf

@@ -52,6 +52,7 @@ def rig(ros):
         msg = JointState(name=list(names), effort=[float(t) for t in torques])
         command_pub.publish(msg)
     rig.command = command
+    assert wait_for(lambda: len(states.messages) > 5), 'no joint states from the driver'
     yield rig
     graph.close()
 
@@ -105,7 +106,7 @@ def test_speed_limit_removes_accelerating_torque(rig):
 
     Bound: 1 rad/s + two 4 ms cycles of 4 N m on 0.086 kg m^2 (link + armature) = 1.37 rad/s.
     """
-    call(rig.probe, Trigger, '/motor_driver/enable')
+    assert call(rig.probe, Trigger, '/motor_driver/enable').success
     hold_command(rig, [4.0, 0.0, 0.0, 0.0], 1.2)
     speeds = [m.velocity[0] for m in rig.states.messages]
     assert max(speeds) > 0.9  # it did get to the limit
@@ -114,7 +115,7 @@ def test_speed_limit_removes_accelerating_torque(rig):
 
 
 def test_stale_command_gives_zero_torque(rig):
-    call(rig.probe, Trigger, '/motor_driver/enable')
+    assert call(rig.probe, Trigger, '/motor_driver/enable').success
     hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.2)
     assert np.all(np.abs(applied(rig) - 1.0) <= TORQUE_QUANTUM)
     assert wait_for(lambda: is_zero(applied(rig)), 1.0)  # timeout 0.1 s, no command
@@ -122,7 +123,7 @@ def test_stale_command_gives_zero_torque(rig):
 
 
 def test_bad_commands_are_counted_and_never_forwarded(rig):
-    call(rig.probe, Trigger, '/motor_driver/enable')
+    assert call(rig.probe, Trigger, '/motor_driver/enable').success
     before = rig.driver.commands_rejected
     for _ in range(10):
         rig.command([1.0, 2.0, 3.0], names=JOINT_NAMES[:3])  # a joint missing
@@ -140,7 +141,7 @@ def test_bad_commands_are_counted_and_never_forwarded(rig):
 
 
 def test_silent_motor_faults_every_motor_to_zero_within_3_cycles(rig):
-    call(rig.probe, Trigger, '/motor_driver/enable')
+    assert call(rig.probe, Trigger, '/motor_driver/enable').success
     hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.2)
     rig.mock.set_parameters([Parameter('fault_silent_motor', value=2)])
     t_silent = time.monotonic()
@@ -161,14 +162,14 @@ def test_silent_motor_faults_every_motor_to_zero_within_3_cycles(rig):
     rig.mock.set_parameters([Parameter('fault_silent_motor', value=0)])
     hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.2)
     assert rig.driver.fault and is_zero(applied(rig))
-    call(rig.probe, Trigger, '/motor_driver/enable')
+    assert call(rig.probe, Trigger, '/motor_driver/enable').success
     hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.3)
     assert not rig.driver.fault
     np.testing.assert_allclose(applied(rig), 1.0, atol=TORQUE_QUANTUM)
 
 
 def test_reply_error_code_faults(rig):
-    call(rig.probe, Trigger, '/motor_driver/enable')
+    assert call(rig.probe, Trigger, '/motor_driver/enable').success
     rig.mock.set_parameters([Parameter('fault_error_motor', value=3),
                              Parameter('fault_error_code', value=2)])
     hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.3)
@@ -187,7 +188,7 @@ def test_garbage_frames_are_counted_and_the_driver_keeps_running(rig):
 
 
 def test_zero_refused_while_enabled(rig):
-    call(rig.probe, Trigger, '/motor_driver/enable')
+    assert call(rig.probe, Trigger, '/motor_driver/enable').success
     assert not call(rig.probe, Trigger, '/motor_driver/zero').success
     call(rig.probe, Trigger, '/motor_driver/disable')
     assert call(rig.probe, Trigger, '/motor_driver/zero').success

@@ -61,7 +61,7 @@ def test_bad_joint_vector_is_a_one_line_error_with_exit_2(value):
 
 
 def test_urdf_to_stdout_matches_checked_in_file():
-    from conftest import REPO
+    from repo_paths import REPO
     out = run_cli('urdf', '--out', '-')
     assert out.returncode == 0
     assert out.stdout == (REPO / 'config' / 'exo.urdf').read_text()
