@@ -6,6 +6,7 @@ Commands are sent in torque mode (kp = kd = 0): t = d tau / n.
 Replies are matched by data[0] (the motor id), whatever their arbitration id.
 """
 
+import collections
 import math
 import time
 from dataclasses import dataclass, field
@@ -14,6 +15,8 @@ import can
 
 from . import mit
 from .errors import DeviceConfigError, MalformedFrameError
+
+LOST_AFTER_S = 0.05  # a command unanswered this long is counted lost
 
 
 @dataclass(frozen=True)
@@ -51,11 +54,10 @@ class MotorState:
     error: int = 0
     motor_p_rad: float | None = None  # unwrapped motor-side position
     reply_time_s: float = 0.0  # wall clock of the last reply
-    sent_time_s: float = 0.0  # wall clock of the last command
-    latency_s: float = 0.0  # last reply time - last command time
-    replied: bool = False  # a reply arrived since the last command
-    silent_cycles: int = 0  # consecutive commands without a reply
-    frames_lost: int = 0  # commands that got no reply
+    latency_s: float = 0.0  # last reply time - send time of the command it answers
+    in_flight: collections.deque = field(default_factory=collections.deque)  # send times
+    frames_lost: int = 0  # commands unanswered after LOST_AFTER_S
+    unanswered: int = 0  # commands sent since the last reply (the silence detector)
 
 
 class MitMotorChain:
@@ -79,6 +81,7 @@ class MitMotorChain:
         self.unknown_id_frames = 0  # data[0] is none of our motors
         self.frames_sent = {ch: 0 for ch in buses}
         self.frames_received = {ch: 0 for ch in buses}
+        self.latency_samples = collections.deque(maxlen=20000)  # reply latencies [s]
         self._messages = [can.Message(arbitration_id=c.motor_id, is_extended_id=False,
                                       data=bytes(8)) for c in configs]
 
@@ -97,11 +100,12 @@ class MitMotorChain:
         cfg, msg, st = self.configs[i], self._messages[i], self.states[i]
         msg.data = bytearray(data)
         msg.dlc = 8
-        if st.sent_time_s and not st.replied:
-            st.silent_cycles += 1
+        now = time.time()
+        while st.in_flight and now - st.in_flight[0] > LOST_AFTER_S:
+            st.in_flight.popleft()  # too old to be answered any more: lost
             st.frames_lost += 1
-        st.replied = False
-        st.sent_time_s = time.time()
+        st.in_flight.append(now)
+        st.unanswered += 1
         self.buses[cfg.channel].send(msg)
         self.frames_sent[cfg.channel] += 1
 
@@ -128,7 +132,7 @@ class MitMotorChain:
             mine = [st for cfg, st in zip(self.configs, self.states, strict=True)
                     if cfg.channel == channel]
             while True:
-                waiting = not all(st.replied for st in mine)
+                waiting = any(st.in_flight for st in mine)
                 msg = bus.recv(max(0.0, deadline - time.monotonic()) if waiting else 0.0)
                 if msg is None:
                     break
@@ -151,7 +155,9 @@ class MitMotorChain:
         except MalformedFrameError:
             self.malformed_frames += 1
             return 0
-        self._apply_reply(i, reply, time.time())
+        # python-can stamps at receipt (socketcand: the server's send time, same host clock)
+        stamp = msg.timestamp if 0.0 < time.time() - msg.timestamp < 1.0 else time.time()
+        self._apply_reply(i, reply, stamp)
         return 1
 
     def _apply_reply(self, i: int, reply: mit.MitReply, now_s: float) -> None:
@@ -162,6 +168,7 @@ class MitMotorChain:
         st.tau_nm = cfg.direction * reply.t * cfg.transmission_ratio
         st.temperature_c, st.error = reply.temperature_c, reply.error
         st.reply_time_s = now_s
-        st.latency_s = now_s - st.sent_time_s
-        st.replied = True
-        st.silent_cycles = 0
+        st.unanswered = 0
+        if st.in_flight:  # a reply answers the oldest command in flight (CAN keeps order)
+            st.latency_s = now_s - st.in_flight.popleft()
+            self.latency_samples.append(st.latency_s)

@@ -11,7 +11,7 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
 from ..core.tables import JOINT_NAMES
 
@@ -78,8 +78,12 @@ def run_node(node_class, args=None) -> int:
     rclpy.init(args=args)
     node = None
     try:
+        # rclpy.experimental.EventsExecutor (7.1.6 wheel) holds the GIL while it waits: with the
+        # device threads of these nodes it hangs (checked here), so the stock executor is used.
+        executor = SingleThreadedExecutor()
         node = node_class()
-        rclpy.spin(node)
+        executor.add_node(node)
+        executor.spin()
     except ParameterError as err:
         sys.stderr.write(f'{node_class.NAME}: error: {err}\n')
         return 2

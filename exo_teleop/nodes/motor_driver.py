@@ -1,8 +1,8 @@
 """`motor_driver`: MIT-mode CAN motors <-> /exo/joint_states and /exo/command.
 
-Every cycle (rate_hz): drain late replies, decide the torque, send one torque-mode frame per
-motor, wait up to a fraction of the period for the replies, publish /exo/joint_states
-(position, velocity, effort = measured joint torque; stamp = reply time).
+Every cycle (rate_hz): read the replies that arrived, publish /exo/joint_states (position,
+velocity, effort = measured joint torque; stamp = reply time), decide the torque, send one
+torque-mode frame per motor.
 
 Always enforced, whatever arrives on /exo/command: torque limit, speed limit, joint limits
 (core.safety). Watchdog: no fresh command for command_timeout_s -> zero torque and a WARN.
@@ -29,7 +29,6 @@ from .common import ParameterError, accept, declare, joint_vector, reject, run_n
 
 SILENT_CYCLES_FAULT = 3
 ENABLE_REPLY_AGE_S = 0.1  # ~/enable needs a reply from every motor this recent
-REPLY_WAIT_FRACTION = 0.4  # of the period, waiting for this cycle's replies
 CAN_BITRATE = 1_000_000
 BUS_LOAD_WARN = 0.8
 RUNTIME_PARAMETERS = ('command_timeout_s', 'torque_limit_nm', 'velocity_limit_rad_s')
@@ -151,6 +150,7 @@ class MotorDriver(Node):
         self.cycles = 0
         self.stale_cycles = 0
         self.last_torque = [0.0] * len(self.configs)
+        self._diag_t0, self._diag_cycles = time.monotonic(), 0
         self._load_t0 = time.monotonic()
         self._load_frames = {ch: 0 for ch in buses}
         self.state_pub = self.create_publisher(JointState, '/exo/joint_states', 10)
@@ -220,7 +220,8 @@ class MotorDriver(Node):
                 return response
         self.fault = ''
         for st in self.chain.states:
-            st.silent_cycles = 0
+            st.in_flight.clear()
+            st.unanswered = 0
         self.chain.send_special(mit.ENTER_MOTOR_MODE)
         self.enabled = True
         response.success, response.message = True, 'motors in motor mode'
@@ -247,7 +248,7 @@ class MotorDriver(Node):
     # -- the loop -----------------------------------------------------------------------
     def _check_faults(self) -> None:
         for cfg, st in zip(self.configs, self.chain.states, strict=True):
-            pending = st.silent_cycles + (0 if st.replied or not st.sent_time_s else 1)
+            pending = st.unanswered
             if pending >= self.p['silent_cycles_fault'] and not self.fault:
                 self._set_fault(f'motor {cfg.motor_id} ({cfg.joint}) silent for {pending} '
                                 'cycles')
@@ -278,14 +279,18 @@ class MotorDriver(Node):
                                  self.command)
 
     def _tick(self) -> None:
+        """Drain replies, publish the state they give, decide and send this cycle's torque.
+
+        Replies to this cycle's frames are read at the next tick (no blocking wait here): the
+        published state is at most one period old and its stamp says when it was measured.
+        """
         self.chain.poll(0.0)
+        self._publish_state()
         if self.enabled:
             self._check_faults()
         self.last_torque = self._torque()
         self.chain.send_torques(self.last_torque)
-        self.chain.poll(REPLY_WAIT_FRACTION * self.period_s)
         self.cycles += 1
-        self._publish_state()
 
     def _publish_state(self) -> None:
         states = self.chain.states
@@ -333,6 +338,25 @@ class MotorDriver(Node):
                 ('reply_latency_ms', f'{st.latency_s * 1e3:.3f}'),
                 ('frames_lost', st.frames_lost), ('position_rad', f'{st.q_rad:.4f}'))]
             array.status.append(status)
+        now = time.monotonic()
+        rate_hz = (self.cycles - self._diag_cycles) / max(now - self._diag_t0, 1e-6)
+        self._diag_cycles, self._diag_t0 = self.cycles, now
+        latencies = sorted(self.chain.latency_samples)
+        self.chain.latency_samples.clear()
+
+        def percentile_ms(q: float) -> str:
+            if not latencies:
+                return 'nan'
+            return f'{1e3 * latencies[min(len(latencies) - 1, int(q * len(latencies)))]:.3f}'
+        loop = DiagnosticStatus(name='motor_driver: loop', hardware_id='motor_driver',
+                                level=DiagnosticStatus.OK,
+                                message=f'{rate_hz:.0f} Hz of {self.p["rate_hz"]:g}')
+        loop.values = [KeyValue(key='loop_rate_hz', value=f'{rate_hz:.1f}'),
+                       KeyValue(key='reply_latency_p50_ms', value=percentile_ms(0.5)),
+                       KeyValue(key='reply_latency_p99_ms', value=percentile_ms(0.99)),
+                       KeyValue(key='frames_lost',
+                                value=str(sum(st.frames_lost for st in self.chain.states)))]
+        array.status.append(loop)
         for ch, load in self.bus_load().items():
             status = DiagnosticStatus(name=f'motor_driver: bus {ch}', hardware_id=ch)
             status.level = DiagnosticStatus.WARN if load > BUS_LOAD_WARN else DiagnosticStatus.OK
