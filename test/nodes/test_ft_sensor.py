@@ -3,6 +3,7 @@
 import threading
 import time
 
+import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -119,3 +120,31 @@ def test_bad_parameters_refused(ros, overrides, name):
     base = [Parameter('sensors', value=['hand'])]
     with pytest.raises(ParameterError, match=name):
         FtSensor(parameter_overrides=base + overrides)
+
+
+def test_bias_on_start_and_lowpass(ros):
+    """bias_on_start tares the first record; a 5 Hz low-pass reaches 1 - 1/e of a step after
+    1 / (2 pi 5) = 32 ms (RDT at 1 kHz), hand-computed."""
+    source = Source((3.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    server = RdtSensorServer('hand', 0, source, rate_hz=1000.0)
+    node = FtSensor(parameter_overrides=[
+        Parameter('sensors', value=['hand']), Parameter('hand.port', value=server.port),
+        Parameter('bias_on_start', value=True), Parameter('lowpass_hz', value=5.0)])
+    probe = rclpy.create_node('ft_probe2')
+    graph = Graph(node, probe)
+    rec = Recorder(probe, WrenchStamped, '/exo/ft/hand', depth=5000)
+    try:
+        assert wait_for(lambda: len(rec.messages) > 100)
+        assert abs(values(rec.last)[0]) < 1e-9  # tared to the start-up reading
+        n0 = len(rec.messages)
+        with source.lock:
+            source.wrench = (4.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # a 1 N step
+        assert wait_for(lambda: len(rec.messages) > n0 + 300, 3.0)
+        step = [values(m)[0] for m in rec.messages[n0:]]
+        first = next(i for i, v in enumerate(step) if v > 1e-6)
+        # 32 samples after the step: 1 - exp(-1) of 1 N, within the per-record discretisation
+        assert step[first + 31] == pytest.approx(1 - np.exp(-1), abs=0.03)
+        assert step[-1] == pytest.approx(1.0, abs=0.01)
+    finally:
+        graph.close()
+        server.close()
