@@ -29,7 +29,8 @@ def test_random_smooth_motion_is_seeded_bounded_and_starts_at_rest():
 def test_scenarios_build_and_move_the_arm_as_named(ros, scenario):
     node = MockHardware(parameter_overrides=[
         Parameter('can_interface', value='virtual'), Parameter('can_channel', value=scenario),
-        Parameter('sensors', value=['elbow']), Parameter('elbow.port', value=0), Parameter('scenario', value=scenario)])
+        Parameter('sensors', value=['elbow']), Parameter('elbow.port', value=0),
+        Parameter('scenario', value=scenario)])
     try:
         q = node.arm.joint_positions(np.array([0.0, 2.0, 3.0]))
         moved = np.abs(q[1:] - q[0]).max()
