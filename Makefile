@@ -24,6 +24,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(RUN) python bench/bench_sim.py
+	$(RUN) python bench/bench_devices.py
 
 study: $(STAMP)
 	$(RUN) python -m exo_teleop.tools.study --out docs/figures
