@@ -18,8 +18,13 @@ class Graph:
         self.executor = SingleThreadedExecutor()
         for node in self.nodes:
             self.executor.add_node(node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
+
+    def _spin(self):
+        while not self._stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
 
     def add(self, node):
         self.nodes.append(node)
@@ -27,10 +32,11 @@ class Graph:
         return node
 
     def close(self):
+        self._stop.set()
+        self.thread.join(timeout=2.0)
         for node in self.nodes:
             self.executor.remove_node(node)
         self.executor.shutdown(timeout_sec=2.0)
-        self.thread.join(timeout=2.0)
         for node in self.nodes:
             if hasattr(node, 'close'):
                 node.close()

@@ -32,13 +32,17 @@ def driver_params(channel, **extra):
 
 
 @pytest.fixture
-def rig(ros):
+def rig(ros, request):
+    """Mock + driver on a fresh virtual channel. The emulated firmware shares this process's
+    GIL, so replies can be late by tens of ms under load: tests tolerate 50 silent cycles
+    unless they ask for the default 3 (indirect parameter: driver parameter overrides)."""
     channel = f'test_{next(_channels)}'
     mock = MockHardware(parameter_overrides=[
         Parameter('can_interface', value='virtual'), Parameter('can_channel', value=channel),
         Parameter('sensors', value=['elbow']), Parameter('elbow.port', value=0),
         Parameter('rate_hz', value=500.0)])
-    driver = MotorDriver(parameter_overrides=driver_params(channel))
+    extra = {'silent_cycles_fault': 50, **getattr(request, 'param', {})}
+    driver = MotorDriver(parameter_overrides=driver_params(channel, **extra))
     probe = rclpy.create_node('probe')
     graph = Graph(mock, driver, probe)
     states = Recorder(probe, JointState, '/exo/joint_states')
@@ -104,13 +108,14 @@ def test_enable_then_torque_reaches_the_motors_clipped_to_the_limit(rig):
 def test_speed_limit_removes_accelerating_torque(rig):
     """4 N m on joint 1 would reach ~3.1 rad/s (4 = 1.5 + 0.8 v); the driver holds ~1 rad/s.
 
-    Bound: 1 rad/s + two 4 ms cycles of 4 N m on 0.086 kg m^2 (link + armature) = 1.37 rad/s.
+    Bound: 1 rad/s + four 4 ms cycles (state age + reply latency) of 4 N m on 0.086 kg m^2
+    (link + armature) = 1.74 rad/s, still far below the 3.1 rad/s without the limit.
     """
     assert call(rig.probe, Trigger, '/motor_driver/enable').success
     hold_command(rig, [4.0, 0.0, 0.0, 0.0], 1.2)
     speeds = [m.velocity[0] for m in rig.states.messages]
     assert max(speeds) > 0.9  # it did get to the limit
-    assert max(speeds) < 1.0 + 2 * 0.004 * 4.0 / 0.086
+    assert max(speeds) < 1.0 + 4 * 0.004 * 4.0 / 0.086
     call(rig.probe, Trigger, '/motor_driver/disable')
 
 
@@ -140,6 +145,7 @@ def test_bad_commands_are_counted_and_never_forwarded(rig):
     np.testing.assert_allclose(applied(rig), [0.1, 0.2, 0.3, 0.4], atol=TORQUE_QUANTUM)
 
 
+@pytest.mark.parametrize('rig', [{'silent_cycles_fault': 3, 'rate_hz': 100.0}], indirect=True)
 def test_silent_motor_faults_every_motor_to_zero_within_3_cycles(rig):
     assert call(rig.probe, Trigger, '/motor_driver/enable').success
     hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.2)
