@@ -176,8 +176,8 @@ def test_silent_motor_faults_every_motor_to_zero_within_3_cycles(rig):
 
 def test_reply_error_code_faults(rig):
     assert call(rig.probe, Trigger, '/motor_driver/enable').success
-    rig.mock.set_parameters([Parameter('fault_error_motor', value=3),
-                             Parameter('fault_error_code', value=2)])
+    rig.mock.set_parameters([Parameter('fault_error_code', value=2)])  # the code first,
+    rig.mock.set_parameters([Parameter('fault_error_motor', value=3)])  # then the motor
     hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.3)
     assert 'motor 3' in rig.driver.fault and 'over-current' in rig.driver.fault
     assert is_zero(applied(rig))
