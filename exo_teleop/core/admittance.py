@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .tables import N_JOINTS, JointLimits, check_vector
+from .tables import N_JOINTS, JointLimits, check_vector, default_limits
 
 
 @dataclass(frozen=True)
@@ -22,7 +22,7 @@ class AdmittanceParams:
     inertia_kgm2: tuple = (0.2,) * N_JOINTS  # M_d > 0
     damping_nm_s_rad: tuple = (1.0,) * N_JOINTS  # D_d > 0
     stiffness_nm_rad: tuple = (0.0,) * N_JOINTS  # K_d >= 0
-    limits: JointLimits = field(default_factory=JointLimits)
+    limits: JointLimits = field(default_factory=default_limits)
 
     def __post_init__(self):
         for name, strict in (('inertia_kgm2', True), ('damping_nm_s_rad', True),

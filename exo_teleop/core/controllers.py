@@ -11,7 +11,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .tables import N_JOINTS, JointLimits, check_positive, check_vector, clip_inplace
+from .tables import (
+    N_JOINTS,
+    JointLimits,
+    check_positive,
+    check_vector,
+    clip_inplace,
+    default_limits,
+)
 
 MODES = ('zero', 'pd', 'pd_mo', 'rbf')
 
@@ -48,7 +55,7 @@ class RBFParams:
     seed: int = 0
     weight_init_std_nm: float = 0.01  # W(0) ~ N(0, std^2) (paper: "a random matrix")
     weight_norm_max_nm: float = 100.0  # projection radius of ||W||_F (keeps W bounded)
-    limits: JointLimits = field(default_factory=JointLimits)
+    limits: JointLimits = field(default_factory=default_limits)
 
     def __post_init__(self):
         if int(self.n_centres) != self.n_centres or self.n_centres < 1:

@@ -5,13 +5,13 @@ exoskeleton's by `shoulder_offset_m` (paper: 5 cm). Its joints move in sinusoids
 centre posture, scaled by a smooth 0 -> 1 ramp so the motion starts from rest.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .kinematics import point_positions
 from .model import ExoModel
-from .tables import N_JOINTS, SENSOR_FRAMES, check_positive, check_vector
+from .tables import N_JOINTS, SENSOR_FRAMES, check_positive, check_vector, home_posture
 
 
 def smooth_ramp(t_s: np.ndarray, ramp_s: float) -> np.ndarray:
@@ -27,7 +27,7 @@ class HumanArmParams:
     """Prescribed arm motion: q(t) = centre + ramp(t) amplitude sin(2 pi t / period + phase)."""
 
     shoulder_offset_m: tuple = (0.0, 0.0, 0.05)  # arm shoulder centre - exo shoulder, exo_base
-    centre_rad: tuple = (0.0, 0.3, 0.0, 0.6)  # q_home
+    centre_rad: tuple = field(default_factory=home_posture)
     amplitude_rad: tuple = (0.3, 0.25, 0.3, 0.4)
     phase_rad: tuple = (0.0, 0.0, 0.0, 0.0)
     period_s: float = 4.0

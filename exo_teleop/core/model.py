@@ -21,11 +21,6 @@ from ..paths import config_path
 from .tables import JOINT_NAMES, LINK_NAMES, N_JOINTS, POINT_FRAMES, check_vector
 
 _LOWER_MASK = np.tri(N_JOINTS, k=-1, dtype=bool)  # strictly lower triangle
-DEFAULT_FRAME_XYZ_M = {
-    'elbow_ft': (0.25, 0.0, 0.0),
-    'hand_ft': (0.25, 0.0, 0.0),
-    'hand': (0.30, 0.0, 0.0),
-}
 
 
 @dataclass(frozen=True)
@@ -34,15 +29,18 @@ class ModelParams:
 
     urdf_path: str = ''  # empty: config/exo.urdf
     gravity_m_s2: tuple = (0.0, 0.0, -9.81)  # in exo_base
-    elbow_ft_xyz_m: tuple = DEFAULT_FRAME_XYZ_M['elbow_ft']  # on link_3
-    hand_ft_xyz_m: tuple = DEFAULT_FRAME_XYZ_M['hand_ft']  # on link_4
-    hand_xyz_m: tuple = DEFAULT_FRAME_XYZ_M['hand']  # on link_4
+    # point frames in their parent link [m]; None = as in the URDF (config/exo_tables.yaml:
+    # elbow_ft on link_3 and hand_ft on link_4 at [0.25, 0, 0], hand on link_4 at [0.30, 0, 0])
+    elbow_ft_xyz_m: tuple | None = None
+    hand_ft_xyz_m: tuple | None = None
+    hand_xyz_m: tuple | None = None
     armature_kgm2: tuple = (0.0, 0.0, 0.0, 0.0)  # reflected actuator inertia per joint
 
     def __post_init__(self):
         check_vector('gravity_m_s2', self.gravity_m_s2, 3)
         for name in POINT_FRAMES:
-            check_vector(f'{name}_xyz_m', getattr(self, f'{name}_xyz_m'), 3)
+            if getattr(self, f'{name}_xyz_m') is not None:
+                check_vector(f'{name}_xyz_m', getattr(self, f'{name}_xyz_m'), 3)
         armature = check_vector('armature_kgm2', self.armature_kgm2, N_JOINTS)
         if np.any(armature < 0.0):
             raise ValueError(f'armature_kgm2: must be >= 0, got {armature.tolist()}')
@@ -103,9 +101,11 @@ class ExoModel:
         self.frame_ids = {name: self.model.getFrameId(name)
                           for name in ('exo_base', *LINK_NAMES, *POINT_FRAMES)}
         for name in POINT_FRAMES:
-            frame = self.model.frames[self.frame_ids[name]]
-            frame.placement = pin.SE3(np.eye(3), np.asarray(getattr(params, f'{name}_xyz_m')))
-            self.model.frames[self.frame_ids[name]] = frame
+            xyz = getattr(params, f'{name}_xyz_m')
+            if xyz is not None:
+                frame = self.model.frames[self.frame_ids[name]]
+                frame.placement = pin.SE3(np.eye(3), np.asarray(xyz, dtype=float))
+                self.model.frames[self.frame_ids[name]] = frame
         self.violations = self._check_links()
         self.q_min_rad = np.array(self.model.lowerPositionLimit)
         self.q_max_rad = np.array(self.model.upperPositionLimit)

@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from .friction import FrictionParams, KarnoppFriction
 from .model import ExoModel, ModelParams
-from .tables import N_JOINTS, check_positive, check_vector
+from .tables import N_JOINTS, check_positive, check_vector, home_posture
 
 
 @dataclass(frozen=True)
@@ -30,7 +30,7 @@ class PlantParams:
     cuff_damping_n_s_m: float = 20.0  # D of each cuff (on the relative velocity vector)
     cuff_free_length_m: float = 0.05  # = shoulder offset distance
     coriolis: bool = True  # the paper neglects Coriolis/centrifugal terms; on by default
-    q0_rad: tuple = (0.0, 0.3, 0.0, 0.6)  # initial posture (q_home)
+    q0_rad: tuple = field(default_factory=home_posture)  # initial posture
 
     def __post_init__(self):
         check_positive('cuff_stiffness_n_m', self.cuff_stiffness_n_m, allow_zero=True)

@@ -7,14 +7,14 @@ pushes further out (and damp outward motion); clip again.
 
 from dataclasses import dataclass, field
 
-from .tables import JointLimits, check_positive
+from .tables import JointLimits, check_positive, default_limits
 
 
 @dataclass(frozen=True)
 class SafetyParams:
     """Torque/speed/position limits and the damping used beyond them."""
 
-    limits: JointLimits = field(default_factory=JointLimits)
+    limits: JointLimits = field(default_factory=default_limits)
     overspeed_damping_nm_s_rad: float = 10.0  # on |q'| - v_max, and on outward speed at a limit
 
     def __post_init__(self):

@@ -3,7 +3,8 @@
 The values live in `config/exo_tables.yaml`; this module only loads and validates them.
 """
 
-from dataclasses import dataclass, field
+import functools
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -29,17 +30,20 @@ class FramePlacement:
 
 @dataclass(frozen=True, eq=False)
 class JointLimits:
-    """Joint position/speed/torque limits and the home posture, one source for every user."""
+    """Joint position/speed/torque limits and the home posture.
 
-    q_min_rad: np.ndarray = field(default_factory=lambda: np.array([-1.57, -0.5, -1.57, 0.0]))
-    q_max_rad: np.ndarray = field(default_factory=lambda: np.array([1.57, 2.0, 1.57, 2.2]))
-    q_home_rad: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.3, 0.0, 0.6]))
-    velocity_limit_rad_s: float = 1.0
-    torque_limit_nm: float = 20.0
+    One source for every user: `default_limits()` reads them from config/exo_tables.yaml.
+    """
+
+    q_min_rad: np.ndarray
+    q_max_rad: np.ndarray
+    q_home_rad: np.ndarray
+    velocity_limit_rad_s: float
+    torque_limit_nm: float
 
     def __post_init__(self):
         for name in ('q_min_rad', 'q_max_rad', 'q_home_rad'):
-            check_vector(name, getattr(self, name), N_JOINTS)
+            object.__setattr__(self, name, check_vector(name, getattr(self, name), N_JOINTS))
         if np.any(self.q_min_rad >= self.q_max_rad):
             raise ValueError('q_min_rad must be below q_max_rad for every joint')
         if np.any(self.q_home_rad < self.q_min_rad) or np.any(self.q_home_rad > self.q_max_rad):
@@ -86,6 +90,17 @@ def clip_inplace(x: np.ndarray, low, high) -> np.ndarray:
     """Clip x to [low, high] in place (2x cheaper than np.clip on 4-vectors) and return it."""
     np.maximum(x, low, out=x)
     return np.minimum(x, high, out=x)
+
+
+@functools.cache
+def default_limits() -> JointLimits:
+    """The limits of config/exo_tables.yaml (loaded once)."""
+    return load_tables().limits
+
+
+def home_posture() -> tuple:
+    """q_home [rad] of config/exo_tables.yaml, as a tuple (for dataclass defaults)."""
+    return tuple(default_limits().q_home_rad.tolist())
 
 
 def load_tables(path: str | Path | None = None) -> ExoTables:

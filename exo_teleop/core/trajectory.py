@@ -6,14 +6,14 @@ starts from rest. Inverse kinematics: damped least squares on the 3-D hand posit
 posture task (towards q_home) in the null space, warm-started along the path.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 
 from .human import smooth_ramp
 from .model import ExoModel
-from .tables import N_JOINTS, check_positive, check_vector
+from .tables import N_JOINTS, check_positive, check_vector, home_posture
 
 
 @dataclass(frozen=True)
@@ -23,7 +23,7 @@ class CircleParams:
     radius_m: float = 0.05
     period_s: float = 4.0
     ramp_s: float = 1.0
-    q_home_rad: tuple = (0.0, 0.3, 0.0, 0.6)
+    q_home_rad: tuple = field(default_factory=home_posture)
     ik_damping: float = 1e-3  # DLS damping lambda [m]
     ik_posture_gain: float = 0.2  # null-space pull towards q_home per iteration
     ik_iterations: int = 2  # per sample, warm-started (the first sample gets 20)

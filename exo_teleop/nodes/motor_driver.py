@@ -20,7 +20,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ..core.safety import SafetyParams, TorqueSafety
-from ..core.tables import JOINT_NAMES, JointLimits, load_tables
+from ..core.tables import JOINT_NAMES, JointLimits, default_limits
 from ..devices import mit
 from ..devices.can_bus import INTERFACES, open_bus
 from ..devices.errors import DeviceConfigError
@@ -36,7 +36,7 @@ RUNTIME_PARAMETERS = ('command_timeout_s', 'torque_limit_nm', 'velocity_limit_ra
 
 def declare_driver_parameters(node) -> dict:
     """Declare every parameter of DESIGN section 9 (+ joint limits); return their values."""
-    limits = load_tables().limits
+    limits = default_limits()
     n = len(JOINT_NAMES)
     p = {
         'joints': declare(node, 'joints', list(JOINT_NAMES), 'joint names, chain order',
@@ -108,7 +108,7 @@ def check_driver_parameters(p: dict) -> tuple[list[MotorConfig], JointLimits]:
             raise ParameterError(f'{name}: must be > 0, got {p[name]}')
     try:
         limits = JointLimits(q_min_rad=list(p['q_min_rad']), q_max_rad=list(p['q_max_rad']),
-                             q_home_rad=load_tables().limits.q_home_rad,
+                             q_home_rad=default_limits().q_home_rad,
                              velocity_limit_rad_s=p['velocity_limit_rad_s'],
                              torque_limit_nm=p['torque_limit_nm'])
         configs = [MotorConfig(

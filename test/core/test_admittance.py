@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from exo_teleop.core.admittance import Admittance, AdmittanceParams
-from exo_teleop.core.tables import JointLimits
+from exo_teleop.core.tables import default_limits
 
 DT = 0.001
 HOME = np.array([0.0, 0.3, 0.0, 0.6])
@@ -43,7 +43,7 @@ def test_speed_and_joint_limits_are_enforced():
     _, v = run(adm, np.array([50.0, -50.0, 50.0, -50.0]), 0.5)
     np.testing.assert_allclose(np.abs(v), 1.0)
     q_ref, v = run(adm, np.array([50.0, -50.0, 50.0, -50.0]), 5.0)
-    lim = JointLimits()
+    lim = default_limits()
     np.testing.assert_allclose(q_ref, [lim.q_max_rad[0], lim.q_min_rad[1], lim.q_max_rad[2],
                                        lim.q_min_rad[3]])
     np.testing.assert_array_equal(v, 0.0)

@@ -5,7 +5,7 @@ import pytest
 from rclpy.parameter import Parameter
 
 from exo_teleop.core.human import HumanArmParams, random_smooth_motion
-from exo_teleop.core.tables import JointLimits
+from exo_teleop.core.tables import default_limits
 from exo_teleop.nodes.common import ParameterError
 from exo_teleop.nodes.mock_hardware import MockHardware
 
@@ -18,7 +18,7 @@ def test_random_smooth_motion_is_seeded_bounded_and_starts_at_rest():
     np.testing.assert_array_equal(a, b)
     centre, amplitude = np.array(params.centre_rad), np.array(params.amplitude_rad)
     assert np.all(np.abs(a - centre) <= amplitude + 1e-12)
-    lim = JointLimits()
+    lim = default_limits()
     assert np.all(a >= lim.q_min_rad) and np.all(a <= lim.q_max_rad)
     np.testing.assert_allclose(a[0], centre)
     assert np.abs(np.diff(a[:3], axis=0)).max() < 1e-6  # starts from rest
