@@ -136,8 +136,7 @@ class RBFController(PDController):
     def step(self, q, qd, q_ref, qd_ref, g, tau_f_hat, dt: float) -> np.ndarray:
         """Motor torque [N m]; adapts W with the tracking error of this step."""
         x, phi = self._x, self.phi
-        x[:N_JOINTS] = q
-        x[N_JOINTS:] = qd
+        np.concatenate((q, qd), out=x)
         np.dot(self._centres_scaled, x, out=phi)
         phi -= self._centres_sq_scaled
         phi -= (x @ x) * self._inv_2b2

@@ -54,6 +54,7 @@ class Plant:
         self.f_hand = self.f_cuffs[1]
         self.tau_ext = np.zeros(N_JOINTS)  # [N m] true human torque
         self.tau_f = np.zeros(N_JOINTS)  # [N m] true friction of the last step
+        self._tau_net = np.zeros(N_JOINTS)
         self._k = params.cuff_stiffness_n_m
         self._d = params.cuff_damping_n_s_m
         self._l0 = params.cuff_free_length_m
@@ -102,15 +103,17 @@ class Plant:
         """One explicit Euler step with motor torque tau_motor [N m], after sense()."""
         st = self.state
         Minv = pin.computeMinverse(self.exo.model, st.data, self.q)
-        tau_net = tau_motor + self.tau_ext - st.g
+        tau_net = self._tau_net
+        np.subtract(tau_motor, st.g, out=tau_net)
+        tau_net += self.tau_ext
         if self.params.coriolis:
             tau_net -= st.Cqd
         a_free = Minv @ tau_net
         v_free = self.qd + a_free * dt
-        self.tau_f[:] = self.friction.torque(self.qd, v_free, np.diagonal(Minv), dt)
-        a = a_free - Minv @ self.tau_f
+        self.tau_f[:] = self.friction.torque(self.qd, v_free, Minv.diagonal(), dt)
+        a_free -= Minv @ self.tau_f
         self.q += self.qd * dt
-        self.qd += a * dt
+        self.qd += a_free * dt
 
     def energy(self) -> tuple[float, float]:
         """(kinetic, potential) energy [J] of the exoskeleton at the current state."""
