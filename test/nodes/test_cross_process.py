@@ -30,8 +30,12 @@ def free_port(kind=socket.SOCK_STREAM):
         return s.getsockname()[1]
 
 
+CONFIG = Path(__file__).resolve().parents[2] / 'config'
+
+
 def start(exe, *params):
-    args = [str(BIN / exe), '--ros-args']
+    """Start an executable with its config/<exe>.yaml parameter file plus overrides."""
+    args = [str(BIN / exe), '--ros-args', '--params-file', str(CONFIG / f'{exe}.yaml')]
     for p in params:
         args += ['-p', p]
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -86,8 +90,13 @@ def test_states_and_wrenches_flow_across_processes(processes):
     assert wait_for(lambda: len(rec['states'].messages) > 200 and len(rec['hand'].messages) > 200
                     and len(rec['truth'].messages) > 20, 20.0), {
         k: len(v.messages) for k, v in rec.items()}
-    state, truth = rec['states'].last, rec['truth'].last
-    np.testing.assert_allclose(state.position, truth.position, atol=0.05)
+    def stamp(msg):
+        return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    # the driver's state against the truth sample closest in time (both stamped at measurement)
+    truth = rec['truth'].messages[-10]
+    state = min(rec['states'].messages, key=lambda m: abs(stamp(m) - stamp(truth)))
+    assert abs(stamp(state) - stamp(truth)) < 0.005
+    np.testing.assert_allclose(state.position, truth.position, atol=0.01)
     # the sensor reads the truth force in its own frame: same magnitude
     f_sensor = np.linalg.norm([getattr(rec['hand'].last.wrench.force, a) for a in 'xyz'])
     f_truth = np.linalg.norm([getattr(rec['truth_hand'].last.wrench.force, a) for a in 'xyz'])
