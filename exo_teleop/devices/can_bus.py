@@ -1,6 +1,8 @@
 """CAN transports by name (python-can): `socketcan` (production, can0), `virtual` (one
 process), `socketcand` (TCP to a socketcand daemon, e.g. the mock on 127.0.0.1)."""
 
+import logging
+
 import can
 
 from .errors import DeviceConfigError
@@ -17,6 +19,8 @@ def open_bus(interface: str, channel: str, host: str = '127.0.0.1',
         raise DeviceConfigError('can_channel: must not be empty')
     try:
         if interface == 'socketcand':
+            # python-can warns on every TCP read that splits a frame (normal on a stream)
+            logging.getLogger('can.interfaces.socketcand.socketcand').setLevel(logging.ERROR)
             return can.Bus(interface='socketcand', channel=channel, host=host, port=int(port),
                            tcp_tune=True)
         if interface == 'virtual':

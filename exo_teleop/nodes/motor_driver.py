@@ -11,6 +11,7 @@ code) -> zero torque to every motor and ERROR on /diagnostics until `~/enable` i
 `~/enable` is refused unless every motor answered within the last 100 ms.
 """
 
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -160,7 +161,15 @@ class MotorDriver(Node):
         self.create_service(Trigger, '~/disable', self._on_disable)
         self.create_service(Trigger, '~/zero', self._on_zero)
         self.add_on_set_parameters_callback(self._on_parameters)
-        self.timer = self.create_timer(self.period_s, self._tick)
+        # The CAN loop runs in its own thread, paced to absolute deadlines (an rclpy timer in
+        # the stock executor reached ~575 Hz here with the mock and sensors on the same cores).
+        # Services and the command subscription stay in the executor; the bus lock orders
+        # their frames against the loop's.
+        self._bus_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._loop_thread = threading.Thread(target=self._run_loop, name='motor-driver-loop',
+                                             daemon=True)
+        self._loop_thread.start()
         self.diag_timer = self.create_timer(0.5, self._publish_diagnostics)
         self.get_logger().info(
             f'{len(self.configs)} motors on {self.p["can_interface"]} {channels}, '
@@ -172,7 +181,9 @@ class MotorDriver(Node):
         self.safety = TorqueSafety(SafetyParams(limits=limits))
 
     def close(self) -> None:
-        """Zero torque and exit motor mode, then release the buses."""
+        """Stop the loop, zero torque and exit motor mode, then release the buses."""
+        self._stop.set()
+        self._loop_thread.join(timeout=1.0)
         try:
             self.chain.send_torques([0.0] * len(self.configs))
             self.chain.send_special(mit.EXIT_MOTOR_MODE)
@@ -218,20 +229,22 @@ class MotorDriver(Node):
                                     f'the last {ENABLE_REPLY_AGE_S * 1e3:.0f} ms: not enabled')
                 self.get_logger().error(response.message)
                 return response
-        self.fault = ''
-        for st in self.chain.states:
-            st.in_flight.clear()
-            st.unanswered = 0
-        self.chain.send_special(mit.ENTER_MOTOR_MODE)
-        self.enabled = True
+        with self._bus_lock:
+            self.fault = ''
+            for st in self.chain.states:
+                st.in_flight.clear()
+                st.unanswered = 0
+            self.chain.send_special(mit.ENTER_MOTOR_MODE)
+            self.enabled = True
         response.success, response.message = True, 'motors in motor mode'
         self.get_logger().info('enabled')
         return response
 
     def _on_disable(self, request, response):
-        self.chain.send_torques([0.0] * len(self.configs))
-        self.chain.send_special(mit.EXIT_MOTOR_MODE)
-        self.enabled = False
+        with self._bus_lock:
+            self.enabled = False
+            self.chain.send_torques([0.0] * len(self.configs))
+            self.chain.send_special(mit.EXIT_MOTOR_MODE)
         response.success, response.message = True, 'motors out of motor mode'
         self.get_logger().info('disabled')
         return response
@@ -240,7 +253,8 @@ class MotorDriver(Node):
         if self.enabled:
             response.success, response.message = False, 'refused while enabled: disable first'
             return response
-        self.chain.send_special(mit.SET_ZERO)
+        with self._bus_lock:
+            self.chain.send_special(mit.SET_ZERO)
         response.success = True
         response.message = 'zero set at the current position (motors pause ~1 s)'
         return response
@@ -277,6 +291,24 @@ class MotorDriver(Node):
         states = self.chain.states
         return self.safety.apply([s.q_rad for s in states], [s.qd_rad_s for s in states],
                                  self.command)
+
+    def _run_loop(self) -> None:
+        """Run _tick every period until close(); after a stall, skip the missed cycles."""
+        deadline = time.monotonic()
+        while not self._stop.is_set():
+            with self._bus_lock:
+                try:
+                    self._tick()
+                except Exception:  # noqa: BLE001
+                    if not self.context.ok():
+                        return  # shutting down: the publishers are gone
+                    raise
+            deadline += self.period_s
+            delay = deadline - time.monotonic()
+            if delay > 0.0:
+                time.sleep(delay)
+            elif delay < -self.period_s:
+                deadline = time.monotonic()  # overrun: do not try to catch up
 
     def _tick(self) -> None:
         """Drain replies, publish the state they give, decide and send this cycle's torque.
