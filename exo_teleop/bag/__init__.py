@@ -1,0 +1,1 @@
+"""Session bags: ros2-profile MCAP + rosbag2 metadata.yaml, written and read without rclpy."""

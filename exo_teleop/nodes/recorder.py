@@ -1,0 +1,150 @@
+"""`recorder`: every /exo, /teleop, /mock and /diagnostics topic (or a list) to an MCAP bag.
+
+Subscriptions are raw (the CDR bytes are written as received, never deserialized), created as
+publishers appear (discovery every discovery_period_s), with QoS matching the publishers
+(best effort if any offers only that). Log time = receive time, publish time = header stamp
+when the type starts with a std_msgs/Header. `~/stop` (or Ctrl-C / SIGTERM) closes the bag.
+"""
+
+import importlib
+import struct
+import time
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+from ..bag.msgdefs import DefinitionNotFoundError, has_header
+from ..bag.writer import BagWriter, qos_dict
+from .common import ParameterError, declare, run_node
+
+DEFAULT_PREFIXES = ('/exo', '/teleop', '/mock', '/diagnostics')
+QUEUE_DEPTH = 1000
+
+
+def message_class(type_name: str):
+    """The Python class of `pkg/msg/Type`."""
+    package, _, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+def header_stamp_ns(data: bytes) -> int:
+    """Stamp of a CDR message whose first field is a std_msgs/Header (0 if unreadable)."""
+    if len(data) < 12:
+        return 0
+    sec, nanosec = struct.unpack_from('<iI' if data[1] & 1 else '>iI', data, 4)
+    return max(0, sec * 1_000_000_000 + nanosec)
+
+
+def _policy_name(policy) -> str:
+    return policy.name.lower() if hasattr(policy, 'name') else str(policy)
+
+
+class Recorder(Node):
+    """The recorder node (see module docstring)."""
+
+    NAME = 'recorder'
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NAME, **kwargs)
+        output = declare(self, 'output', f'session_{time.strftime("%Y%m%d_%H%M%S")}',
+                         'bag directory (must not exist or be empty)', read_only=True)
+        self.topic_filter = declare(self, 'topics', [''],
+                                    'topics to record; empty = every /exo /teleop /mock '
+                                    '/diagnostics topic', read_only=True)
+        self.topic_filter = [t for t in self.topic_filter if t]
+        compression = declare(self, 'compression', 'zstd', 'none | zstd | lz4', read_only=True)
+        chunk = declare(self, 'chunk_size_bytes', 256 * 1024, 'MCAP chunk size', read_only=True,
+                        min_value=1024)
+        max_size = declare(self, 'max_bag_size_bytes', 0, 'split above this size (0 = never)',
+                           read_only=True, min_value=0)
+        max_duration = declare(self, 'max_bag_duration_s', 0.0,
+                               'split after this long (0 = never)', read_only=True,
+                               min_value=0.0)
+        period = declare(self, 'discovery_period_s', 0.5, 'how often to look for new topics',
+                         read_only=True, min_value=0.01)
+        try:
+            self.bag = BagWriter(output, compression, chunk, max_size, max_duration)
+        except ValueError as err:
+            raise ParameterError(str(err)) from err
+        self.received = {}
+        self.skipped = {}  # topic -> reason
+        self._raw_subscriptions = {}
+        self.create_service(Trigger, '~/stop', self._on_stop)
+        self.discovery_timer = self.create_timer(period, self.discover)
+        self.get_logger().info(f'recording to {self.bag.directory} ({compression})')
+        self.discover()
+
+    def _wanted(self, topic: str) -> bool:
+        if self.topic_filter:
+            return topic in self.topic_filter
+        return any(topic == p or topic.startswith(p + '/') for p in DEFAULT_PREFIXES)
+
+    def discover(self) -> None:
+        """Subscribe to wanted topics that have appeared since the last call."""
+        if self.bag is None:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._raw_subscriptions or topic in self.skipped or not self._wanted(topic):
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue
+            self._subscribe(topic, types[0], publishers)
+
+    def _subscribe(self, topic: str, type_name: str, publishers) -> None:
+        offered = [qos_dict(history=_policy_name(p.qos_profile.history),
+                            depth=int(p.qos_profile.depth),
+                            reliability=_policy_name(p.qos_profile.reliability),
+                            durability=_policy_name(p.qos_profile.durability))
+                   for p in publishers]
+        try:
+            msg_type = message_class(type_name)
+            self.bag.add_topic(topic, type_name, offered)
+            stamped = has_header(type_name)
+        except (DefinitionNotFoundError, ImportError, AttributeError, ValueError) as err:
+            self.skipped[topic] = str(err)
+            self.get_logger().warn(f'not recording {topic} ({type_name}): {err}')
+            return
+        best_effort = any(p.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+                          for p in publishers)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=QUEUE_DEPTH,
+                         reliability=ReliabilityPolicy.BEST_EFFORT if best_effort
+                         else ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+        self.received[topic] = 0
+        self._raw_subscriptions[topic] = self.create_subscription(
+            msg_type, topic, self._writer_for(topic, stamped), qos, raw=True)
+        self.get_logger().info(f'recording {topic} [{type_name}]')
+
+    def _writer_for(self, topic: str, stamped: bool):
+        def on_message(data: bytes) -> None:
+            if self.bag is None:
+                return
+            now = time.time_ns()
+            self.bag.write(topic, data, now, header_stamp_ns(data) if stamped else now)
+            self.received[topic] += 1
+        return on_message
+
+    def _on_stop(self, request, response):
+        self.close()
+        response.success = True
+        response.message = f'bag closed: {sum(self.received.values())} messages'
+        return response
+
+    def close(self) -> None:
+        """Close the bag (idempotent)."""
+        if self.bag is not None:
+            bag, self.bag = self.bag, None
+            bag.close()
+            self.get_logger().info(f'closed {bag.directory}: '
+                                   f'{sum(self.received.values())} messages')
+
+
+def main(args=None):
+    """ros2 run exo_teleop recorder."""
+    return run_node(Recorder, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
