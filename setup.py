@@ -12,6 +12,7 @@ CONSOLE_SCRIPTS = [
     'motor_driver = exo_teleop.nodes.motor_driver:main',
     'ft_sensor = exo_teleop.nodes.ft_sensor:main',
     'mock_hardware = exo_teleop.nodes.mock_hardware:main',
+    'recorder = exo_teleop.nodes.recorder:main',
 ]
 
 setup(

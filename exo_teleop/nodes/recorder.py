@@ -85,7 +85,8 @@ class Recorder(Node):
         if self.bag is None:
             return
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._raw_subscriptions or topic in self.skipped or not self._wanted(topic):
+            known = topic in self._raw_subscriptions or topic in self.skipped
+            if known or not self._wanted(topic):
                 continue
             publishers = self.get_publishers_info_by_topic(topic)
             if not publishers:

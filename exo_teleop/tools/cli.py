@@ -3,12 +3,15 @@
 import argparse
 import sys
 
-from . import model_cmd, sim_cmd, urdf_cmd
+from . import model_cmd, play_cmd, record_cmd, report_cmd, sim_cmd, urdf_cmd
 
 SUBCOMMANDS = {
     'model': model_cmd,
     'urdf': urdf_cmd,
     'sim': sim_cmd,
+    'record': record_cmd,
+    'play': play_cmd,
+    'report': report_cmd,
 }
 
 

@@ -1,0 +1,213 @@
+"""`exo-teleop report BAG --out DIR`: figures, metrics.json and report.md of a session."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..bag.reader import BagError, read_messages
+from ..core.tables import JOINT_NAMES
+
+JOINT_TOPICS = ('/exo/joint_states', '/exo/command', '/exo/reference', '/mock/truth/friction',
+                '/exo/observer/friction', '/mock/truth/external_torque', '/exo/external_torque',
+                '/mock/truth/arm_joint_states')
+WRENCH_TOPICS = ('/exo/ft/elbow', '/exo/ft/hand')
+
+
+def add_parser(sub, name: str) -> None:
+    """Register the subcommand."""
+    p = sub.add_parser(name, help='figures + metrics + Markdown summary of a recorded session')
+    p.add_argument('bag', help='bag directory or .mcap file')
+    p.add_argument('--out', required=True, help='output directory')
+    p.set_defaults(run=run)
+
+
+def _stamp(msg) -> float:
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def load_series(bag) -> dict:
+    """Per topic: t [s since the first message] and arrays (JointState in chain order)."""
+    from rclpy.serialization import deserialize_message
+
+    from ..nodes.recorder import message_class
+    messages = read_messages(bag)
+    t0 = messages[0].log_time_ns
+    series, classes = {}, {}
+    counts = {}
+    for m in messages:
+        counts[m.topic] = counts.get(m.topic, 0) + 1
+        if m.topic not in JOINT_TOPICS + WRENCH_TOPICS:
+            continue
+        cls = classes.setdefault(m.type, message_class(m.type))
+        try:
+            msg = deserialize_message(m.data, cls)
+        except Exception:  # noqa: BLE001 - a corrupt payload is skipped, not fatal
+            continue
+        entry = series.setdefault(m.topic, {'t': [], 'stamp': [], 'values': {}})
+        entry['t'].append((m.log_time_ns - t0) * 1e-9)
+        entry['stamp'].append(_stamp(msg))
+        if m.topic in WRENCH_TOPICS:
+            f, tq = msg.wrench.force, msg.wrench.torque
+            entry['values'].setdefault('wrench', []).append([f.x, f.y, f.z, tq.x, tq.y, tq.z])
+            continue
+        index = {n: i for i, n in enumerate(msg.name)}
+        if not all(j in index for j in JOINT_NAMES):
+            continue
+        for field in ('position', 'velocity', 'effort'):
+            values = getattr(msg, field)
+            if len(values) == len(msg.name):
+                entry['values'].setdefault(field, []).append([values[index[j]]
+                                                              for j in JOINT_NAMES])
+    for entry in series.values():
+        entry['t'] = np.asarray(entry['t'])
+        entry['stamp'] = np.asarray(entry['stamp'])
+        entry['values'] = {k: np.asarray(v) for k, v in entry['values'].items()}
+    duration = (messages[-1].log_time_ns - t0) * 1e-9
+    return {'series': series, 'counts': counts, 'duration_s': duration}
+
+
+def _rms(x: np.ndarray, axis=0):
+    return np.sqrt(np.mean(np.square(x), axis=axis))
+
+
+def metrics(data: dict) -> dict:
+    """Numbers of the session (only what the bag has)."""
+    s = data['series']
+    out = {'duration_s': data['duration_s'], 'message_counts': data['counts']}
+    js = s.get('/exo/joint_states')
+    if js is not None and len(js['stamp']) > 2:
+        period_ms = np.diff(js['stamp']) * 1e3
+        period_ms = period_ms[period_ms > 0]
+        out['joint_states_rate_hz'] = len(js['stamp']) / max(data['duration_s'], 1e-9)
+        out['loop_period_ms'] = {'p50': float(np.median(period_ms)),
+                                 'p99': float(np.percentile(period_ms, 99)),
+                                 'max': float(period_ms.max())}
+        if 'effort' in js['values']:
+            out['measured_torque_rms_Nm'] = _rms(js['values']['effort']).tolist()
+    for name in WRENCH_TOPICS:
+        if name in s and 'wrench' in s[name]['values']:
+            force = s[name]['values']['wrench'][:, :3]
+            out[f'{name.rsplit("/", 1)[1]}_force_rms_N'] = float(_rms(np.linalg.norm(force,
+                                                                                    axis=1)))
+    for name in ('/mock/truth/external_torque', '/exo/external_torque'):
+        if name in s and 'effort' in s[name]['values']:
+            out['interaction_torque_rms_Nm'] = _rms(s[name]['values']['effort']).tolist()
+            break
+    ref = s.get('/exo/reference')
+    if js is not None and ref is not None and 'position' in ref['values']:
+        q_ref = np.column_stack([np.interp(js['t'], ref['t'], ref['values']['position'][:, j])
+                                 for j in range(4)])
+        out['joint_tracking_rms_rad'] = _rms(js['values']['position'] - q_ref).tolist()
+    return out
+
+
+def figures(data: dict, out: Path) -> list[tuple[str, str]]:
+    """Write the PNGs; returns (file name, caption) pairs."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    s = data['series']
+    written = []
+
+    def joint_figure(name, caption, lines):
+        present = [(topic, field, label) for topic, field, label in lines
+                   if topic in s and field in s[topic]['values']]
+        if not present:
+            return
+        fig, axes = plt.subplots(4, 1, figsize=(9, 8), sharex=True)
+        for topic, field, label in present:
+            for j, ax in enumerate(axes):
+                ax.plot(s[topic]['t'], s[topic]['values'][field][:, j], lw=0.8, label=label)
+        for j, ax in enumerate(axes):
+            ax.set_ylabel(JOINT_NAMES[j])
+            ax.grid(alpha=0.3)
+        axes[0].legend(loc='upper right', fontsize=8, ncol=3)
+        axes[0].set_title(caption)
+        axes[-1].set_xlabel('t [s]')
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        written.append((name, caption))
+
+    joint_figure('joint_tracking.png', 'Joint positions [rad]', [
+        ('/exo/joint_states', 'position', 'measured'), ('/exo/reference', 'position',
+                                                        'reference'),
+        ('/mock/truth/arm_joint_states', 'position', 'human arm (mock truth)')])
+    joint_figure('motor_torques.png', 'Motor torques [N m]', [
+        ('/exo/command', 'effort', 'commanded'), ('/exo/joint_states', 'effort', 'measured')])
+    joint_figure('friction.png', 'Friction torque [N m]', [
+        ('/mock/truth/friction', 'effort', 'true (mock)'),
+        ('/exo/observer/friction', 'effort', 'momentum observer')])
+    joint_figure('interaction_torque.png', 'Interaction torque J^T f [N m]', [
+        ('/mock/truth/external_torque', 'effort', 'true (mock)'),
+        ('/exo/external_torque', 'effort', 'from F/T')])
+    wrenches = [n for n in WRENCH_TOPICS if n in s and 'wrench' in s[n]['values']]
+    if wrenches:
+        fig, ax = plt.subplots(figsize=(9, 3.5))
+        for name in wrenches:
+            force = np.linalg.norm(s[name]['values']['wrench'][:, :3], axis=1)
+            ax.plot(s[name]['t'], force, lw=0.8, label=name)
+        ax.set(xlabel='t [s]', ylabel='|f| [N]', title='Interaction forces at the cuffs')
+        ax.legend()
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out / 'interaction_forces.png', dpi=110)
+        plt.close(fig)
+        written.append(('interaction_forces.png', 'Interaction forces at the cuffs [N]'))
+    js = s.get('/exo/joint_states')
+    if js is not None and len(js['stamp']) > 2:
+        period_ms = np.diff(js['stamp']) * 1e3
+        fig, ax = plt.subplots(figsize=(9, 3.5))
+        ax.hist(np.clip(period_ms, 0, 10), bins=200, log=True)
+        ax.set(xlabel='period between joint-state stamps [ms] (clipped at 10)', ylabel='count',
+               title='Loop period')
+        fig.tight_layout()
+        fig.savefig(out / 'loop_period.png', dpi=110)
+        plt.close(fig)
+        written.append(('loop_period.png', 'Loop period histogram (joint-state stamps)'))
+    return written
+
+
+def markdown(bag, result: dict, written: list) -> str:
+    """The summary page (figures embedded by relative path)."""
+    lines = [f'# Session report: `{Path(bag).name}`', '',
+             f'Duration {result["duration_s"]:.2f} s, '
+             f'{sum(result["message_counts"].values())} messages on '
+             f'{len(result["message_counts"])} topics.', '', '## Metrics', '',
+             '| metric | value |', '|---|---|']
+    for key, value in result.items():
+        if key == 'message_counts':
+            continue
+        if isinstance(value, dict):
+            value = ', '.join(f'{k} {v:.3f}' for k, v in value.items())
+        elif isinstance(value, list):
+            value = ', '.join(f'{v:.4f}' for v in value)
+        elif isinstance(value, float):
+            value = f'{value:.4f}'
+        lines.append(f'| {key} | {value} |')
+    lines += ['', '## Topics', '', '| topic | messages |', '|---|---|']
+    lines += [f'| `{t}` | {n} |' for t, n in sorted(result['message_counts'].items())]
+    lines += ['', '## Figures', '']
+    for name, caption in written:
+        lines += [f'### {caption}', '', f'![{caption}]({name})', '']
+    return '\n'.join(lines) + '\n'
+
+
+def run(args) -> int:
+    """Write figures, metrics.json and report.md into --out."""
+    out = Path(args.out)
+    try:
+        data = load_series(args.bag)
+    except BagError as err:
+        raise ValueError(str(err)) from None
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ValueError(f'--out {out}: {err.strerror}') from None
+    result = metrics(data)
+    written = figures(data, out)
+    (out / 'metrics.json').write_text(json.dumps(result, indent=2))
+    (out / 'report.md').write_text(markdown(args.bag, result, written))
+    print(f'report: {out / "report.md"} ({len(written)} figures, metrics.json)')
+    return 0
