@@ -25,6 +25,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(RUN) python bench/bench_sim.py
 	$(RUN) python bench/bench_devices.py
+	$(RUN) python bench/bench_record.py
 
 study: $(STAMP)
 	$(RUN) python -m exo_teleop.tools.study --out docs/figures
