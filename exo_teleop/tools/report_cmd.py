@@ -79,7 +79,8 @@ def metrics(data: dict) -> dict:
     if js is not None and len(js['stamp']) > 2:
         period_ms = np.diff(js['stamp']) * 1e3
         period_ms = period_ms[period_ms > 0]
-        out['joint_states_rate_hz'] = len(js['stamp']) / max(data['duration_s'], 1e-9)
+        span_s = js['t'][-1] - js['t'][0]  # the topic's own span (it may start late)
+        out['joint_states_rate_hz'] = (len(js['t']) - 1) / max(span_s, 1e-9)
         out['loop_period_ms'] = {'p50': float(np.median(period_ms)),
                                  'p99': float(np.percentile(period_ms, 99)),
                                  'max': float(period_ms.max())}
