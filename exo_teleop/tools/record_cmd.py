@@ -11,7 +11,8 @@ def add_parser(sub, name: str) -> None:
     p.add_argument('--topics', nargs='*', default=[],
                    help='topics (default: every /exo /teleop /mock /diagnostics topic)')
     p.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd')
-    p.add_argument('--duration', type=float, default=0.0, help='stop after S seconds')
+    p.add_argument('--duration', type=float, default=0.0,
+                   help='stop S seconds after the first topic was subscribed')
     p.add_argument('--max-size', type=int, default=0, help='split files above N bytes')
     p.add_argument('--max-file-duration', type=float, default=0.0,
                    help='split files every S seconds')
@@ -43,10 +44,16 @@ def run(args) -> int:
         raise ValueError(str(err)) from None
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    end = time.monotonic() + args.duration if args.duration > 0 else float('inf')
+    end = float('inf')  # set when the first topic is subscribed (discovery takes ~1 s)
+    started = time.monotonic()
     try:
         while not stop and time.monotonic() < end and node.bag is not None:
             executor.spin_once(timeout_sec=0.05)
+            if args.duration > 0 and end == float('inf'):
+                if node.received:
+                    end = time.monotonic() + args.duration
+                elif time.monotonic() - started > args.duration:
+                    break  # nothing to record appeared at all
     finally:
         node.close()
         total = sum(node.received.values())

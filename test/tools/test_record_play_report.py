@@ -68,7 +68,7 @@ def test_session_bag_has_the_graph_and_an_independent_reader_agrees(session):
     assert {'/exo/joint_states', '/mock/truth/joint_states', '/mock/truth/friction',
             '/diagnostics'} <= topics
     truth = [m for m in messages if m.topic == '/mock/truth/joint_states']
-    assert 350 <= len(truth) <= 520  # 100 Hz for ~5 s (discovery takes a moment)
+    assert 400 <= len(truth) <= 520  # 100 Hz for 5 s
     from rosbags.highlevel import AnyReader
     with AnyReader([session]) as reader:
         counts = {}
