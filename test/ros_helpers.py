@@ -73,3 +73,25 @@ class Recorder:
     @property
     def last(self):
         return self.messages[-1] if self.messages else None
+
+
+def free_port(kind=None):
+    """A free 127.0.0.1 port (TCP by default; pass socket.SOCK_DGRAM for UDP)."""
+    import socket
+    with socket.socket(socket.AF_INET, kind or socket.SOCK_STREAM) as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def stop_process(proc, timeout_s=5.0):
+    """SIGINT, then SIGKILL after timeout_s; returns its captured output (if piped)."""
+    import signal
+    import subprocess
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.stdout.read() if proc.stdout else ''

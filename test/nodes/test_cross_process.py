@@ -1,7 +1,6 @@
 """mock_hardware, motor_driver and ft_sensor as separate processes (socketcand on 127.0.0.1)."""
 
 import os
-import signal
 import socket
 import subprocess
 import sys
@@ -16,18 +15,13 @@ from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from ros_helpers import Graph, Recorder, call, wait_for
+from ros_helpers import Graph, Recorder, call, free_port, stop_process, wait_for
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 BIN = Path(sys.executable).parent
 TORQUE_QUANTUM = 130.0 / 4095
 
-
-def free_port(kind=socket.SOCK_STREAM):
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
 
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
@@ -40,16 +34,6 @@ def start(exe, *params):
         args += ['-p', p]
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
-
-def stop(proc):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.stdout.read()
 
 
 @pytest.fixture(scope='module')
@@ -73,7 +57,7 @@ def processes(ros):
     }
     yield probe, rec, {'mock': mock, 'driver': driver, 'ft': ft}
     graph.close()
-    logs = {name: stop(p) for name, p in (('driver', driver), ('ft', ft), ('mock', mock))}
+    logs = {name: stop_process(p) for name, p in (('driver', driver), ('ft', ft), ('mock', mock))}
     for name, log in logs.items():
         assert 'Traceback' not in log, f'{name}:\n{log}'
 

@@ -2,7 +2,6 @@
 
 import json
 import shutil
-import signal
 import socket
 import subprocess
 import sys
@@ -11,7 +10,7 @@ from pathlib import Path
 
 import pytest
 import rclpy
-from ros_helpers import Graph, Recorder, wait_for
+from ros_helpers import Graph, Recorder, free_port, stop_process, wait_for
 from sensor_msgs.msg import JointState
 
 from exo_teleop.bag.reader import read_messages
@@ -20,19 +19,6 @@ BIN = Path(sys.executable).parent
 EXO = [sys.executable, '-m', 'exo_teleop.tools.cli']
 
 
-def free_port(kind=socket.SOCK_STREAM):
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
-
-
-def stop(proc):
-    proc.send_signal(signal.SIGINT)
-    try:
-        proc.wait(timeout=5)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
 
 
 @pytest.fixture(scope='module')
@@ -57,7 +43,7 @@ def session(tmp_path_factory):
                              capture_output=True, text=True, timeout=60)
     finally:
         for p in procs:
-            stop(p)
+            stop_process(p)
     assert out.returncode == 0, out.stderr
     return bag
 
