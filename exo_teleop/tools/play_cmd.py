@@ -47,7 +47,12 @@ def run(args) -> int:
     due = schedule([m.log_time_ns for m in messages], args.rate)
     published = 0
     try:
-        time.sleep(0.5)  # let subscribers match the new publishers
+        # give subscribers up to 2 s to match the new publishers (DDS discovery)
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline and not all(
+                p.get_subscription_count() for p in publishers.values()):
+            time.sleep(0.05)
+        time.sleep(0.2)
         while not stop:
             start = time.monotonic()
             for m, t in zip(messages, due, strict=True):
