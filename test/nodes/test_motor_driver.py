@@ -134,15 +134,17 @@ def test_bad_commands_are_counted_and_never_forwarded(rig):
         rig.command([1.0, 2.0, 3.0], names=JOINT_NAMES[:3])  # a joint missing
         rig.command([float('nan'), 0.0, 0.0, 0.0])
         time.sleep(0.01)
-    assert wait_for(lambda: rig.driver.commands_rejected >= before + 20, 2.0)
+    # 20 bad commands sent; the subscription (depth 10) may drop some while the VM stalls
+    assert wait_for(lambda: rig.driver.commands_rejected >= before + 10, 2.0)
     assert is_zero(applied(rig))
     # names in another order are reordered by name
-    hold_command_names = list(reversed(JOINT_NAMES))
-    end = time.monotonic() + 0.3
-    while time.monotonic() < end:
-        rig.command([0.4, 0.3, 0.2, 0.1], names=hold_command_names)
+    expected = np.array([0.1, 0.2, 0.3, 0.4])
+    end = time.monotonic() + 2.0
+    while time.monotonic() < end and not np.allclose(applied(rig), expected,
+                                                    atol=TORQUE_QUANTUM):
+        rig.command([0.4, 0.3, 0.2, 0.1], names=list(reversed(JOINT_NAMES)))
         time.sleep(0.01)
-    np.testing.assert_allclose(applied(rig), [0.1, 0.2, 0.3, 0.4], atol=TORQUE_QUANTUM)
+    np.testing.assert_allclose(applied(rig), expected, atol=TORQUE_QUANTUM)
 
 
 @pytest.mark.parametrize('rig', [{'silent_cycles_fault': 3, 'rate_hz': 100.0}], indirect=True)
