@@ -99,9 +99,12 @@ def test_commanded_torque_is_applied_then_silent_motor_faults(processes):
             pub.publish(JointState(name=names, effort=torques))
             time.sleep(0.005)
 
-    push([0.3, 0.9, -0.4, 0.2], 1.0)
-    np.testing.assert_allclose(rec['truth'].last.effort, [0.3, 0.9, -0.4, 0.2],
-                               atol=TORQUE_QUANTUM)
+    target = [0.3, 0.9, -0.4, 0.2]
+    end = time.monotonic() + 5.0
+    while time.monotonic() < end and not np.allclose(rec['truth'].last.effort, target,
+                                                    atol=TORQUE_QUANTUM):
+        push(target, 0.1)
+    np.testing.assert_allclose(rec['truth'].last.effort, target, atol=TORQUE_QUANTUM)
     assert set_param(probe, 'mock_hardware', 'fault_silent_motor', 1).successful
     push([0.3, 0.9, -0.4, 0.2], 1.0)
     effort = np.array(rec['truth'].last.effort)

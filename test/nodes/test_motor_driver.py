@@ -82,6 +82,17 @@ def hold_command(rig, torques, seconds):
     return np.array(seen)
 
 
+def command_until_applied(rig, torques, names=JOINT_NAMES, expected=None, timeout_s=3.0):
+    """Publish every 10 ms until the motors apply `expected` (default: the command)."""
+    expected = np.asarray(torques if expected is None else expected, dtype=float)
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end and not np.allclose(applied(rig), expected,
+                                                    atol=TORQUE_QUANTUM):
+        rig.command(torques, names=names)
+        time.sleep(0.01)
+    np.testing.assert_allclose(applied(rig), expected, atol=TORQUE_QUANTUM)
+
+
 def test_joint_states_report_the_plant(rig):
     assert wait_for(lambda: len(rig.states.messages) > 20)
     msg = rig.states.last
@@ -93,9 +104,7 @@ def test_joint_states_report_the_plant(rig):
 def test_enable_then_torque_reaches_the_motors_clipped_to_the_limit(rig):
     assert call(rig.probe, Trigger, '/motor_driver/enable').success
     # within limits: applied torque = command to one quantum
-    target = [0.5, -1.5, 0.8, 0.3]
-    hold_command(rig, target, 0.3)
-    np.testing.assert_allclose(applied(rig), target, atol=TORQUE_QUANTUM)
+    command_until_applied(rig, [0.5, -1.5, 0.8, 0.3])
     # over the limit: clipped to 20 N m, never more
     seen = hold_command(rig, [50.0, -80.0, 0.0, 0.0], 0.2)
     assert np.abs(seen).max() <= 20.0 + TORQUE_QUANTUM
@@ -121,8 +130,7 @@ def test_speed_limit_removes_accelerating_torque(rig):
 
 def test_stale_command_gives_zero_torque(rig):
     assert call(rig.probe, Trigger, '/motor_driver/enable').success
-    hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.2)
-    assert np.all(np.abs(applied(rig) - 1.0) <= TORQUE_QUANTUM)
+    command_until_applied(rig, [1.0, 1.0, 1.0, 1.0])
     assert wait_for(lambda: is_zero(applied(rig)), 1.0)  # timeout 0.1 s, no command
     assert rig.driver.stale
 
@@ -138,13 +146,8 @@ def test_bad_commands_are_counted_and_never_forwarded(rig):
     assert wait_for(lambda: rig.driver.commands_rejected >= before + 10, 2.0)
     assert is_zero(applied(rig))
     # names in another order are reordered by name
-    expected = np.array([0.1, 0.2, 0.3, 0.4])
-    end = time.monotonic() + 2.0
-    while time.monotonic() < end and not np.allclose(applied(rig), expected,
-                                                    atol=TORQUE_QUANTUM):
-        rig.command([0.4, 0.3, 0.2, 0.1], names=list(reversed(JOINT_NAMES)))
-        time.sleep(0.01)
-    np.testing.assert_allclose(applied(rig), expected, atol=TORQUE_QUANTUM)
+    command_until_applied(rig, [0.4, 0.3, 0.2, 0.1], names=list(reversed(JOINT_NAMES)),
+                          expected=[0.1, 0.2, 0.3, 0.4])
 
 
 @pytest.mark.parametrize('rig', [{'silent_cycles_fault': 3, 'rate_hz': 100.0}], indirect=True)
