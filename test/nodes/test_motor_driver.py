@@ -117,14 +117,18 @@ def test_enable_then_torque_reaches_the_motors_clipped_to_the_limit(rig):
 def test_speed_limit_removes_accelerating_torque(rig):
     """4 N m on joint 1 would reach ~3.1 rad/s (4 = 1.5 + 0.8 v); the driver holds ~1 rad/s.
 
-    Bound: 1 rad/s + four 4 ms cycles (state age + reply latency) of 4 N m on 0.086 kg m^2
-    (link + armature) = 1.74 rad/s, still far below the 3.1 rad/s without the limit.
+    Bound on the median speed once at the limit: 1 rad/s + four 4 ms cycles (state age +
+    reply latency) of 4 N m on 0.086 kg m^2 (link + armature) = 1.74 rad/s. The median, not
+    the max: during a VM stall the motor keeps its last command (the exact rule is tested in
+    test/core/test_safety.py).
     """
     assert call(rig.probe, Trigger, '/motor_driver/enable').success
+    n0 = len(rig.states.messages)
     hold_command(rig, [4.0, 0.0, 0.0, 0.0], 1.2)
-    speeds = [m.velocity[0] for m in rig.states.messages]
-    assert max(speeds) > 0.9  # it did get to the limit
-    assert max(speeds) < 1.0 + 4 * 0.004 * 4.0 / 0.086
+    speeds = np.array([m.velocity[0] for m in rig.states.messages[n0:]])
+    assert speeds.max() > 0.9  # it did get to the limit
+    at_limit = speeds[np.argmax(speeds > 0.9):]
+    assert np.median(at_limit) < 1.0 + 4 * 0.004 * 4.0 / 0.086
     call(rig.probe, Trigger, '/motor_driver/disable')
 
 

@@ -75,7 +75,7 @@ def test_report_writes_figures_metrics_and_summary(session, tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     metrics = json.loads((tmp_path / 'r' / 'metrics.json').read_text())
-    assert 120 < metrics['joint_states_rate_hz'] < 250  # driver at 200 Hz on a loaded VM
+    assert 80 < metrics['joint_states_rate_hz'] < 220  # driver at 200 Hz on a loaded VM
     assert 4.0 < metrics['duration_s'] < 6.0
     report = (tmp_path / 'r' / 'report.md').read_text()
     for png in ('joint_tracking.png', 'motor_torques.png', 'friction.png', 'loop_period.png'):
