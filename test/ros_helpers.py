@@ -68,7 +68,15 @@ class Recorder:
 
     def __init__(self, node, msg_type, topic, depth=100):
         self.messages = []
-        node.create_subscription(msg_type, topic, self.messages.append, depth)
+        self._node = node
+        self._subscription = node.create_subscription(msg_type, topic, self.messages.append,
+                                                      depth)
+
+    def close(self):
+        """Stop receiving (a busy probe starves the test thread of the GIL)."""
+        if self._subscription is not None:
+            self._node.destroy_subscription(self._subscription)
+            self._subscription = None
 
     @property
     def last(self):

@@ -39,12 +39,14 @@ def start(exe, *params):
 @pytest.fixture(scope='module')
 def processes(ros):
     can_port, elbow, hand = free_port(), free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM)
+    # rates below the production 1 kHz: four Python processes share 2 cores with this test
     mock = start('mock_hardware', 'can_interface:=socketcand', f'socketcand_port:={can_port}',
-                 f'elbow.port:={elbow}', f'hand.port:={hand}', 'scenario:=sinusoid')
+                 f'elbow.port:={elbow}', f'hand.port:={hand}', 'scenario:=sinusoid',
+                 'rate_hz:=500.0', 'ft_rate_hz:=250.0')
     time.sleep(1.5)  # the socketcand server must listen before the driver connects
     # the emulated firmware shares a 2-core VM with 100 ms stalls: allow 50 ms of silence
     driver = start('motor_driver', 'can_interface:=socketcand', f'socketcand_port:={can_port}',
-                   'silent_cycles_fault:=50')
+                   'silent_cycles_fault:=50', 'rate_hz:=250.0', 'command_timeout_s:=0.1')
     ft = start('ft_sensor', f'elbow.port:={elbow}', f'hand.port:={hand}')
     probe = rclpy.create_node('xproc_probe')
     graph = Graph(probe)
@@ -66,31 +68,51 @@ def set_param(probe, node, name, value):
     msg = ParameterMsg(name=name, value=ParameterValue(type=ParameterType.PARAMETER_INTEGER,
                                                        integer_value=value))
     request = SetParameters.Request(parameters=[msg])
-    return call(probe, SetParameters, f'/{node}/set_parameters', request).results[0]
+    return call(probe, SetParameters, f'/{node}/set_parameters', request,
+                timeout_s=15.0).results[0]
 
 
 def test_states_and_wrenches_flow_across_processes(processes):
     probe, rec, procs = processes
-    assert wait_for(lambda: len(rec['states'].messages) > 200 and len(rec['hand'].messages) > 200
+    assert wait_for(lambda: len(rec['states'].messages) > 200 and len(rec['hand'].messages) > 100
                     and len(rec['truth'].messages) > 20, 20.0), {
         k: len(v.messages) for k, v in rec.items()}
     def stamp(msg):
         return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-    # the driver's state against the truth sample closest in time (both stamped at measurement)
-    truth = rec['truth'].messages[-10]
-    state = min(rec['states'].messages, key=lambda m: abs(stamp(m) - stamp(truth)))
-    assert abs(stamp(state) - stamp(truth)) < 0.005
-    np.testing.assert_allclose(state.position, truth.position, atol=0.01)
-    # the sensor reads the truth force in its own frame: same magnitude
-    f_sensor = np.linalg.norm([getattr(rec['hand'].last.wrench.force, a) for a in 'xyz'])
-    f_truth = np.linalg.norm([getattr(rec['truth_hand'].last.wrench.force, a) for a in 'xyz'])
-    assert abs(f_sensor - f_truth) < 0.5 + 0.2 * f_truth
+
+    def closest(messages, t):
+        return min(messages, key=lambda m: abs(stamp(m) - t))
+
+    # each truth sample against the driver state / sensor reading closest in time (medians:
+    # a 100 ms VM stall in one process must not decide the test)
+    q_err, f_err, f_ref = [], [], []
+    for truth in rec['truth'].messages[-20:]:
+        state = closest(rec['states'].messages, stamp(truth))
+        dt = abs(stamp(state) - stamp(truth))
+        if dt < 0.02:  # joints move below 1 rad/s here: allow 1 rad/s x dt
+            q_err.append(np.abs(np.subtract(state.position, truth.position)).max() - dt)
+    for truth in rec['truth_hand'].messages[-20:]:
+        sensed = closest(rec['hand'].messages, stamp(truth))
+        if abs(stamp(sensed) - stamp(truth)) < 0.005:
+            # the sensor reads the truth force in its own frame: same magnitude
+            norm = [np.linalg.norm([getattr(m.wrench.force, a) for a in 'xyz'])
+                    for m in (sensed, truth)]
+            f_err.append(abs(norm[0] - norm[1]))
+            f_ref.append(norm[1])
+    assert len(q_err) >= 3 and len(f_err) >= 3, (len(q_err), len(f_err))
+    assert np.median(q_err) < 0.01
+    assert np.median(f_err) < 0.5 + 0.1 * np.median(f_ref)
+    # the 600-800 Hz topics are done with: stop them, or the probe's callbacks hold the GIL
+    # and the next test's command publisher cannot keep the 20 ms watchdog fed
+    rec['states'].close()
+    rec['hand'].close()
 
 
 def test_commanded_torque_is_applied_then_silent_motor_faults(processes):
     probe, rec, procs = processes
-    assert call(probe, Trigger, '/motor_driver/enable').success
+    assert call(probe, Trigger, '/motor_driver/enable', timeout_s=15.0).success
     pub = probe.create_publisher(JointState, '/exo/command', 10)
+    assert wait_for(lambda: pub.get_subscription_count() > 0, 15.0)  # DDS discovery
     names = ['shoulder_1', 'shoulder_2', 'shoulder_3', 'elbow']
 
     def push(torques, seconds):
@@ -104,7 +126,9 @@ def test_commanded_torque_is_applied_then_silent_motor_faults(processes):
     while time.monotonic() < end and not np.allclose(rec['truth'].last.effort, target,
                                                     atol=TORQUE_QUANTUM):
         push(target, 0.1)
-    np.testing.assert_allclose(rec['truth'].last.effort, target, atol=TORQUE_QUANTUM)
+    diag = [(st.name, st.message) for st in rec['diagnostics'].last.status]
+    np.testing.assert_allclose(rec['truth'].last.effort, target, atol=TORQUE_QUANTUM,
+                               err_msg=str(diag))
     assert set_param(probe, 'mock_hardware', 'fault_silent_motor', 1).successful
     push([0.3, 0.9, -0.4, 0.2], 1.0)
     effort = np.array(rec['truth'].last.effort)
@@ -115,7 +139,7 @@ def test_commanded_torque_is_applied_then_silent_motor_faults(processes):
                    for m in rec['diagnostics'].messages for s in m.status)
     assert wait_for(error_reported, 3.0)
     assert set_param(probe, 'mock_hardware', 'fault_silent_motor', 0).successful
-    call(probe, Trigger, '/motor_driver/disable')
+    call(probe, Trigger, '/motor_driver/disable', timeout_s=15.0)
 
 
 def test_unknown_interface_is_refused_with_a_message(ros):

@@ -30,7 +30,7 @@ def session(tmp_path_factory):
     procs = [subprocess.Popen(
         [BIN / 'mock_hardware', '--ros-args', '-p', 'can_interface:=socketcand', '-p',
          f'socketcand_port:={port}', '-p', f'elbow.port:={ports[0]}', '-p',
-         f'hand.port:={ports[1]}', '-p', 'scenario:=sinusoid'],
+         f'hand.port:={ports[1]}', '-p', 'scenario:=sinusoid', '-p', 'rate_hz:=500.0'],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     time.sleep(1.5)
     procs.append(subprocess.Popen(
