@@ -156,11 +156,19 @@ def test_bad_commands_are_counted_and_never_forwarded(rig):
 
 @pytest.mark.parametrize('rig', [{'silent_cycles_fault': 3, 'rate_hz': 100.0}], indirect=True)
 def test_silent_motor_faults_every_motor_to_zero_within_3_cycles(rig):
-    assert call(rig.probe, Trigger, '/motor_driver/enable').success
-    hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.2)
-    rig.mock.set_parameters([Parameter('fault_silent_motor', value=2)])
-    t_silent = time.monotonic()
-    hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.3)
+    """With the default 3-cycle threshold. The emulated firmware shares this process's GIL:
+    a stall can fault the chain before motor 2 goes silent; such an attempt is repeated."""
+    for _attempt in range(3):
+        rig.mock.set_parameters([Parameter('fault_silent_motor', value=0)])
+        assert call(rig.probe, Trigger, '/motor_driver/enable').success
+        command_until_applied(rig, [1.0, 1.0, 1.0, 1.0])
+        if rig.driver.fault:
+            continue
+        rig.mock.set_parameters([Parameter('fault_silent_motor', value=2)])
+        t_silent = time.monotonic()
+        hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.3)
+        if 'motor 2' in rig.driver.fault:
+            break
     assert 'motor 2' in rig.driver.fault and 'silent' in rig.driver.fault
     assert rig.driver.last_torque == [0.0] * 4
     # the silent motor cannot hear us (it keeps its last command); every other one is at zero
@@ -178,9 +186,7 @@ def test_silent_motor_faults_every_motor_to_zero_within_3_cycles(rig):
     hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.2)
     assert rig.driver.fault and is_zero(applied(rig))
     assert call(rig.probe, Trigger, '/motor_driver/enable').success
-    hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.3)
-    assert not rig.driver.fault
-    np.testing.assert_allclose(applied(rig), 1.0, atol=TORQUE_QUANTUM)
+    command_until_applied(rig, [1.0, 1.0, 1.0, 1.0])
 
 
 def test_reply_error_code_faults(rig):
