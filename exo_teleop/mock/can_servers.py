@@ -6,6 +6,7 @@ socketcand rawmode, as python-can speaks it: server `< hi >`; client `< open CH 
 `< frame ID SECS.USECS DATAHEX >`.
 """
 
+import queue
 import socket
 import threading
 import time
@@ -13,6 +14,8 @@ import time
 import can
 
 from .mit_firmware import MotorBank
+
+SEND_QUEUE_FRAMES = 4096  # per client; beyond this a client that does not read loses frames
 
 
 class VirtualCanServer:
@@ -72,7 +75,8 @@ class SocketcandServer:
         self._listener = socket.create_server((host, port), reuse_port=False)
         self._listener.settimeout(0.2)
         self.port = self._listener.getsockname()[1]
-        self._clients: list[socket.socket] = []
+        self._clients: dict[socket.socket, queue.Queue] = {}  # rawmode clients
+        self.frames_dropped = 0
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self.bad_commands = 0
@@ -88,6 +92,20 @@ class SocketcandServer:
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             threading.Thread(target=self._serve, args=(conn,), daemon=True,
                              name='mock-socketcand-client').start()
+
+    def _sender(self, conn: socket.socket, out: queue.Queue) -> None:
+        """Send queued frames to one client; a blocked client only loses its own frames."""
+        while not self._stop.is_set():
+            try:
+                packet = out.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            if packet is None:
+                return
+            try:
+                conn.sendall(packet)
+            except OSError:
+                self.frames_dropped += 1
 
     def _serve(self, conn: socket.socket) -> None:
         buffer = ''
@@ -114,8 +132,9 @@ class SocketcandServer:
             pass
         finally:
             with self._lock:
-                if conn in self._clients:
-                    self._clients.remove(conn)
+                out = self._clients.pop(conn, None)
+            if out is not None:
+                out.put(None)
             conn.close()
 
     def _command(self, conn: socket.socket, command: str, rawmode: bool) -> bool:
@@ -124,8 +143,11 @@ class SocketcandServer:
             return rawmode
         if command == 'rawmode':
             conn.sendall(b'< ok >')
+            out = queue.Queue(maxsize=SEND_QUEUE_FRAMES)
             with self._lock:
-                self._clients.append(conn)
+                self._clients[conn] = out
+            threading.Thread(target=self._sender, args=(conn, out), daemon=True,
+                             name='mock-socketcand-send').start()
             return True
         parsed = parse_send(command) if rawmode else None
         if parsed is None:
@@ -136,15 +158,16 @@ class SocketcandServer:
         return rawmode
 
     def send(self, arbitration_id: int, data: bytes) -> None:
-        """Send a frame to every client in rawmode (a bus: everyone hears it)."""
+        """Queue a frame for every client in rawmode (a bus: everyone hears it). Never blocks:
+        the receive side keeps reading, so a slow client cannot stall the others or itself."""
         packet = format_frame(arbitration_id, data, time.time())
         with self._lock:
-            clients = list(self._clients)
-        for conn in clients:
+            queues = list(self._clients.values())
+        for out in queues:
             try:
-                conn.sendall(packet)
-            except OSError:
-                pass
+                out.put_nowait(packet)
+            except queue.Full:
+                self.frames_dropped += 1
 
     def close(self) -> None:
         """Stop accepting and close every connection."""
@@ -152,6 +175,7 @@ class SocketcandServer:
         self._thread.join(timeout=1.0)
         self._listener.close()
         with self._lock:
-            for conn in self._clients:
+            for conn, out in self._clients.items():
+                out.put(None)
                 conn.close()
             self._clients.clear()

@@ -29,6 +29,7 @@ from ..devices.motors import MitMotorChain, MotorConfig
 from .common import ParameterError, accept, declare, joint_vector, reject, run_node
 
 SILENT_CYCLES_FAULT = 3
+BUS_LOCK_TIMEOUT_S = 1.0  # services give up (and say so) rather than block the executor
 ENABLE_REPLY_AGE_S = 0.1  # ~/enable needs a reply from every motor this recent
 CAN_BITRATE = 1_000_000
 BUS_LOAD_WARN = 0.8
@@ -229,22 +230,30 @@ class MotorDriver(Node):
                                     f'the last {ENABLE_REPLY_AGE_S * 1e3:.0f} ms: not enabled')
                 self.get_logger().error(response.message)
                 return response
-        with self._bus_lock:
+        if not self._bus_lock.acquire(timeout=BUS_LOCK_TIMEOUT_S):
+            response.success, response.message = False, 'CAN bus busy: a send is blocked'
+            return response
+        try:
             self.fault = ''
             for st in self.chain.states:
                 st.in_flight.clear()
                 st.unanswered = 0
             self.chain.send_special(mit.ENTER_MOTOR_MODE)
             self.enabled = True
+        finally:
+            self._bus_lock.release()
         response.success, response.message = True, 'motors in motor mode'
         self.get_logger().info('enabled')
         return response
 
     def _on_disable(self, request, response):
-        with self._bus_lock:
-            self.enabled = False
-            self.chain.send_torques([0.0] * len(self.configs))
-            self.chain.send_special(mit.EXIT_MOTOR_MODE)
+        self.enabled = False  # the loop sends zero torque from its next cycle on, lock or not
+        if self._bus_lock.acquire(timeout=BUS_LOCK_TIMEOUT_S):
+            try:
+                self.chain.send_torques([0.0] * len(self.configs))
+                self.chain.send_special(mit.EXIT_MOTOR_MODE)
+            finally:
+                self._bus_lock.release()
         response.success, response.message = True, 'motors out of motor mode'
         self.get_logger().info('disabled')
         return response
@@ -253,8 +262,13 @@ class MotorDriver(Node):
         if self.enabled:
             response.success, response.message = False, 'refused while enabled: disable first'
             return response
-        with self._bus_lock:
+        if not self._bus_lock.acquire(timeout=BUS_LOCK_TIMEOUT_S):
+            response.success, response.message = False, 'CAN bus busy: a send is blocked'
+            return response
+        try:
             self.chain.send_special(mit.SET_ZERO)
+        finally:
+            self._bus_lock.release()
         response.success = True
         response.message = 'zero set at the current position (motors pause ~1 s)'
         return response
