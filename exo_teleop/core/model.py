@@ -107,8 +107,6 @@ class ExoModel:
                 frame.placement = pin.SE3(np.eye(3), np.asarray(xyz, dtype=float))
                 self.model.frames[self.frame_ids[name]] = frame
         self.violations = self._check_links()
-        self.q_min_rad = np.array(self.model.lowerPositionLimit)
-        self.q_max_rad = np.array(self.model.upperPositionLimit)
 
     def _check_links(self) -> list[Violation]:
         found = []

@@ -11,6 +11,7 @@ code) -> zero torque to every motor and ERROR on /diagnostics until `~/enable` i
 `~/enable` is refused unless every motor answered within the last 100 ms.
 """
 
+import contextlib
 import threading
 import time
 
@@ -30,6 +31,7 @@ from .common import ParameterError, accept, declare, joint_vector, reject, run_n
 
 SILENT_CYCLES_FAULT = 3
 BUS_LOCK_TIMEOUT_S = 1.0  # services give up (and say so) rather than block the executor
+BUS_BUSY = 'CAN bus busy: a send is blocked'
 ENABLE_REPLY_AGE_S = 0.1  # ~/enable needs a reply from every motor this recent
 CAN_BITRATE = 1_000_000
 BUS_LOAD_WARN = 0.8
@@ -221,6 +223,17 @@ class MotorDriver(Node):
         return accept()
 
     # -- services -----------------------------------------------------------------------
+    @contextlib.contextmanager
+    def _bus(self):
+        """The bus lock for a service, waiting at most BUS_LOCK_TIMEOUT_S; yields whether it
+        was taken (services answer 'busy' rather than block the executor)."""
+        free = self._bus_lock.acquire(timeout=BUS_LOCK_TIMEOUT_S)
+        try:
+            yield free
+        finally:
+            if free:
+                self._bus_lock.release()
+
     def _on_enable(self, request, response):
         now = time.time()
         for cfg, st in zip(self.configs, self.chain.states, strict=True):
@@ -230,30 +243,26 @@ class MotorDriver(Node):
                                     f'the last {ENABLE_REPLY_AGE_S * 1e3:.0f} ms: not enabled')
                 self.get_logger().error(response.message)
                 return response
-        if not self._bus_lock.acquire(timeout=BUS_LOCK_TIMEOUT_S):
-            response.success, response.message = False, 'CAN bus busy: a send is blocked'
-            return response
-        try:
+        with self._bus() as free:
+            if not free:
+                response.success, response.message = False, BUS_BUSY
+                return response
             self.fault = ''
             for st in self.chain.states:
                 st.in_flight.clear()
                 st.unanswered = 0
             self.chain.send_special(mit.ENTER_MOTOR_MODE)
             self.enabled = True
-        finally:
-            self._bus_lock.release()
         response.success, response.message = True, 'motors in motor mode'
         self.get_logger().info('enabled')
         return response
 
     def _on_disable(self, request, response):
         self.enabled = False  # the loop sends zero torque from its next cycle on, lock or not
-        if self._bus_lock.acquire(timeout=BUS_LOCK_TIMEOUT_S):
-            try:
+        with self._bus() as free:
+            if free:
                 self.chain.send_torques([0.0] * len(self.configs))
                 self.chain.send_special(mit.EXIT_MOTOR_MODE)
-            finally:
-                self._bus_lock.release()
         response.success, response.message = True, 'motors out of motor mode'
         self.get_logger().info('disabled')
         return response
@@ -262,13 +271,11 @@ class MotorDriver(Node):
         if self.enabled:
             response.success, response.message = False, 'refused while enabled: disable first'
             return response
-        if not self._bus_lock.acquire(timeout=BUS_LOCK_TIMEOUT_S):
-            response.success, response.message = False, 'CAN bus busy: a send is blocked'
-            return response
-        try:
+        with self._bus() as free:
+            if not free:
+                response.success, response.message = False, BUS_BUSY
+                return response
             self.chain.send_special(mit.SET_ZERO)
-        finally:
-            self._bus_lock.release()
         response.success = True
         response.message = 'zero set at the current position (motors pause ~1 s)'
         return response
