@@ -13,6 +13,10 @@ CONSOLE_SCRIPTS = [
     'ft_sensor = exo_teleop.nodes.ft_sensor:main',
     'mock_hardware = exo_teleop.nodes.mock_hardware:main',
     'recorder = exo_teleop.nodes.recorder:main',
+    'momentum_observer = exo_teleop.nodes.momentum_observer:main',
+    'controller = exo_teleop.nodes.controller:main',
+    'admittance = exo_teleop.nodes.admittance:main',
+    'trajectory = exo_teleop.nodes.trajectory:main',
 ]
 
 setup(

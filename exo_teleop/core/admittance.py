@@ -60,6 +60,13 @@ class Admittance:
         self._q_list, self._qd_list = self.q_ref.tolist(), self.qd_ref.tolist()
         self._anchor_list = self.q_anchor.tolist()
 
+    def set_state(self, q_ref: np.ndarray, qd_ref: np.ndarray, q_anchor: np.ndarray) -> None:
+        """Continue from a given reference state (e.g. another Admittance's, after a change of
+        M_d, D_d or K_d)."""
+        self.reset(q_ref, q_anchor)
+        self.qd_ref[:] = qd_ref
+        self._qd_list = self.qd_ref.tolist()
+
     def step(self, tau_ext: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Advance one step; returns this object's (q_ref, qd_ref) buffers."""
         q_ref, qd_ref = self._q_list, self._qd_list

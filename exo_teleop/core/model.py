@@ -168,6 +168,22 @@ class ModelState:
         self.J_lin[3:] = self.J_hand[:3]
         return self
 
+    def sensor_torque(self, wrench_elbow_ft: np.ndarray, wrench_hand_ft: np.ndarray
+                      ) -> np.ndarray:
+        """Joint torque [N m] of the two sensor wrenches (paper eq. 4), at the last update.
+
+        Each wrench is [f (N), m (N m)] that the arm applies on the exoskeleton, in the sensor's
+        own frame (elbow_ft / hand_ft, as the F/T sensors report it). It is rotated into
+        exo_base axes and mapped with the LOCAL_WORLD_ALIGNED Jacobian: J_e^T w_e + J_h^T w_h.
+        """
+        tau = np.zeros(N_JOINTS)
+        for J, fid, wrench in ((self.J_elbow, self._fid_elbow, wrench_elbow_ft),
+                               (self.J_hand, self._fid_hand, wrench_hand_ft)):
+            R = self.data.oMf[fid].rotation  # exo_base <- sensor
+            w = np.asarray(wrench, dtype=float)
+            tau += J[:3].T @ (R @ w[:3]) + J[3:].T @ (R @ w[3:])
+        return tau
+
     def frame_pose(self, name: str) -> np.ndarray:
         """4x4 homogeneous transform exo_base -> frame `name` at the last update (a copy)."""
         return np.array(self.data.oMf[self.exo.frame_ids[name]].homogeneous)

@@ -120,3 +120,30 @@ class JointReference:
         qd = np.column_stack([np.interp(t, t_coarse, qd_coarse[:, j])
                               for j in range(N_JOINTS)])
         return cls(q, qd, dt, period_start=n_ramp)
+
+
+class ApproachThenCircle:
+    """The circle reference, entered smoothly from wherever the arm is.
+
+    For t < approach_s the reference moves from q_start to the circle's first sample with a
+    quintic smoothstep (zero velocity at both ends); after that it is the circle reference
+    (its own radius ramp, then periodic). `sample(t)` returns (q_ref [rad], q_ref' [rad/s]).
+    """
+
+    def __init__(self, reference: JointReference, q_start: np.ndarray, approach_s: float):
+        check_positive('approach_s', approach_s, allow_zero=True)
+        self.reference = reference
+        self.q_start = np.array(q_start, dtype=float)
+        self.approach_s = float(approach_s)
+        self._delta = reference.q_ref[0] - self.q_start
+
+    def sample(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Reference at t_s seconds after the start (new arrays)."""
+        if t_s < self.approach_s:
+            x = max(t_s, 0.0) / self.approach_s
+            s = x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+            ds = 30.0 * x * x * (1.0 - x) ** 2 / self.approach_s
+            return self.q_start + s * self._delta, ds * self._delta
+        ref = self.reference
+        row = ref.index(int(round((t_s - self.approach_s) / ref.dt)))
+        return ref.q_ref[row].copy(), ref.qd_ref[row].copy()

@@ -4,6 +4,7 @@ import math
 import sys
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -12,6 +13,8 @@ from rcl_interfaces.msg import (
 )
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+from sensor_msgs.msg import JointState
 
 from ..core.tables import JOINT_NAMES
 
@@ -69,21 +72,97 @@ def joint_vector(msg, field: str, joints=JOINT_NAMES) -> list[float]:
     return out
 
 
+def joint_state(stamp, position=None, velocity=None, effort=None,
+                joints=JOINT_NAMES) -> JointState:
+    """A JointState with all joints in chain order; None fields stay empty."""
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.name = list(joints)
+    msg.position = [] if position is None else [float(x) for x in position]
+    msg.velocity = [] if velocity is None else [float(x) for x in velocity]
+    msg.effort = [] if effort is None else [float(x) for x in effort]
+    return msg
+
+
+def stamp_s(msg) -> float:
+    """header.stamp in seconds."""
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def diag_status(name: str, level: int, message: str, values: dict) -> DiagnosticStatus:
+    """A DiagnosticStatus with key/values (floats to 4 significant digits)."""
+    return DiagnosticStatus(
+        name=name, hardware_id=name.split(':')[0], level=level, message=message,
+        values=[KeyValue(key=k, value=f'{v:.4g}' if isinstance(v, float) else str(v))
+                for k, v in values.items()])
+
+
+def float_list(node, name: str, default: list, description: str, length: int = 4,
+               min_value: float | None = None, strict: bool = False,
+               read_only: bool = False) -> list[float]:
+    """Declare a float array of `length` values; ParameterError naming it when not."""
+    value = list(declare(node, name, [float(x) for x in default], description,
+                         read_only=read_only))
+    check_float_list(name, value, length, min_value, strict)
+    return value
+
+
+def check_float_list(name: str, value, length: int = 4, min_value: float | None = None,
+                     strict: bool = False) -> None:
+    """ParameterError naming `name` unless it is `length` finite floats (>= / > min_value)."""
+    if len(value) != length or not all(math.isfinite(float(x)) for x in value):
+        raise ParameterError(f'{name}: need {length} finite numbers, got {list(value)}')
+    if min_value is not None and any((x <= min_value) if strict else (x < min_value)
+                                     for x in value):
+        raise ParameterError(f'{name}: every value must be {">" if strict else ">="} '
+                             f'{min_value:g}, got {list(value)}')
+
+
+EXECUTORS = ('events', 'single')
+
+
+def make_executor(kind: str):
+    """rclpy's EventsExecutor ('events') or SingleThreadedExecutor ('single')."""
+    if kind == 'events':
+        return EventsExecutor()
+    if kind == 'single':
+        return SingleThreadedExecutor()
+    raise ParameterError(f'executor: must be one of {EXECUTORS}, got {kind!r}')
+
+
+def spin(executor) -> None:
+    """Spin until shutdown.
+
+    The EventsExecutor of the rclpy 7.1.6 wheel never returns from spin() (not on Ctrl-C, not
+    on shutdown; checked here), so it is driven with spin_once(timeout) in a loop, which
+    serves the same callbacks and wakes on shutdown.
+    """
+    if isinstance(executor, SingleThreadedExecutor):
+        executor.spin()
+        return
+    while rclpy.ok():
+        executor.spin_once(timeout_sec=0.1)
+
+
 GIL_SWITCH_INTERVAL_S = 5e-4  # device threads must answer within a 1 ms cycle (default 5 ms)
 
 
 def run_node(node_class, args=None) -> int:
-    """Standard rclpy main: init, construct, spin, shutdown; bad parameters exit 2."""
+    """Standard rclpy main: init, construct, spin, shutdown; bad parameters exit 2.
+
+    The read-only parameter `executor` (events | single, default the class's EXECUTOR)
+    picks the executor.
+    """
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     rclpy.init(args=args)
     node = None
     try:
-        # rclpy.experimental.EventsExecutor (7.1.6 wheel) holds the GIL while it waits: with the
-        # device threads of these nodes it hangs (checked here), so the stock executor is used.
-        executor = SingleThreadedExecutor()
         node = node_class()
+        kind = declare(node, 'executor', getattr(node_class, 'EXECUTOR', 'events'),
+                       f'rclpy executor: {" | ".join(EXECUTORS)}', read_only=True)
+        executor = make_executor(kind)
         executor.add_node(node)
-        executor.spin()
+        spin(executor)
     except ParameterError as err:
         sys.stderr.write(f'{node_class.NAME}: error: {err}\n')
         return 2

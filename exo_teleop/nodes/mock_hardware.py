@@ -30,7 +30,7 @@ from ..mock.mit_firmware import MotorBank
 from ..mock.rdt_sensor import RdtSensorServer
 from .common import ParameterError, accept, declare, reject, run_node
 
-SCENARIOS = ('idle', 'sinusoid', 'circle', 'random_smooth')
+SCENARIOS = ('idle', 'sinusoid', 'circle', 'random_smooth', 'detached')
 MAX_CATCH_UP_STEPS = 50  # after a stall longer than 50 steps, plant time is dropped
 SENSOR_FRAMES = {'elbow': 'elbow_ft', 'hand': 'hand_ft'}
 
@@ -47,6 +47,7 @@ class MockHardware(Node):
         self.plant = Plant(PlantParams())
         self.dt = 1.0 / p['rate_hz']
         self.arm = self._make_arm(p['scenario'], p['seed'])
+        self.detached = p['scenario'] == 'detached'  # no arm in the cuffs (tracking study)
         configs = [MotorConfig(joint=j, motor_id=int(m), channel=p['can_channel'],
                                direction=int(d), zero_offset_rad=z, transmission_ratio=r)
                    for j, m, d, z, r in zip(JOINT_NAMES, p['motor_ids'], p['direction'],
@@ -251,7 +252,7 @@ class MockHardware(Node):
 
     def _step_plant(self) -> None:
         plant = self.plant
-        pos, vel = self.arm.cuff_points_at(self.t_sim)
+        pos, vel = (None, None) if self.detached else self.arm.cuff_points_at(self.t_sim)
         with self._plant_lock:
             plant.sense(pos, vel)
             tau = np.array(self.bank.joint_torques(self.motor_ids))

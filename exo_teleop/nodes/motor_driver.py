@@ -11,6 +11,7 @@ code) -> zero torque to every motor and ERROR on /diagnostics until `~/enable` i
 `~/enable` is refused unless every motor answered within the last 100 ms.
 """
 
+import collections
 import contextlib
 import threading
 import time
@@ -36,6 +37,7 @@ ENABLE_REPLY_AGE_S = 0.1  # ~/enable needs a reply from every motor this recent
 CAN_BITRATE = 1_000_000
 BUS_LOAD_WARN = 0.8
 RUNTIME_PARAMETERS = ('command_timeout_s', 'torque_limit_nm', 'velocity_limit_rad_s')
+LATENCY_KEEP = 20000  # command latencies kept between two diagnostics
 
 
 def declare_driver_parameters(node) -> dict:
@@ -60,6 +62,9 @@ def declare_driver_parameters(node) -> dict:
         'silent_cycles_fault': declare(node, 'silent_cycles_fault', SILENT_CYCLES_FAULT,
                                        'unanswered commands in a row that fault the chain',
                                        read_only=True, min_value=1, max_value=10000),
+        'latency_log': declare(node, 'latency_log', '',
+                               'write command latencies [s] (.npy) here at exit (benchmarks)',
+                               read_only=True),
         'rate_hz': declare(node, 'rate_hz', 1000.0, 'command/state loop rate [Hz]',
                            read_only=True, min_value=1.0, max_value=5000.0),
         'command_timeout_s': declare(node, 'command_timeout_s', 0.02,
@@ -151,6 +156,13 @@ class MotorDriver(Node):
         self.command = None  # joint torques [N m]
         self.command_time = 0.0
         self.commands_rejected = 0
+        self.commands_received = 0
+        self._commands_seen = 0  # commands_received at the previous cycle
+        self.cycles_no_new_command = 0
+        self._last_state_stamp = 0.0  # enabled cycles with no command since the last one
+        # joint-state stamp -> command arrival [s]: the controller answers each state sample
+        self.command_latency_s = collections.deque(maxlen=LATENCY_KEEP)
+        self.latency_log = [] if self.p['latency_log'] else None
         self.cycles = 0
         self.stale_cycles = 0
         self.last_torque = [0.0] * len(self.configs)
@@ -187,6 +199,9 @@ class MotorDriver(Node):
         """Stop the loop, zero torque and exit motor mode, then release the buses."""
         self._stop.set()
         self._loop_thread.join(timeout=1.0)
+        if self.latency_log is not None:
+            import numpy as np
+            np.save(self.p['latency_log'], np.asarray(self.latency_log))
         try:
             self.chain.send_torques([0.0] * len(self.configs))
             self.chain.send_special(mit.EXIT_MOTOR_MODE)
@@ -203,6 +218,12 @@ class MotorDriver(Node):
             self.get_logger().warn(f'/exo/command rejected: {err}', throttle_duration_sec=1.0)
             return
         self.command_time = time.monotonic()
+        self.commands_received += 1
+        latency = time.time() - (msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        if latency < 10.0:  # stamped with a joint-state stamp (not 0)
+            self.command_latency_s.append(latency)
+            if self.latency_log is not None:
+                self.latency_log.append(latency)
 
     def _on_parameters(self, params):
         changes = {p.name: p.value for p in params}
@@ -341,6 +362,9 @@ class MotorDriver(Node):
         self._publish_state()
         if self.enabled:
             self._check_faults()
+            if self.commands_received == self._commands_seen:
+                self.cycles_no_new_command += 1
+        self._commands_seen = self.commands_received
         self.last_torque = self._torque()
         self.chain.send_torques(self.last_torque)
         self.cycles += 1
@@ -348,8 +372,9 @@ class MotorDriver(Node):
     def _publish_state(self) -> None:
         states = self.chain.states
         newest = max(s.reply_time_s for s in states)
-        if newest == 0.0:
-            return  # nothing heard yet
+        if newest == 0.0 or newest == self._last_state_stamp:
+            return  # nothing heard yet, or nothing new since the last state
+        self._last_state_stamp = newest
         msg = JointState()
         msg.header.stamp = Time(nanoseconds=int(newest * 1e9)).to_msg()
         msg.name = [c.joint for c in self.configs]
@@ -396,17 +421,26 @@ class MotorDriver(Node):
         self._diag_cycles, self._diag_t0 = self.cycles, now
         latencies = sorted(self.chain.latency_samples)
         self.chain.latency_samples.clear()
+        command_latencies = sorted(self.command_latency_s)
+        self.command_latency_s.clear()
 
-        def percentile_ms(q: float) -> str:
-            if not latencies:
+        def percentile_ms(q: float, samples=latencies) -> str:
+            if not samples:
                 return 'nan'
-            return f'{1e3 * latencies[min(len(latencies) - 1, int(q * len(latencies)))]:.3f}'
+            return f'{1e3 * samples[min(len(samples) - 1, int(q * len(samples)))]:.3f}'
         loop = DiagnosticStatus(name='motor_driver: loop', hardware_id='motor_driver',
                                 level=DiagnosticStatus.OK,
                                 message=f'{rate_hz:.0f} Hz of {self.p["rate_hz"]:g}')
         loop.values = [KeyValue(key='loop_rate_hz', value=f'{rate_hz:.1f}'),
                        KeyValue(key='reply_latency_p50_ms', value=percentile_ms(0.5)),
                        KeyValue(key='reply_latency_p99_ms', value=percentile_ms(0.99)),
+                       KeyValue(key='command_latency_p50_ms',
+                                value=percentile_ms(0.5, command_latencies)),
+                       KeyValue(key='command_latency_p99_ms',
+                                value=percentile_ms(0.99, command_latencies)),
+                       KeyValue(key='commands_received', value=str(self.commands_received)),
+                       KeyValue(key='cycles_no_new_command',
+                                value=str(self.cycles_no_new_command)),
                        KeyValue(key='frames_lost',
                                 value=str(sum(st.frames_lost for st in self.chain.states)))]
         array.status.append(loop)

@@ -3,12 +3,13 @@
 import argparse
 import sys
 
-from . import model_cmd, play_cmd, record_cmd, report_cmd, sim_cmd, urdf_cmd
+from . import bringup, model_cmd, play_cmd, record_cmd, report_cmd, sim_cmd, urdf_cmd
 
 SUBCOMMANDS = {
     'model': model_cmd,
     'urdf': urdf_cmd,
     'sim': sim_cmd,
+    'bringup': bringup,
     'record': record_cmd,
     'play': play_cmd,
     'report': report_cmd,

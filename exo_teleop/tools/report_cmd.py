@@ -11,7 +11,8 @@ from ..core.tables import JOINT_NAMES
 JOINT_TOPICS = ('/exo/joint_states', '/exo/command', '/exo/reference', '/mock/truth/friction',
                 '/exo/observer/friction', '/mock/truth/external_torque', '/exo/external_torque',
                 '/mock/truth/arm_joint_states')
-WRENCH_TOPICS = ('/exo/ft/elbow', '/exo/ft/hand')
+WRENCH_TOPICS = ('/exo/ft/elbow', '/exo/ft/hand', '/mock/truth/wrench/elbow',
+                 '/mock/truth/wrench/hand')
 
 
 def add_parser(sub, name: str) -> None:
@@ -19,6 +20,8 @@ def add_parser(sub, name: str) -> None:
     p = sub.add_parser(name, help='figures + metrics + Markdown summary of a recorded session')
     p.add_argument('bag', help='bag directory or .mcap file')
     p.add_argument('--out', required=True, help='output directory')
+    p.add_argument('--split', type=float, metavar='S',
+                   help='also give the metrics before / after S seconds from the bag start')
     p.set_defaults(run=run)
 
 
@@ -64,7 +67,7 @@ def load_series(bag) -> dict:
         entry['stamp'] = np.asarray(entry['stamp'])
         entry['values'] = {k: np.asarray(v) for k, v in entry['values'].items()}
     duration = (messages[-1].log_time_ns - t0) * 1e-9
-    return {'series': series, 'counts': counts, 'duration_s': duration}
+    return {'series': series, 'counts': counts, 'duration_s': duration, 't0_unix_s': t0 * 1e-9}
 
 
 def _rms(x: np.ndarray, axis=0):
@@ -100,6 +103,56 @@ def metrics(data: dict) -> dict:
         q_ref = np.column_stack([np.interp(js['t'], ref['t'], ref['values']['position'][:, j])
                                  for j in range(4)])
         out['joint_tracking_rms_rad'] = _rms(js['values']['position'] - q_ref).tolist()
+    return out
+
+
+def _window(entry: dict, start_s: float, end_s: float) -> np.ndarray:
+    """Mask of the samples of a series whose header stamp [unix s] is in [start, end)."""
+    return (entry['stamp'] >= start_s) & (entry['stamp'] < end_s)
+
+
+def window_metrics(data: dict, start_s: float, end_s: float) -> dict:
+    """Interaction, tracking and rate figures of one time window (unix seconds, by stamp).
+
+    Interaction torque and cuff forces come from the mock's truth when recorded (exact),
+    else from the F/T path (/exo/external_torque, /exo/ft/*).
+    """
+    s = data['series']
+    out = {'start_s': start_s - data['t0_unix_s'], 'end_s': end_s - data['t0_unix_s']}
+    js = s.get('/exo/joint_states')
+    if js is not None:
+        mask = _window(js, start_s, end_s)
+        if mask.sum() > 1:
+            out['joint_states_rate_hz'] = float((mask.sum() - 1) / (end_s - start_s))
+    for name in ('/mock/truth/external_torque', '/exo/external_torque'):
+        entry = s.get(name)
+        if entry is not None and 'effort' in entry['values']:
+            tau = entry['values']['effort'][_window(entry, start_s, end_s)]
+            if len(tau):
+                out['interaction_torque_rms_Nm'] = _rms(tau).tolist()
+                out['interaction_torque_rms_norm_Nm'] = float(
+                    _rms(np.linalg.norm(tau, axis=1)))
+                out['interaction_torque_source'] = name
+            break
+    for prefix in ('/mock/truth/wrench/', '/exo/ft/'):
+        entries = [s.get(prefix + n) for n in ('elbow', 'hand')]
+        if all(e is not None and 'wrench' in e['values'] for e in entries):
+            forces = [e['values']['wrench'][_window(e, start_s, end_s), :3] for e in entries]
+            n = min(len(f) for f in forces)
+            if n:
+                stacked = np.hstack([forces[0][:n], forces[1][:n]])
+                out['cuff_force_rms_N'] = float(np.sqrt(np.mean(np.sum(stacked ** 2, axis=1))))
+            break
+    ref = s.get('/exo/reference')
+    if js is not None and ref is not None and 'position' in ref['values']:
+        mask = _window(js, start_s, end_s)
+        ref_mask = _window(ref, start_s, end_s)
+        if mask.sum() > 1 and ref_mask.sum() > 1:
+            q_ref = np.column_stack([np.interp(js['stamp'][mask], ref['stamp'][ref_mask],
+                                               ref['values']['position'][ref_mask, j])
+                                     for j in range(4)])
+            out['joint_tracking_rms_rad'] = _rms(js['values']['position'][mask]
+                                                 - q_ref).tolist()
     return out
 
 
@@ -178,7 +231,7 @@ def markdown(bag, result: dict, written: list) -> str:
              f'{len(result["message_counts"])} topics.', '', '## Metrics', '',
              '| metric | value |', '|---|---|']
     for key, value in result.items():
-        if key == 'message_counts':
+        if key in ('message_counts', 'windows'):
             continue
         if isinstance(value, dict):
             value = ', '.join(f'{k} {v:.3f}' for k, v in value.items())
@@ -187,6 +240,9 @@ def markdown(bag, result: dict, written: list) -> str:
         elif isinstance(value, float):
             value = f'{value:.4f}'
         lines.append(f'| {key} | {value} |')
+    if result.get('windows'):
+        from .bringup import summary_table
+        lines += ['', '## Windows', '', summary_table(result)]
     lines += ['', '## Topics', '', '| topic | messages |', '|---|---|']
     lines += [f'| `{t}` | {n} |' for t, n in sorted(result['message_counts'].items())]
     lines += ['', '## Figures', '']
@@ -197,9 +253,19 @@ def markdown(bag, result: dict, written: list) -> str:
 
 def run(args) -> int:
     """Write figures, metrics.json and report.md into --out."""
-    out = Path(args.out)
+    windows = None
+    if args.split is not None:
+        windows = {'before': (0.0, args.split), 'after': (args.split, float('inf'))}
+    write(args.bag, args.out, windows, relative=True)
+    return 0
+
+
+def write(bag, out, windows: dict | None = None, relative: bool = False) -> dict:
+    """Report of `bag` into directory `out`; windows {name: (start, end)} in unix seconds
+    (or seconds from the bag start if relative). Returns the metrics."""
+    out = Path(out)
     try:
-        data = load_series(args.bag)
+        data = load_series(bag)
     except BagError as err:
         raise ValueError(str(err)) from None
     try:
@@ -207,8 +273,12 @@ def run(args) -> int:
     except OSError as err:
         raise ValueError(f'--out {out}: {err.strerror}') from None
     result = metrics(data)
+    if windows:
+        offset = data['t0_unix_s'] if relative else 0.0
+        result['windows'] = {name: window_metrics(data, start + offset, end + offset)
+                             for name, (start, end) in windows.items()}
     written = figures(data, out)
     (out / 'metrics.json').write_text(json.dumps(result, indent=2))
-    (out / 'report.md').write_text(markdown(args.bag, result, written))
+    (out / 'report.md').write_text(markdown(bag, result, written))
     print(f'report: {out / "report.md"} ({len(written)} figures, metrics.json)')
-    return 0
+    return result

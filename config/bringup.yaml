@@ -1,0 +1,56 @@
+# exo-teleop bringup: one ROS parameter file, one section per node (the same file can be
+# given to each `ros2 run exo_teleop NODE --ros-args --params-file bringup.yaml`).
+# With motor_driver.can_interface socketcan the bringup talks to the real devices and does
+# not start mock_hardware; otherwise mock_hardware stands in for motors and sensors.
+mock_hardware:
+  ros__parameters:
+    rate_hz: 1000.0
+    can_interface: socketcand
+    socketcand_port: 29536
+    elbow: {port: 49152}
+    hand: {port: 49153}
+    ft_rate_hz: 1000.0
+    scenario: sinusoid              # idle | sinusoid | circle | random_smooth | detached
+    truth_rate_hz: 100.0
+motor_driver:
+  ros__parameters:
+    can_interface: socketcand       # socketcan (real motors) | virtual | socketcand (mock)
+    can_channel: can0
+    socketcand_host: 127.0.0.1
+    socketcand_port: 29536
+    rate_hz: 1000.0
+    command_timeout_s: 0.05
+    silent_cycles_fault: 50         # real bus: 3; the mock shares 2 cores with everything
+    torque_limit_nm: 20.0
+    velocity_limit_rad_s: 1.0
+ft_sensor:
+  ros__parameters:
+    sensors: [elbow, hand]
+    elbow: {address: 127.0.0.1, port: 49152, frame_id: elbow_ft}
+    hand: {address: 127.0.0.1, port: 49153, frame_id: hand_ft}
+    stale_timeout_s: 0.05
+momentum_observer:
+  ros__parameters:
+    gain_per_s: [15.0, 15.0, 15.0, 15.0]
+    armature_kgm2: [0.05, 0.05, 0.05, 0.05]
+    wrench_timeout_s: 0.05
+controller:
+  ros__parameters:
+    mode: pd_mo                     # zero | pd | pd_mo | rbf
+    kp_nm_rad: [50.0, 50.0, 50.0, 50.0]
+    kd_nm_s_rad: [20.0, 20.0, 20.0, 20.0]
+    torque_limit_nm: 20.0
+    rbf.n_centres: 50
+    blend_s: 0.2
+    reference_timeout_s: 0.05
+admittance:
+  ros__parameters:
+    inertia_kgm2: [0.2, 0.2, 0.2, 0.2]
+    damping_nm_s_rad: [1.0, 1.0, 1.0, 1.0]
+    stiffness_nm_rad: [0.0, 0.0, 0.0, 0.0]
+    anchor_at_enable: true
+trajectory:
+  ros__parameters:
+    radius_m: 0.05
+    period_s: 4.0
+    approach_s: 2.0

@@ -1,0 +1,250 @@
+"""`controller`: joint torque command from the reference, the state and the friction estimate.
+
+On every /exo/joint_states sample it computes the torque of `mode` (zero | pd | pd_mo | rbf,
+core/controllers.py), adds /teleop/feedback_torque when fresh, saturates at torque_limit_nm
+and publishes /exo/command (JointState effort, stamped with the joint-state stamp it answers,
+so the driver can measure the loop latency).
+
+Inputs and what happens when they are missing:
+- /exo/reference (position = q_ref, velocity = q_ref'; empty velocity = 0): a wrong joint
+  name, a short array or a non-finite value is rejected and counted, never used. With no
+  fresh reference (reference_timeout_s) every mode except `zero` ramps to zero torque.
+- /exo/observer/friction (pd_mo's feed-forward): zero when stale.
+- /teleop/feedback_torque: added in every mode while fresh, zero when stale.
+Switching `mode` at run time, or losing / regaining the reference, is bumpless: the old
+output fades into the new one over blend_s (core/blend.py).
+"""
+
+import math
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from ..core.blend import TorqueBlend
+from ..core.controllers import MODES, PDParams, RBFController, RBFParams, make_controller
+from ..core.model import ExoModel, ModelParams
+from ..core.tables import N_JOINTS
+from .common import (
+    ParameterError,
+    accept,
+    check_float_list,
+    declare,
+    diag_status,
+    float_list,
+    joint_state,
+    joint_vector,
+    reject,
+    run_node,
+    stamp_s,
+)
+
+MAX_DT_S = 0.05  # a longer gap between samples is integrated as this (RBF adaptation)
+
+
+class Latest:
+    """The newest valid vector(s) of one input topic, with its receipt time [s, ROS clock]."""
+
+    def __init__(self):
+        self.values = None
+        self.time_s = -math.inf
+        self.rejected = 0
+
+    def fresh(self, now_s: float, timeout_s: float) -> bool:
+        """True if a valid message arrived within timeout_s."""
+        return self.values is not None and now_s - self.time_s <= timeout_s
+
+
+class ControllerNode(Node):
+    """The controller node (see module docstring)."""
+
+    NAME = 'controller'
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NAME, **kwargs)
+        self.mode = declare(self, 'mode', 'pd_mo', f'controller: {" | ".join(MODES)}')
+        if self.mode not in MODES:
+            raise ParameterError(f'mode: must be one of {MODES}, got {self.mode!r}')
+        kp = float_list(self, 'kp_nm_rad', [50.0] * 4, 'Kp per joint [N m/rad]', min_value=0.0)
+        kd = float_list(self, 'kd_nm_s_rad', [20.0] * 4, 'Kd per joint [N m s/rad]',
+                        min_value=0.0)
+        limit = declare(self, 'torque_limit_nm', 20.0, 'output saturation [N m]',
+                        min_value=1e-3, max_value=1e3)
+        gravity = float_list(self, 'gravity_m_s2', [0.0, 0.0, -9.81], 'gravity in exo_base',
+                             length=3, read_only=True)
+        rbf = RBFParams(
+            n_centres=declare(self, 'rbf.n_centres', 50, 'RBF centres (paper: 50 on hardware)',
+                              read_only=True, min_value=1, max_value=10000),
+            width=declare(self, 'rbf.width', 1.2, 'RBF width b', read_only=True,
+                          min_value=1e-6),
+            lam_per_s=declare(self, 'rbf.lambda_per_s', 20.0, 'lambda of s = e\' + lambda e',
+                              read_only=True, min_value=0.0),
+            learning_rate=declare(self, 'rbf.learning_rate', 20.0, 'beta', read_only=True,
+                                  min_value=0.0),
+            seed=declare(self, 'rbf.seed', 0, 'seed of the centres and W(0)', read_only=True),
+            weight_norm_max_nm=declare(self, 'rbf.weight_norm_max_nm', 100.0,
+                                       'projection radius of ||W||_F', read_only=True,
+                                       min_value=1e-6))
+        self.blend_s = declare(self, 'blend_s', 0.2, 'bumpless transfer time [s]',
+                               min_value=0.0, max_value=10.0)
+        self.timeouts_s = {
+            name: declare(self, f'{name}_timeout_s', 0.05, f'older {name} -> unused [s]',
+                          min_value=1e-4, max_value=10.0)
+            for name in ('reference', 'friction', 'feedback')}
+        self.rbf_params = rbf
+        self.state = ExoModel(ModelParams(gravity_m_s2=tuple(gravity))).state()
+        self.controllers = self._make_controllers(kp, kd, limit)
+        self.blend = TorqueBlend(self.blend_s)
+        self.inputs = {name: Latest() for name in ('reference', 'friction', 'feedback')}
+        self.rejected_joint_states = 0
+        self.samples = 0
+        self.active_source = None  # 'mode' or 'none' (no reference): a change blends
+        self._last_stamp = None
+        self._tau = np.zeros(N_JOINTS)
+        self.command_pub = self.create_publisher(JointState, '/exo/command', 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(JointState, '/exo/reference', self._on_reference, 10)
+        self.create_subscription(JointState, '/exo/observer/friction',
+                                 lambda m: self._on_effort('friction', m), 10)
+        self.create_subscription(JointState, '/teleop/feedback_torque',
+                                 lambda m: self._on_effort('feedback', m), 10)
+        self.create_subscription(JointState, '/exo/joint_states', self._on_joint_state, 10)
+        self.add_on_set_parameters_callback(self._on_parameters)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.get_logger().info(f'mode {self.mode}, limit {limit:g} N m')
+
+    def _make_controllers(self, kp, kd, limit: float) -> dict:
+        pd = PDParams(kp_nm_rad=tuple(kp), kd_nm_s_rad=tuple(kd), torque_limit_nm=limit)
+        made = {mode: make_controller(mode, pd, self.rbf_params) for mode in MODES}
+        old = getattr(self, 'controllers', None)
+        if old is not None:  # keep what the RBF has learnt
+            made['rbf'].W[:] = old['rbf'].W
+        self.torque_limit_nm = limit
+        return made
+
+    # -- inputs -------------------------------------------------------------------------
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_reference(self, msg: JointState) -> None:
+        slot = self.inputs['reference']
+        try:
+            q_ref = np.array(joint_vector(msg, 'position'))
+            qd_ref = (np.array(joint_vector(msg, 'velocity')) if len(msg.velocity)
+                      else np.zeros(N_JOINTS))
+        except ValueError as err:
+            slot.rejected += 1
+            self.get_logger().warn(f'/exo/reference rejected: {err}', throttle_duration_sec=1.0)
+            return
+        slot.values, slot.time_s = (q_ref, qd_ref), self._now_s()
+
+    def _on_effort(self, name: str, msg: JointState) -> None:
+        slot = self.inputs[name]
+        try:
+            slot.values = np.array(joint_vector(msg, 'effort'))
+        except ValueError as err:
+            slot.rejected += 1
+            self.get_logger().warn(f'{name} rejected: {err}', throttle_duration_sec=1.0)
+            return
+        slot.time_s = self._now_s()
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            q = np.array(joint_vector(msg, 'position'))
+            qd = np.array(joint_vector(msg, 'velocity'))
+        except ValueError as err:
+            self.rejected_joint_states += 1
+            self.get_logger().warn(f'/exo/joint_states rejected: {err}',
+                                   throttle_duration_sec=1.0)
+            return
+        t = stamp_s(msg)
+        dt = 0.0 if self._last_stamp is None else min(max(t - self._last_stamp, 0.0), MAX_DT_S)
+        self._last_stamp = t
+        tau = self.compute(q, qd, dt, self._now_s())
+        self.samples += 1
+        self.command_pub.publish(joint_state(msg.header.stamp, effort=tau))
+
+    # -- the control law ------------------------------------------------------------------
+    def compute(self, q: np.ndarray, qd: np.ndarray, dt: float, now_s: float) -> np.ndarray:
+        """Saturated motor torque [N m] for this sample (the module docstring's rules)."""
+        ref, fric, feedback = (self.inputs[n] for n in ('reference', 'friction', 'feedback'))
+        has_ref = self.mode == 'zero' or ref.fresh(now_s, self.timeouts_s['reference'])
+        source = self.mode if has_ref else 'none'
+        if source != self.active_source:
+            if self.active_source is not None:
+                self.blend.switch()
+                self.get_logger().info(f'torque source {self.active_source} -> {source}')
+            self.active_source = source
+        if has_ref and self.mode != 'zero':
+            q_ref, qd_ref = ref.values
+            tau_f_hat = (fric.values if fric.fresh(now_s, self.timeouts_s['friction'])
+                         else np.zeros(N_JOINTS))
+            self.state.update(q, qd, coriolis=False)
+            tau_mode = self.controllers[self.mode].step(q, qd, q_ref, qd_ref, self.state.g,
+                                                        tau_f_hat, dt)
+        else:
+            tau_mode = np.zeros(N_JOINTS)
+        tau = self.blend.step(tau_mode, dt) + (
+            feedback.values if feedback.fresh(now_s, self.timeouts_s['feedback']) else 0.0)
+        np.clip(tau, -self.torque_limit_nm, self.torque_limit_nm, out=self._tau)
+        return self._tau
+
+    # -- parameters and diagnostics -------------------------------------------------------
+    def _on_parameters(self, params):
+        changes = {p.name: p.value for p in params}
+        if 'mode' in changes and changes['mode'] not in MODES:
+            return reject(f'mode: must be one of {MODES}, got {changes["mode"]!r}')
+        try:
+            for name in ('kp_nm_rad', 'kd_nm_s_rad'):
+                if name in changes:
+                    check_float_list(name, changes[name], min_value=0.0)
+        except ParameterError as err:
+            return reject(str(err))
+        if {'kp_nm_rad', 'kd_nm_s_rad', 'torque_limit_nm'} & changes.keys():
+            current = {n: self.get_parameter(n).value
+                       for n in ('kp_nm_rad', 'kd_nm_s_rad', 'torque_limit_nm')}
+            current.update({k: v for k, v in changes.items() if k in current})
+            self.controllers = self._make_controllers(
+                list(current['kp_nm_rad']), list(current['kd_nm_s_rad']),
+                current['torque_limit_nm'])
+            self.blend.switch()
+        if 'mode' in changes and changes['mode'] != self.mode:
+            self.get_logger().info(f'mode {self.mode} -> {changes["mode"]}')
+            self.mode = changes['mode']
+        if 'blend_s' in changes:
+            self.blend.blend_s = self.blend_s = changes['blend_s']
+        for name in self.timeouts_s:
+            if f'{name}_timeout_s' in changes:
+                self.timeouts_s[name] = changes[f'{name}_timeout_s']
+        return accept()
+
+    def _publish_diagnostics(self) -> None:
+        ref_ok = self.active_source != 'none'
+        level = DiagnosticStatus.OK if ref_ok and self.samples else DiagnosticStatus.WARN
+        message = (f'mode {self.mode}' if ref_ok else
+                   f'mode {self.mode}: no fresh /exo/reference, zero torque')
+        if not self.samples:
+            message = 'no joint states'
+        values = {'mode': self.mode, 'samples': self.samples,
+                  'rejected_joint_states': self.rejected_joint_states}
+        values.update({f'rejected_{n}': s.rejected for n, s in self.inputs.items()})
+        rbf = self.controllers['rbf']
+        if isinstance(rbf, RBFController):
+            values['rbf_weight_norm_nm'] = float(np.linalg.norm(rbf.W))
+        diag = DiagnosticArray()
+        diag.header.stamp = self.get_clock().now().to_msg()
+        diag.status = [diag_status(f'{self.NAME}: control', level, message, values)]
+        self.diag_pub.publish(diag)
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+def main(args=None):
+    return run_node(ControllerNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
+

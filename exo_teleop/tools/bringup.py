@@ -1,0 +1,418 @@
+"""`exo-teleop bringup`: start the node graph, enable the motors, stop it safely.
+
+Order: recorder (with --record), mock_hardware (unless motor_driver talks to real
+SocketCAN), motor_driver, ft_sensor, momentum_observer, controller, the reference node
+(admittance or trajectory), and with --teleop teleop_bridge + remote_sim. Each node is its
+own process (its section of --config as parameters), or with --compose all of them share one
+process and one executor; mock_hardware (it stands for the devices) and the recorder (it
+needs its own GIL) stay separate processes either way. Every child gets its own
+session, so a Ctrl-C in the terminal reaches only the bringup, which then:
+1. calls /motor_driver/disable (zero torque, motors out of motor mode), then
+2. stops every process it started (SIGINT, SIGKILL after a grace time), recorder last.
+A child that dies on its own is a fault: the same shutdown, exit code 1.
+Motors are enabled only once /exo/joint_states arrives. Logs: one file per child in --log-dir.
+"""
+
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import yaml
+
+from ..paths import config_path
+
+STOP_GRACE_S = 5.0
+JOINT_STATE_TIMEOUT_S = 30.0
+REFERENCES = ('admittance', 'trajectory')
+SEPARATE = ('recorder', 'mock_hardware')  # never composed
+SETTLE_S = 1.0  # after the first command, before enabling
+
+
+def add_parser(sub, name: str) -> None:
+    """Register the subcommand."""
+    p = sub.add_parser(name, help='start the node graph (mock hardware by default)',
+                       description=__doc__.split('\n\n', 1)[1])
+    p.add_argument('--config', default=str(config_path('bringup.yaml')),
+                   help='ROS parameter file with one section per node')
+    p.add_argument('--compose', action='store_true', help='all nodes in one process')
+    p.add_argument('--executor', choices=('events', 'single'), default='events',
+                   help='rclpy executor of every node (default events)')
+    p.add_argument('--duration', type=float, default=0.0,
+                   help='stop after this many seconds from enabling (0 = until Ctrl-C)')
+    p.add_argument('--record', metavar='BAG', help='record every topic to this bag directory')
+    p.add_argument('--reference', choices=REFERENCES, default='admittance',
+                   help='reference source for the controller (default admittance)')
+    p.add_argument('--mode', help="controller mode (overrides the config's)")
+    p.add_argument('--scenario', help="mock_hardware arm scenario (overrides the config's)")
+    p.add_argument('--switch-off', type=float, metavar='S',
+                   help='S seconds after enabling: admittance off and controller to zero '
+                        'torque (the paper\'s transparency experiment)')
+    p.add_argument('--report', metavar='DIR',
+                   help='after the run, write the session report of --record to DIR')
+    p.add_argument('--teleop', action='store_true',
+                   help='also teleop_bridge and remote_sim (the simulated follower)')
+    p.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                   help='override one parameter (YAML value), repeatable')
+    p.add_argument('--log-dir', help='child logs (default: a new temporary directory)')
+    p.set_defaults(run=run)
+
+
+# -- configuration ------------------------------------------------------------------------
+def load_config(path: str) -> dict:
+    """{node: {param: value}} of a ROS parameter file with per-node sections."""
+    try:
+        with open(path, encoding='utf-8') as f:
+            raw = yaml.safe_load(f) or {}
+    except OSError as err:
+        raise ValueError(f'--config {path}: {err.strerror}') from None
+    except yaml.YAMLError as err:
+        raise ValueError(f'--config {path}: not YAML ({err})') from None
+    config = {}
+    for node, section in raw.items():
+        if not isinstance(section, dict) or 'ros__parameters' not in section:
+            raise ValueError(f'--config {path}: section {node!r} needs ros__parameters')
+        config[node] = dict(section['ros__parameters'] or {})
+    return config
+
+
+def apply_overrides(config: dict, settings: list[str]) -> None:
+    """--set NODE.PARAM=VALUE (VALUE parsed as YAML) into config."""
+    for item in settings:
+        key, sep, value = item.partition('=')
+        node, dot, param = key.partition('.')
+        if not sep or not dot or not param:
+            raise ValueError(f'--set {item!r}: expected NODE.PARAM=VALUE')
+        config.setdefault(node, {})[param] = yaml.safe_load(value)
+
+
+def plan(args, config: dict) -> list[str]:
+    """Node names to start, in order; adjusts config for the choices made."""
+    driver = config.setdefault('motor_driver', {})
+    mock = driver.get('can_interface', 'socketcan') != 'socketcan'
+    if mock:
+        for port in ('socketcand_port',):
+            if port in config.get('mock_hardware', {}):
+                driver[port] = config['mock_hardware'][port]
+    if args.mode:
+        config.setdefault('controller', {})['mode'] = args.mode
+    if args.scenario:
+        config.setdefault('mock_hardware', {})['scenario'] = args.scenario
+    if args.record:
+        config.setdefault('recorder', {})['output'] = str(Path(args.record).resolve())
+    if not args.compose:
+        for section in config.values():
+            section['executor'] = args.executor
+    names = ['recorder'] if args.record else []
+    names += ['mock_hardware'] if mock else []
+    names += ['motor_driver', 'ft_sensor', 'momentum_observer', 'controller', args.reference]
+    names += ['teleop_bridge', 'remote_sim'] if args.teleop else []
+    return names
+
+
+def write_params(config: dict, path: Path) -> None:
+    """The config back as a ROS parameter file."""
+    path.write_text(yaml.safe_dump({node: {'ros__parameters': params}
+                                    for node, params in config.items()}, sort_keys=False))
+
+
+# -- processes ----------------------------------------------------------------------------
+class Child:
+    """One started process and its log file."""
+
+    def __init__(self, label: str, argv: list[str], log_path: Path):
+        self.label = label
+        self.log_path = log_path
+        self._log = open(log_path, 'w', encoding='utf-8')  # noqa: SIM115 - closed in stop()
+        self.proc = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT,
+                                     start_new_session=True)
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self, grace_s: float = STOP_GRACE_S) -> int:
+        """SIGINT, then SIGKILL after grace_s; returns the exit code."""
+        if self.alive():
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout=grace_s)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._log.close()
+        return self.proc.returncode
+
+    def tail(self, lines: int = 15) -> str:
+        self._log.flush()
+        text = self.log_path.read_text(encoding='utf-8', errors='replace').splitlines()
+        return '\n'.join(text[-lines:])
+
+
+def start_children(names: list[str], params: Path, compose: bool, executor: str,
+                   log_dir: Path) -> list[Child]:
+    """The processes for `names` (recorder and mock_hardware always separate)."""
+    ros_args = ['--ros-args', '--params-file', str(params)]
+    py = [sys.executable, '-m']
+    children = []
+    own = [n for n in names if n in SEPARATE or not compose]
+    for name in own:
+        children.append(Child(name, py + [f'exo_teleop.nodes.{name}'] + ros_args,
+                              log_dir / f'{name}.log'))
+    if compose:
+        composed = [n for n in names if n not in SEPARATE]
+        children.append(Child('compose', py + ['exo_teleop.nodes.compose', '--nodes',
+                                               ','.join(composed), '--executor', executor]
+                              + ros_args, log_dir / 'compose.log'))
+    return children
+
+
+# -- the supervising node ---------------------------------------------------------------------
+class Supervisor:
+    """A small rclpy node: waits for joint states, calls services, sets parameters."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+        from sensor_msgs.msg import JointState
+        rclpy.init(args=['bringup'], signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node('bringup')
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.counts = {'/exo/joint_states': 0, '/exo/command': 0}
+        for topic in self.counts:
+            self.node.create_subscription(JointState, topic,
+                                          lambda msg, t=topic: self._count(t), 10)
+        self.errors = []  # (time, 'node: status: message') of ERROR diagnostics, new ones
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
+                                      50)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _count(self, topic: str) -> None:
+        self.counts[topic] += 1
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            text = f'{status.name}: {status.message}'
+            if status.level == b'\x02' and (not self.errors or self.errors[-1] != text):
+                self.errors.append(text)
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def trigger(self, service: str, timeout_s: float = 5.0) -> tuple[bool, str]:
+        """Call a std_srvs/Trigger service; (success, message)."""
+        from std_srvs.srv import Trigger
+        client = self.node.create_client(Trigger, service)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout_s):
+                return False, f'{service}: not available'
+            future = client.call_async(Trigger.Request())
+            deadline = time.monotonic() + timeout_s
+            while not future.done() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            if not future.done():
+                return False, f'{service}: no answer in {timeout_s:g} s'
+            result = future.result()
+            return result.success, result.message
+        finally:
+            self.node.destroy_client(client)
+
+    def set_parameter(self, node_name: str, name: str, value, timeout_s: float = 5.0) -> str:
+        """Set one parameter of another node; '' on success, else the reason."""
+        from rclpy.parameter import Parameter
+        from rclpy.parameter_client import AsyncParameterClient
+        client = AsyncParameterClient(self.node, node_name)
+        if not client.wait_for_services(timeout_sec=timeout_s):
+            return f'{node_name}: parameter services not available'
+        future = client.set_parameters([Parameter(name, value=value)])
+        deadline = time.monotonic() + timeout_s
+        while not future.done() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if not future.done():
+            return f'{node_name}.{name}: no answer'
+        result = future.result().results[0]
+        return '' if result.successful else result.reason
+
+    def close(self) -> None:
+        import rclpy
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self.node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+# -- run ------------------------------------------------------------------------------------
+class StopRequest:
+    """Set by SIGINT / SIGTERM."""
+
+    def __init__(self):
+        self.signal = None
+        signal.signal(signal.SIGINT, self._handler)
+        signal.signal(signal.SIGTERM, self._handler)
+
+    def _handler(self, signum, frame) -> None:
+        self.signal = signum
+
+    def __bool__(self) -> bool:
+        return self.signal is not None
+
+
+def say(text: str) -> None:
+    print(f'bringup: {text}', flush=True)
+
+
+def run(args) -> int:
+    """Start, enable, supervise, stop (see the module docstring)."""
+    if args.report and not args.record:
+        raise ValueError('--report needs --record BAG')
+    if args.duration < 0 or (args.switch_off is not None and args.switch_off < 0):
+        raise ValueError('--duration and --switch-off must be >= 0')
+    config = load_config(args.config)
+    apply_overrides(config, args.set)
+    names = plan(args, config)
+    log_dir = Path(args.log_dir or tempfile.mkdtemp(prefix='exo_bringup_'))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    params = log_dir / 'params.yaml'
+    write_params(config, params)
+    stop = StopRequest()
+    supervisor = Supervisor()
+    children = start_children(names, params, args.compose, args.executor, log_dir)
+    say(f'started {", ".join(c.label for c in children)} '
+        f'({"composed, " if args.compose else ""}{args.executor} executor); logs in {log_dir}')
+    code, timeline = 0, {}
+    try:
+        code = supervise(args, supervisor, children, stop, timeline)
+    finally:
+        shutdown(supervisor, children)
+        supervisor.close()
+    if code == 0 and args.report:
+        code = write_report(args, timeline)
+    return code
+
+
+def dead_child(children: list[Child]) -> Child | None:
+    return next((c for c in children if not c.alive()), None)
+
+
+def supervise(args, supervisor: Supervisor, children: list[Child], stop: StopRequest,
+              timeline: dict) -> int:
+    """Wait for joint states, enable, run the schedule; returns the exit code."""
+    deadline = time.monotonic() + JOINT_STATE_TIMEOUT_S
+    for topic in ('/exo/joint_states', '/exo/command'):
+        while supervisor.counts[topic] == 0:
+            if stop:
+                return 0
+            if (dead := dead_child(children)) or time.monotonic() > deadline:
+                return fail(dead, f'no {topic}' if dead is None else '')
+            time.sleep(0.05)
+    time.sleep(SETTLE_S)  # let every node finish starting before torque flows
+    supervisor.errors.clear()
+    ok, message = supervisor.trigger('/motor_driver/enable')
+    if not ok:
+        say(f'enable failed: {message}')
+        return 1
+    timeline['enabled_unix_s'] = time.time()
+    say(f'motors enabled ({message}); {"Ctrl-C to stop" if not args.duration else ""}'
+        f'{f"running {args.duration:g} s" if args.duration else ""}')
+    t_enable = time.monotonic()
+    switched = args.switch_off is None
+    reported = 0
+    while not stop:
+        elapsed = time.monotonic() - t_enable
+        if args.duration and elapsed >= args.duration:
+            break
+        if not switched and elapsed >= args.switch_off:
+            switched = True
+            timeline['switch_off_unix_s'] = time.time()
+            switch_off(supervisor, args.reference)
+        if dead := dead_child(children):
+            return fail(dead, '')
+        while reported < len(supervisor.errors):
+            say(f'ERROR {supervisor.errors[reported]}')
+            reported += 1
+        time.sleep(0.02)
+    timeline['end_unix_s'] = time.time()
+    if stop:
+        say(f'{signal.Signals(stop.signal).name}: stopping')
+    return 0
+
+
+def switch_off(supervisor: Supervisor, reference: str) -> None:
+    """The transparency experiment's switch: admittance off, controller to zero torque."""
+    if reference == 'admittance':
+        ok, message = supervisor.trigger('/admittance/disable')
+        say(f'admittance disable: {message}')
+    reason = supervisor.set_parameter('controller', 'mode', 'zero')
+    say('controller mode -> zero' + (f' failed: {reason}' if reason else ''))
+
+
+def fail(child: Child | None, reason: str) -> int:
+    if child is not None:
+        say(f'{child.label} exited with code {child.proc.returncode}; last lines:\n'
+            f'{child.tail()}')
+    else:
+        say(f'{reason} within {JOINT_STATE_TIMEOUT_S:g} s')
+    return 1
+
+
+def shutdown(supervisor: Supervisor, children: list[Child]) -> None:
+    """Motors first, then every child (recorder last)."""
+    if any(c.alive() and c.label in ('motor_driver', 'compose') for c in children):
+        ok, message = supervisor.trigger('/motor_driver/disable', timeout_s=2.0)
+        say(f'motors disabled ({message})' if ok else f'disable: {message}')
+    for child in sorted(reversed(children), key=lambda c: c.label == 'recorder'):
+        code = child.stop()
+        if code not in (0, -signal.SIGINT):
+            say(f'{child.label} exited with code {code} (log {child.log_path})')
+    say('all processes stopped')
+
+
+def write_report(args, timeline: dict) -> int:
+    """The session report, with admittance-on / -off windows when --switch-off was used."""
+    from .report_cmd import write
+    windows = None
+    if 'switch_off_unix_s' in timeline:
+        windows = {'on': (timeline['enabled_unix_s'], timeline['switch_off_unix_s']),
+                   'off': (timeline['switch_off_unix_s'], timeline['end_unix_s'])}
+    elif 'enabled_unix_s' in timeline:
+        windows = {'run': (timeline['enabled_unix_s'], timeline['end_unix_s'])}
+    result = write(args.record, args.report, windows)
+    print(summary_table(result))
+    return 0
+
+
+def summary_table(result: dict) -> str:
+    """The printed table of `make demo`."""
+    rows = [('loop rate (joint states) [Hz]', 'joint_states_rate_hz'),
+            ('interaction torque RMS per joint [N m]', 'interaction_torque_rms_Nm'),
+            ('interaction torque RMS norm [N m]', 'interaction_torque_rms_norm_Nm'),
+            ('cuff force RMS (elbow+hand) [N]', 'cuff_force_rms_N'),
+            ('joint tracking RMS (q_ref - q) [rad]', 'joint_tracking_rms_rad')]
+    windows = result.get('windows', {})
+    names = list(windows) or ['session']
+    lines = ['| metric | ' + ' | '.join(names) + ' |', '|---|' + '---|' * len(names)]
+    for label, key in rows:
+        cells = []
+        for name in names:
+            value = (windows[name] if windows else result).get(key)
+            cells.append(_fmt(value))
+        lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def _fmt(value) -> str:
+    if value is None:
+        return '-'
+    if isinstance(value, list):
+        return ', '.join(f'{v:.3f}' for v in value)
+    return f'{value:.3f}'
+
