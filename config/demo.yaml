@@ -17,6 +17,8 @@ motor_driver:
     rate_hz: 250.0
     command_timeout_s: 0.1
     silent_cycles_fault: 25
+    stiffness_nm_rad: [50.0, 50.0, 50.0, 50.0]  # MIT kp in the firmware (Table IV Kp)
+    damping_nm_s_rad: [5.0, 5.0, 5.0, 5.0]      # MIT kd: kd_max of an AK10-9 (Table IV: 20)
 ft_sensor:
   ros__parameters:
     elbow: {address: 127.0.0.1, port: 49152, frame_id: elbow_ft}
@@ -29,14 +31,19 @@ momentum_observer:
 controller:
   ros__parameters:
     mode: pd_mo
-    # Kd 20 (Table IV) needs the 1 kHz loop: at 150-250 Hz with a few ms of transport delay
-    # the elbow (M ~ 0.06 kg m^2) chatters; 4 N m s/rad is stable here (README).
-    kd_nm_s_rad: [4.0, 4.0, 4.0, 4.0]
+    # The PD of Table IV needs the 1 kHz loop: at 150-250 Hz with 10-30 ms of transport
+    # delay the elbow (M ~ 0.05 kg m^2) chatters. Here the PD runs in the motors (MIT kp, kd
+    # towards q_ref, q_ref': motor_driver.stiffness_nm_rad / damping_nm_s_rad) and this node
+    # sends g (+ friction, + RBF) as feed-forward, so its own gains are 0.
+    kp_nm_rad: [0.0, 0.0, 0.0, 0.0]
+    kd_nm_s_rad: [0.0, 0.0, 0.0, 0.0]
     reference_timeout_s: 0.1
     friction_timeout_s: 0.1
     feedback_timeout_s: 0.1
 admittance:
   ros__parameters:
-    inertia_kgm2: [0.2, 0.2, 0.2, 0.2]
-    damping_nm_s_rad: [1.0, 1.0, 1.0, 1.0]
+    # lower admittance than the simulation's 0.2 / 1.0: with this VM's 10-30 ms loop delay
+    # 0.2 / 1.0 pushes back on the arm (paper: high admittance can break passivity)
+    inertia_kgm2: [0.5, 0.5, 0.5, 0.5]
+    damping_nm_s_rad: [2.0, 2.0, 2.0, 2.0]
     stiffness_nm_rad: [0.0, 0.0, 0.0, 0.0]

@@ -5,6 +5,7 @@ accelerate further and add damping on the excess speed; at a joint limit, drop t
 pushes further out (and damp outward motion); clip again.
 """
 
+import math
 from dataclasses import dataclass, field
 
 from .tables import JointLimits, check_positive, default_limits
@@ -50,3 +51,68 @@ class TorqueSafety:
                 t = max(t, 0.0) - damping * min(vi, 0.0)
             out.append(min(max(t, -t_max), t_max))
         return out
+
+
+class MotorImpedance:
+    """Joint stiffness and damping run in the motor firmware (MIT mode), bounded and ramped.
+
+    The motor adds kp (q_des - q) + kd (v_des - v) to the feed-forward torque at its own rate,
+    free of the host's transport delay. Per cycle, for the measured (q, v):
+    - q_des is clipped to the joint limits and v_des to the speed limit;
+    - kp and kd are scaled down together where |tau + kp e + kd e'| would exceed the torque
+      limit;
+    - the gains fade in (out) over ramp_s when a tracked reference appears (disappears), so
+      losing the reference is no torque step; fade-out keeps the last q_des, v_des.
+    """
+
+    def __init__(self, stiffness_nm_rad, damping_nm_s_rad, limits: JointLimits,
+                 ramp_s: float = 0.2):
+        check_positive('ramp_s', ramp_s, allow_zero=True)
+        self.kp = [float(x) for x in stiffness_nm_rad]
+        self.kd = [float(x) for x in damping_nm_s_rad]
+        self.limits = limits
+        self.ramp_s = ramp_s
+        self.scale = 0.0  # 0..1, the fade
+        self.q_des = None
+        self.v_des = None
+        self._q_min = [float(x) for x in limits.q_min_rad]
+        self._q_max = [float(x) for x in limits.q_max_rad]
+
+    @property
+    def configured(self) -> bool:
+        """True if any gain is non-zero."""
+        return any(self.kp) or any(self.kd)
+
+    def reset(self) -> None:
+        """Gains off at once (faults, disable)."""
+        self.scale = 0.0
+        self.q_des = self.v_des = None
+
+    def step(self, q_des, v_des, q, qd, tau, dt: float):
+        """(kp, kd, q_des, v_des) per joint for this cycle; q_des None = no reference."""
+        if q_des is not None:
+            self.q_des, self.v_des = list(q_des), list(v_des)
+        target = 1.0 if q_des is not None else 0.0
+        rate = dt / self.ramp_s if self.ramp_s > 0.0 else 1.0
+        self.scale = min(self.scale + rate, target) if target > self.scale else \
+            max(self.scale - rate, target)
+        n = len(q)
+        if self.q_des is None or self.scale == 0.0:
+            self.q_des = None if self.scale == 0.0 else self.q_des
+            return [0.0] * n, [0.0] * n, list(q), [0.0] * n
+        lim, v_lim = self.limits.torque_limit_nm, self.limits.velocity_limit_rad_s
+        kp_out, kd_out, qd_out, vd_out = [], [], [], []
+        for i in range(n):
+            qd_i = min(max(self.q_des[i], self._q_min[i]), self._q_max[i])
+            vd_i = min(max(self.v_des[i], -v_lim), v_lim)
+            kp, kd = self.kp[i] * self.scale, self.kd[i] * self.scale
+            pd = kp * (qd_i - q[i]) + kd * (vd_i - qd[i])
+            total = tau[i] + pd
+            if abs(total) > lim and pd != 0.0:
+                factor = max(0.0, min(1.0, (math.copysign(lim, total) - tau[i]) / pd))
+                kp, kd = kp * factor, kd * factor
+            kp_out.append(kp)
+            kd_out.append(kd)
+            qd_out.append(qd_i)
+            vd_out.append(vd_i)
+        return kp_out, kd_out, qd_out, vd_out

@@ -53,6 +53,7 @@ class MotorState:
     temperature_c: int = 0
     error: int = 0
     motor_p_rad: float | None = None  # unwrapped motor-side position
+    motor_p_raw: float = 0.0  # the last reported (wrapped) motor position
     reply_time_s: float = 0.0  # wall clock of the last reply
     latency_s: float = 0.0  # last reply time - send time of the command it answers
     in_flight: collections.deque = field(default_factory=collections.deque)  # send times
@@ -115,6 +116,20 @@ class MitMotorChain:
             t_motor = cfg.direction * tau / cfg.transmission_ratio
             self._send(i, mit.torque_command(t_motor, cfg.ranges))
 
+    def send_commands(self, tau_joint_nm, q_des_rad, v_des_rad_s, kp_nm_rad,
+                      kd_nm_s_rad) -> None:
+        """Feed-forward torque plus the firmware's kp (q_des - q) + kd (v_des - v) per motor.
+
+        Joint-side values in; p_des is sent relative to the motor's last reported position
+        (so multi-turn unwrapping on the host does not matter to the firmware).
+        """
+        for i, (cfg, st) in enumerate(zip(self.configs, self.states, strict=True)):
+            d, r = cfg.direction, cfg.transmission_ratio
+            p_motor = st.motor_p_raw + d * r * (q_des_rad[i] - st.q_rad)
+            self._send(i, mit.encode_command(p_motor, d * v_des_rad_s[i] * r,
+                                             kp_nm_rad[i] / r ** 2, kd_nm_s_rad[i] / r ** 2,
+                                             d * tau_joint_nm[i] / r, cfg.ranges))
+
     def send_special(self, frame: bytes) -> None:
         """Send a special frame (enter / exit / zero) to every motor."""
         for i in range(len(self.configs)):
@@ -163,6 +178,7 @@ class MitMotorChain:
     def _apply_reply(self, i: int, reply: mit.MitReply, now_s: float) -> None:
         cfg, st = self.configs[i], self.states[i]
         st.motor_p_rad = mit.unwrap(st.motor_p_rad, reply.p, cfg.ranges.p_max)
+        st.motor_p_raw = reply.p
         st.q_rad = cfg.direction * st.motor_p_rad / cfg.transmission_ratio + cfg.zero_offset_rad
         st.qd_rad_s = cfg.direction * reply.v / cfg.transmission_ratio
         st.tau_nm = cfg.direction * reply.t * cfg.transmission_ratio

@@ -2,8 +2,11 @@
 
 On every /exo/joint_states sample it computes the torque of `mode` (zero | pd | pd_mo | rbf,
 core/controllers.py), adds /teleop/feedback_torque when fresh, saturates at torque_limit_nm
-and publishes /exo/command (JointState effort, stamped with the joint-state stamp it answers,
-so the driver can measure the loop latency).
+and publishes /exo/command, stamped with the joint-state stamp it answers (so the driver can
+measure the loop latency): effort = the torque; position / velocity = q_ref / q_ref' while a
+reference is tracked (empty in `zero` mode and without a reference). A driver with
+damping_nm_s_rad > 0 runs that damping in the motors towards this velocity; then set this
+node's kd_nm_s_rad to 0 (config/demo.yaml does).
 
 Inputs and what happens when they are missing:
 - /exo/reference (position = q_ref, velocity = q_ref'; empty velocity = 0): a wrong joint
@@ -163,7 +166,9 @@ class ControllerNode(Node):
         self._last_stamp = t
         tau = self.compute(q, qd, dt, self._now_s())
         self.samples += 1
-        self.command_pub.publish(joint_state(msg.header.stamp, effort=tau))
+        tracking = self.active_source not in ('none', 'zero')
+        q_ref, qd_ref = self.inputs['reference'].values if tracking else (None, None)
+        self.command_pub.publish(joint_state(msg.header.stamp, q_ref, qd_ref, tau))
 
     # -- the control law ------------------------------------------------------------------
     def compute(self, q: np.ndarray, qd: np.ndarray, dt: float, now_s: float) -> np.ndarray:

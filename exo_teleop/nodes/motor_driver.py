@@ -22,7 +22,7 @@ from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from ..core.safety import SafetyParams, TorqueSafety
+from ..core.safety import MotorImpedance, SafetyParams, TorqueSafety
 from ..core.tables import JOINT_NAMES, JointLimits, default_limits
 from ..devices import mit
 from ..devices.can_bus import INTERFACES, open_bus
@@ -77,6 +77,15 @@ def declare_driver_parameters(node) -> dict:
                                         limits.velocity_limit_rad_s,
                                         'joint speed limit, always enforced [rad/s]',
                                         min_value=1e-6, max_value=100.0),
+        'stiffness_nm_rad': declare(node, 'stiffness_nm_rad', [0.0] * n,
+                                    'per joint: stiffness run in the motor firmware (MIT kp) '
+                                    'towards the command position; 0 = none [N m/rad]'),
+        'damping_nm_s_rad': declare(node, 'damping_nm_s_rad', [0.0] * n,
+                                    'per joint: damping run in the motor firmware (MIT kd) '
+                                    'towards the command velocity; 0 = none [N m s/rad]'),
+        'impedance_ramp_s': declare(node, 'impedance_ramp_s', 0.2,
+                                    'firmware gains fade in / out over this [s]',
+                                    read_only=True, min_value=0.0, max_value=10.0),
         'q_min_rad': declare(node, 'q_min_rad', limits.q_min_rad.tolist(),
                              'lower joint limits [rad]', read_only=True),
         'q_max_rad': declare(node, 'q_max_rad', limits.q_max_rad.tolist(),
@@ -97,6 +106,18 @@ def declare_driver_parameters(node) -> dict:
     return p
 
 
+def check_gains(p: dict) -> None:
+    """ParameterError unless 0 <= firmware gain <= what its MIT field encodes at the joint."""
+    for name, field in (('stiffness_nm_rad', 'kp_max'), ('damping_nm_s_rad', 'kd_max')):
+        values, top, ratio = p[name], p[field], p['transmission_ratio']
+        if len(values) != len(top):
+            raise ParameterError(f'{name}: needs {len(top)} values, got {len(values)}')
+        for i, (g, k, r) in enumerate(zip(values, top, ratio, strict=True)):
+            if not 0.0 <= g <= k * r * r:
+                raise ParameterError(f'{name}[{i}]: must be in [0, {field} ratio^2 = '
+                                     f'{k * r * r:g}], got {g}')
+
+
 def check_driver_parameters(p: dict) -> tuple[list[MotorConfig], JointLimits]:
     """Validate; raise ParameterError naming the parameter. Returns motor configs, limits."""
     n = len(p['joints'])
@@ -110,6 +131,7 @@ def check_driver_parameters(p: dict) -> tuple[list[MotorConfig], JointLimits]:
                  'direction', 'zero_offset_rad', 'transmission_ratio'):
         if len(p[name]) != n:
             raise ParameterError(f'{name}: needs {n} values (one per joint), got {len(p[name])}')
+    check_gains(p)
     if len(set(p['motor_ids'])) != n:
         raise ParameterError(f'motor_ids: duplicate CAN id in {list(p["motor_ids"])}')
     for name in ('rate_hz', *RUNTIME_PARAMETERS):
@@ -154,6 +176,8 @@ class MotorDriver(Node):
         self.fault = ''  # reason, empty when healthy
         self.stale = True
         self.command = None  # joint torques [N m]
+        self.command_position = None  # q_des of the firmware gains [rad]; None = none
+        self.command_velocity = None  # v_des of the firmware gains [rad/s]
         self.command_time = 0.0
         self.commands_rejected = 0
         self.commands_received = 0
@@ -194,6 +218,12 @@ class MotorDriver(Node):
     def _set_safety(self, limits: JointLimits) -> None:
         self.limits = limits
         self.safety = TorqueSafety(SafetyParams(limits=limits))
+        old = getattr(self, 'impedance', None)
+        self.impedance = MotorImpedance(self.p['stiffness_nm_rad'], self.p['damping_nm_s_rad'],
+                                        limits, self.p['impedance_ramp_s'])
+        if old is not None:  # a gain change at run time keeps the fade where it was
+            self.impedance.scale, self.impedance.q_des = old.scale, old.q_des
+            self.impedance.v_des = old.v_des
 
     def close(self) -> None:
         """Stop the loop, zero torque and exit motor mode, then release the buses."""
@@ -212,11 +242,16 @@ class MotorDriver(Node):
     # -- inputs -------------------------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:
         try:
-            self.command = joint_vector(msg, 'effort')
+            command = joint_vector(msg, 'effort')
+            position = joint_vector(msg, 'position') if len(msg.position) else None
+            velocity = (joint_vector(msg, 'velocity') if len(msg.velocity)
+                        else [0.0] * len(command))
         except ValueError as err:
             self.commands_rejected += 1
             self.get_logger().warn(f'/exo/command rejected: {err}', throttle_duration_sec=1.0)
             return
+        self.command = command
+        self.command_position, self.command_velocity = position, velocity
         self.command_time = time.monotonic()
         self.commands_received += 1
         latency = time.time() - (msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
@@ -231,6 +266,10 @@ class MotorDriver(Node):
         for name, value in changes.items():
             if name in RUNTIME_PARAMETERS and not (isinstance(value, float) and value > 0.0):
                 return reject(f'{name}: must be a float > 0, got {value!r}')
+        try:
+            check_gains(candidate)
+        except ParameterError as err:
+            return reject(str(err))
         try:
             limits = JointLimits(q_min_rad=list(candidate['q_min_rad']),
                                  q_max_rad=list(candidate['q_max_rad']),
@@ -366,8 +405,24 @@ class MotorDriver(Node):
                 self.cycles_no_new_command += 1
         self._commands_seen = self.commands_received
         self.last_torque = self._torque()
-        self.chain.send_torques(self.last_torque)
+        self._send_cycle()
         self.cycles += 1
+
+    def _send_cycle(self) -> None:
+        """This cycle's frames: torque only, or torque + the firmware gains (MotorImpedance)."""
+        impedance = self.impedance
+        if self.stale or self.fault or not self.enabled or not impedance.configured:
+            impedance.reset()
+            self.chain.send_torques(self.last_torque)
+            return
+        states = self.chain.states
+        kp, kd, q_des, v_des = impedance.step(
+            self.command_position, self.command_velocity, [s.q_rad for s in states],
+            [s.qd_rad_s for s in states], self.last_torque, self.period_s)
+        if any(kp) or any(kd):
+            self.chain.send_commands(self.last_torque, q_des, v_des, kp, kd)
+        else:
+            self.chain.send_torques(self.last_torque)
 
     def _publish_state(self) -> None:
         states = self.chain.states

@@ -2,7 +2,8 @@
 
 The hand point traces a circle (radius_m, period_s, radius ramped in over ramp_s) in the
 exo_base y-z plane around its position at the home posture; the joint reference is its IK
-(core/trajectory.py). The first /exo/joint_states sample starts it: from that posture the
+(core/trajectory.py). The first /exo/joint_states sample starts it, and `~/start` restarts it
+(the bringup calls it once the motors are enabled): from the posture of that moment the
 reference moves to the circle's start over approach_s (quintic, at rest at both ends), then
 follows the circle. Each later joint state gets the reference sample of its own stamp (so
 the reference runs at the loop rate with no timer of its own), published with that stamp.
@@ -11,6 +12,7 @@ the reference runs at the loop rate with no timer of its own), published with th
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from ..core.model import ExoModel
 from ..core.tables import default_limits
@@ -58,8 +60,14 @@ class TrajectoryNode(Node):
         self.rejected = 0
         self.ref_pub = self.create_publisher(JointState, '/exo/reference', 10)
         self.create_subscription(JointState, '/exo/joint_states', self._on_joint_state, 10)
+        self.create_service(Trigger, '~/start', self._on_start)
         self.get_logger().info(f'circle r {params.radius_m:g} m, T {params.period_s:g} s; '
                                'starts at the first joint state')
+
+    def _on_start(self, request, response):
+        self.path = None  # the next joint state starts the approach from where the arm is
+        response.success, response.message = True, 'restarting from the next joint state'
+        return response
 
     def _on_joint_state(self, msg: JointState) -> None:
         t = stamp_s(msg)

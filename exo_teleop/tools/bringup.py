@@ -75,12 +75,23 @@ def load_config(path: str) -> dict:
     for node, section in raw.items():
         if not isinstance(section, dict) or 'ros__parameters' not in section:
             raise ValueError(f'--config {path}: section {node!r} needs ros__parameters')
-        config[node] = dict(section['ros__parameters'] or {})
+        config[node] = flatten(section['ros__parameters'] or {})
     return config
 
 
+def flatten(params: dict, prefix: str = '') -> dict:
+    """Nested parameter mappings as dotted names ({'hand': {'port': 1}} -> {'hand.port': 1})."""
+    out = {}
+    for key, value in params.items():
+        if isinstance(value, dict):
+            out.update(flatten(value, f'{prefix}{key}.'))
+        else:
+            out[f'{prefix}{key}'] = value
+    return out
+
+
 def apply_overrides(config: dict, settings: list[str]) -> None:
-    """--set NODE.PARAM=VALUE (VALUE parsed as YAML) into config."""
+    """--set NODE.PARAM=VALUE (VALUE parsed as YAML; PARAM may be dotted) into config."""
     for item in settings:
         key, sep, value = item.partition('=')
         node, dot, param = key.partition('.')
@@ -93,10 +104,13 @@ def plan(args, config: dict) -> list[str]:
     """Node names to start, in order; adjusts config for the choices made."""
     driver = config.setdefault('motor_driver', {})
     mock = driver.get('can_interface', 'socketcan') != 'socketcan'
-    if mock:
-        for port in ('socketcand_port',):
-            if port in config.get('mock_hardware', {}):
-                driver[port] = config['mock_hardware'][port]
+    if mock:  # the drivers talk to the mock's ports
+        hw = config.setdefault('mock_hardware', {})
+        if 'socketcand_port' in hw:
+            driver['socketcand_port'] = hw['socketcand_port']
+        for sensor in ('elbow', 'hand'):
+            if f'{sensor}.port' in hw:
+                config.setdefault('ft_sensor', {})[f'{sensor}.port'] = hw[f'{sensor}.port']
     if args.mode:
         config.setdefault('controller', {})['mode'] = args.mode
     if args.scenario:
@@ -320,6 +334,9 @@ def supervise(args, supervisor: Supervisor, children: list[Child], stop: StopReq
     if not ok:
         say(f'enable failed: {message}')
         return 1
+    if args.reference == 'trajectory':
+        ok, message = supervisor.trigger('/trajectory/start')
+        say(f'trajectory start: {message}')
     timeline['enabled_unix_s'] = time.time()
     say(f'motors enabled ({message}); {"Ctrl-C to stop" if not args.duration else ""}'
         f'{f"running {args.duration:g} s" if args.duration else ""}')

@@ -29,3 +29,25 @@ def test_reference_starts_at_rest_at_home():
     reference = JointReference.circle(ExoModel(), CircleParams(), 0.001)
     np.testing.assert_allclose(reference.q_ref[0], CircleParams().q_home_rad, atol=1e-6)
     assert np.abs(reference.qd_ref[0]).max() < 1e-3
+
+
+def test_approach_starts_at_the_posture_and_joins_the_circle_smoothly():
+    from exo_teleop.core.trajectory import ApproachThenCircle
+    exo = ExoModel()
+    table = JointReference.circle(exo, CircleParams(), 0.001)
+    q_start = np.array([0.2, 0.1, -0.2, 0.8])
+    path = ApproachThenCircle(table, q_start, 2.0)
+    q0, qd0 = path.sample(0.0)
+    np.testing.assert_allclose(q0, q_start)
+    np.testing.assert_allclose(qd0, 0.0)
+    q_end, _ = path.sample(2.0)
+    np.testing.assert_allclose(q_end, table.q_ref[0], atol=1e-12)
+    # the velocity is the derivative of the position (central differences)
+    for t in (0.3, 1.0, 1.7):
+        h = 1e-5
+        fd = (path.sample(t + h)[0] - path.sample(t - h)[0]) / (2 * h)
+        np.testing.assert_allclose(path.sample(t)[1], fd, atol=1e-6)
+    # after the approach: the circle table, time-shifted
+    q_late, qd_late = path.sample(2.0 + 1.234)
+    np.testing.assert_allclose(q_late, table.q_ref[1234])
+    np.testing.assert_allclose(qd_late, table.qd_ref[1234])
