@@ -15,8 +15,9 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 
 demo: $(STAMP)
 	$(RUN) exo-teleop model --check
-	$(RUN) exo-teleop model --q 0,0.3,0,0.6 --qd 0.2,0.1,-0.1,0.3
-	$(RUN) exo-teleop sim transparency-compare --duration 8 --plot out/demo
+	rm -rf out/demo/session
+	$(RUN) exo-teleop bringup --config config/demo.yaml --duration 20 --switch-off 10 \
+		--record out/demo/session --report out/demo/report --log-dir out/demo/logs
 
 test: $(STAMP)
 	$(RUN) ruff check exo_teleop test bench
@@ -26,6 +27,8 @@ bench: $(STAMP)
 	$(RUN) python bench/bench_sim.py
 	$(RUN) python bench/bench_devices.py
 	$(RUN) python bench/bench_record.py
+	$(RUN) python bench/bench_loop.py
+	$(RUN) python bench/bench_loop.py --config config/demo.yaml --out out/bench_loop_demo.json
 
 study: $(STAMP)
 	$(RUN) python -m exo_teleop.tools.study --out docs/figures

@@ -182,8 +182,9 @@ class MotorDriver(Node):
         self.commands_rejected = 0
         self.commands_received = 0
         self._commands_seen = 0  # commands_received at the previous cycle
-        self.cycles_no_new_command = 0
-        self._last_state_stamp = 0.0  # enabled cycles with no command since the last one
+        self.cycles_no_new_command = 0  # enabled cycles with no command since the last one
+        self._last_state_stamp = 0.0
+        self.states_published = 0
         # joint-state stamp -> command arrival [s]: the controller answers each state sample
         self.command_latency_s = collections.deque(maxlen=LATENCY_KEEP)
         self.latency_log = [] if self.p['latency_log'] else None
@@ -430,6 +431,7 @@ class MotorDriver(Node):
         if newest == 0.0 or newest == self._last_state_stamp:
             return  # nothing heard yet, or nothing new since the last state
         self._last_state_stamp = newest
+        self.states_published += 1
         msg = JointState()
         msg.header.stamp = Time(nanoseconds=int(newest * 1e9)).to_msg()
         msg.name = [c.joint for c in self.configs]
@@ -494,6 +496,7 @@ class MotorDriver(Node):
                        KeyValue(key='command_latency_p99_ms',
                                 value=percentile_ms(0.99, command_latencies)),
                        KeyValue(key='commands_received', value=str(self.commands_received)),
+                       KeyValue(key='states_published', value=str(self.states_published)),
                        KeyValue(key='cycles_no_new_command',
                                 value=str(self.cycles_no_new_command)),
                        KeyValue(key='frames_lost',

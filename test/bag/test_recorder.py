@@ -6,7 +6,7 @@ import pytest
 import rclpy
 from geometry_msgs.msg import WrenchStamped
 from rclpy.parameter import Parameter
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from ros_helpers import Graph, call, wait_for
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -32,6 +32,11 @@ def wrench(k):
     msg.header.stamp.sec = 1_700_000_100
     msg.wrench.force.x, msg.wrench.torque.z = 0.5 * k, -0.25
     return msg
+
+
+def canonical(data: bytes, cls) -> str:
+    """The decoded message as text (CDR padding bytes are undefined)."""
+    return repr(deserialize_message(data, cls))
 
 
 @pytest.fixture(scope='module')
@@ -66,7 +71,11 @@ def test_counts_and_bytes_round_trip_with_the_mcap_reader(recorded):
     for topic, expected in sent.items():
         got = [m.data for m in messages if m.topic == topic]
         assert len(got) >= 0.99 * len(expected)
-        assert set(got) <= set(expected)  # byte-exact CDR, nothing invented
+        assert len(got[0]) == len(expected[0])
+        # the same CDR content, nothing invented; compared decoded, since the CDR alignment
+        # padding bytes are not initialised by the serializer (they differ run to run)
+        cls = JointState if topic == '/exo/joint_states' else WrenchStamped
+        assert {canonical(b, cls) for b in got} <= {canonical(b, cls) for b in expected}
     js = [m for m in messages if m.topic == '/exo/joint_states']
     assert js[0].type == 'sensor_msgs/msg/JointState'
     # publish time = header stamp, log time = receive time (now, not 2023)

@@ -1,5 +1,6 @@
 """TorqueSafety: the driver's always-on limits, hand-computed."""
 
+import numpy as np
 import pytest
 
 from exo_teleop.core.safety import SafetyParams, TorqueSafety
@@ -31,3 +32,28 @@ def test_joint_limits_drop_torque_pushing_outwards():
 def test_bad_damping_is_refused():
     with pytest.raises(ValueError, match='overspeed_damping_nm_s_rad'):
         SafetyParams(overspeed_damping_nm_s_rad=-1.0)
+
+
+def test_motor_impedance_fades_in_and_out_and_respects_the_torque_limit():
+    from exo_teleop.core.safety import MotorImpedance
+    from exo_teleop.core.tables import default_limits
+    lim = default_limits()
+    imp = MotorImpedance([50.0] * 4, [5.0] * 4, lim, ramp_s=0.1)
+    q, qd, tau = [0.0, 0.5, 0.0, 1.0], [0.0] * 4, [1.0, 0.0, 0.0, 0.0]
+    q_des, v_des = [0.01, 0.5, 0.0, 1.0], [0.0] * 4
+    kp, kd, _, _ = imp.step(q_des, v_des, q, qd, tau, 0.01)
+    assert kp[0] == pytest.approx(5.0) and kd[0] == pytest.approx(0.5)  # 1/10 of the fade
+    for _ in range(20):
+        kp, kd, qd_out, _ = imp.step(q_des, v_des, q, qd, tau, 0.01)
+    assert kp == [50.0] * 4 and kd == [5.0] * 4
+    # far from the target: gains scaled so tau + kp e = the 20 N m limit exactly
+    kp, kd, _, _ = imp.step([1.0, 0.5, 0.0, 1.0], v_des, q, qd, tau, 0.01)
+    assert tau[0] + kp[0] * 1.0 == pytest.approx(lim.torque_limit_nm)
+    # a target beyond the joint limit is clipped to it; a speed beyond the limit too
+    _, _, qd_out, vd_out = imp.step([9.0, 0.5, 0.0, 1.0], [5.0, 0, 0, 0], q, qd, tau, 0.01)
+    assert qd_out[0] == pytest.approx(lim.q_max_rad[0])
+    assert vd_out[0] == pytest.approx(lim.velocity_limit_rad_s)
+    # reference gone: the gains fade out over ramp_s, holding the last target
+    scales = [imp.step(None, None, q, qd, tau, 0.01)[0][1] / 50.0 for _ in range(12)]
+    assert np.allclose(np.diff(scales[:10]), -0.1)
+    assert scales[-1] == 0.0 and imp.q_des is None

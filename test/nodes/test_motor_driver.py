@@ -235,3 +235,43 @@ def test_runtime_limit_change_is_validated(rig):
 def test_bad_parameters_refused_at_start(ros, extra, name):
     with pytest.raises(ParameterError, match=name):
         MotorDriver(parameter_overrides=driver_params('bad', **extra))
+
+
+@pytest.mark.parametrize('rig', [{'stiffness_nm_rad': [20.0] * 4,
+                                  'damping_nm_s_rad': [1.0] * 4}], indirect=True)
+def test_firmware_gains_pull_towards_the_command_position_within_the_limit(rig):
+    """MIT kp/kd from the driver's gains, p_des relative to the motor's own position."""
+    assert call(rig.probe, Trigger, '/motor_driver/enable').success
+    pub = rig.probe.create_publisher(JointState, '/exo/command', 10)
+    q_now = np.array(rig.states.last.position)
+    target = q_now + np.array([0.05, -0.05, 0.05, -0.05])
+
+    def send(position, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            pub.publish(JointState(name=list(JOINT_NAMES), effort=[0.0] * 4,
+                                   position=[float(x) for x in position],
+                                   velocity=[0.0] * 4))
+            time.sleep(0.01)
+    send(target, 0.5)  # past the 0.2 s fade-in
+    motor = rig.mock.bank.motors[1]
+    assert motor.command.kp == pytest.approx(20.0, abs=0.2)  # 12-bit field over 0..500
+    assert motor.command.kd == pytest.approx(1.0, abs=0.01)
+    # the firmware's error is the joint error (ratio 1, direction +1)
+    with rig.mock.bank.lock:
+        error = motor.command.p - motor._reported_p()
+    assert error == pytest.approx(target[0] - rig.mock.plant.q[0], abs=0.01)
+    # a target 2 rad away would need 40 N m: bounded to the 20 N m limit
+    far = np.clip(q_now + 2.0, None, np.array(rig.driver.limits.q_max_rad))
+    seen = []
+    end = time.monotonic() + 0.3
+    while time.monotonic() < end:
+        send(far, 0.02)
+        seen.append(applied(rig))
+    assert np.abs(seen).max() <= 20.0 + 0.5  # + the motion between two commands
+    # without a position the gains fade out: pure torque (kp = kd = 0) again
+    send_plain = time.monotonic() + 0.6
+    while time.monotonic() < send_plain:
+        rig.command([0.0] * 4)
+        time.sleep(0.01)
+    assert motor.command.kp == 0.0 and motor.command.kd == 0.0
