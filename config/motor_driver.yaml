@@ -13,6 +13,10 @@
     silent_cycles_fault: 3
     torque_limit_nm: 20.0
     velocity_limit_rad_s: 1.0
+    stiffness_nm_rad: [0.0, 0.0, 0.0, 0.0]  # PD in the firmware (MIT kp); 0 = pure torque
+    damping_nm_s_rad: [0.0, 0.0, 0.0, 0.0]  # (MIT kd), towards the command's position/velocity
+    impedance_ramp_s: 0.2
+    latency_log: ''                         # benchmarks: command latencies to this .npy
     q_min_rad: [-1.57, -0.5, -1.57, 0.0]
     q_max_rad: [1.57, 2.0, 1.57, 2.2]
     # per motor (AK10-9 ranges)
