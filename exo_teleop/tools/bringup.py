@@ -30,6 +30,7 @@ JOINT_STATE_TIMEOUT_S = 30.0
 REFERENCES = ('admittance', 'trajectory')
 SEPARATE = ('recorder', 'mock_hardware')  # never composed
 SETTLE_S = 1.0  # after the first command, before enabling
+ENABLE_ATTEMPTS = 5
 
 
 def add_parser(sub, name: str) -> None:
@@ -330,7 +331,12 @@ def supervise(args, supervisor: Supervisor, children: list[Child], stop: StopReq
             time.sleep(0.05)
     time.sleep(SETTLE_S)  # let every node finish starting before torque flows
     supervisor.errors.clear()
-    ok, message = supervisor.trigger('/motor_driver/enable')
+    for _ in range(ENABLE_ATTEMPTS):  # a motor reply late by a host stall refuses enable
+        ok, message = supervisor.trigger('/motor_driver/enable')
+        if ok or stop:
+            break
+        say(f'enable refused ({message}); retrying')
+        time.sleep(0.5)
     if not ok:
         say(f'enable failed: {message}')
         return 1
