@@ -58,7 +58,12 @@ class PortEnergy:
 
 
 class LeaderPassivity:
-    """Leader-side PO/PC: `step(F_L, v_l, e_in_remote, dt) -> F_L'` (arrays, same shape)."""
+    """Leader-side PO/PC: `step(F_L, v_l, e_in_remote, dt) -> F_L'` (arrays, same shape).
+
+    e_in_remote None = one-port: the leader observes its own port only,
+    PO = sum F_L . v_l dt + E_diss (everything behind the port, delay included, is one
+    network), which needs nothing from the remote robot.
+    """
 
     def __init__(self, params: PassivityParams = PassivityParams()):
         self.params = params
@@ -70,10 +75,12 @@ class LeaderPassivity:
         self.energy.reset()
         self.alpha = self.po = 0.0
 
-    def step(self, force, velocity, e_in_remote: float, dt: float) -> np.ndarray:
+    def step(self, force, velocity, e_in_remote: float | None, dt: float) -> np.ndarray:
         f = np.asarray(force, dtype=float)
         v = np.asarray(velocity, dtype=float)
         self.energy.add(float(f @ v), dt)
+        if e_in_remote is None:
+            e_in_remote = self.energy.e_in
         self.po = self.energy.observed(e_in_remote)
         self.alpha = 0.0
         v_sq = float(v @ v)

@@ -38,9 +38,14 @@ class WallCase:
     duration_s: float = 6.0
 
 
-def run_wall_case(case: WallCase, passivity: bool,
+def run_wall_case(case: WallCase, passivity: bool | str,
                   params: PassivityParams = PassivityParams()) -> dict:
-    """Simulate; returns time series (t, x_l, x_f, f_display, e_channel, alpha, beta)."""
+    """Simulate; returns time series (t, x_l, x_f, f_display, e_channel, alpha, beta).
+
+    passivity: False, True / 'two_port' (both sides, energies exchanged) or 'one_port' (the
+    leader alone observes its own port: what a bridge can do with any remote robot).
+    """
+    one_port = passivity == 'one_port'
     n = int(round(case.duration_s / case.dt_control_s))
     sub = int(round(case.dt_control_s / case.dt_physics_s))
     d = max(1, int(round(case.delay_s / case.dt_control_s)))
@@ -58,7 +63,7 @@ def run_wall_case(case: WallCase, passivity: bool,
         # follower side: receive the leader's velocity, command, send the force back
         v_recv, e_in_l = fwd.popleft()
         v_sd = v_recv
-        if passivity:
+        if passivity and not one_port:
             v_sd = float(follower.step([v_recv], [f_e], e_in_l, dt)[0])
         else:
             follower.energy.add(-f_e * v_sd, dt)
@@ -68,7 +73,8 @@ def run_wall_case(case: WallCase, passivity: bool,
         f_recv, e_in_r = bwd.popleft()
         f_display = f_recv
         if passivity:
-            f_display = float(leader.step([f_recv], [v_l], e_in_r, dt)[0])
+            f_display = float(leader.step([f_recv], [v_l], None if one_port else e_in_r,
+                                          dt)[0])
         else:
             leader.energy.add(f_recv * v_l, dt)
         fwd.append((v_l, leader.energy.e_in))

@@ -53,3 +53,12 @@ def test_delayed_wall_contact_diverges_without_passivity_and_is_bounded_with(k_e
 def test_free_motion_never_triggers_the_controllers():
     out = run_wall_case(WallCase(wall_m=10.0), passivity=True)
     assert not out['alpha'].any() and not out['beta'].any()
+
+
+def test_one_port_at_the_leader_alone_keeps_the_delayed_contact_bounded():
+    """What the bridge can do with any remote robot: observe only its own port."""
+    case = WallCase(k_e=5000.0, delay_s=0.025)
+    out = run_wall_case(case, passivity='one_port')
+    assert np.abs(out['f_display']).max() < 100.0
+    assert out['x_f'].max() < case.push_to_m + 0.01
+    assert np.ptp(out['x_f'][out['t'] > 5.0]) < 0.005
