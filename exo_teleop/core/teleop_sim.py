@@ -39,13 +39,14 @@ class WallCase:
 
 
 def run_wall_case(case: WallCase, passivity: bool | str,
-                  params: PassivityParams = PassivityParams()) -> dict:
+                  params: PassivityParams | None = None) -> dict:
     """Simulate; returns time series (t, x_l, x_f, f_display, e_channel, alpha, beta).
 
     passivity: False, True / 'two_port' (both sides, energies exchanged) or 'one_port' (the
     leader alone observes its own port: what a bridge can do with any remote robot).
     """
     one_port = passivity == 'one_port'
+    params = params or PassivityParams()
     n = int(round(case.duration_s / case.dt_control_s))
     sub = int(round(case.dt_control_s / case.dt_physics_s))
     d = max(1, int(round(case.delay_s / case.dt_control_s)))
