@@ -17,6 +17,8 @@ CONSOLE_SCRIPTS = [
     'controller = exo_teleop.nodes.controller:main',
     'admittance = exo_teleop.nodes.admittance:main',
     'trajectory = exo_teleop.nodes.trajectory:main',
+    'teleop_bridge = exo_teleop.nodes.teleop_bridge:main',
+    'remote_sim = exo_teleop.nodes.remote_sim:main',
 ]
 
 setup(

@@ -1,0 +1,134 @@
+"""`remote_sim`: a simulated follower robot for demos and tests (core/remote.py).
+
+Subscribes /teleop/leader/pose (PoseStamped, the leader hand in exo_base after the bridge's
+workspace scaling); a point robot tracks it with impedance control and touches a virtual
+wall; publishes /teleop/follower/wrench (WrenchStamped in `frame_id`, the wall's force on
+the tool). The follower starts at the first pose it receives. `delay_s` delays both
+directions (round trip = 2 delay_s) and `loss` drops that fraction of the messages in each
+direction, in the application (this kernel has no netem). Poses that are not finite are
+rejected and counted.
+"""
+
+import collections
+import math
+import random
+import time
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.node import Node
+
+from ..core.remote import FollowerParams, PointFollower
+from .common import ParameterError, declare, float_list, run_node
+
+REF_VELOCITY_HOLD_S = 0.05  # the target velocity (pose differences) is trusted this long
+
+
+class RemoteSim(Node):
+    """The simulated follower (see module docstring)."""
+
+    NAME = 'remote_sim'
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NAME, **kwargs)
+        try:
+            params = FollowerParams(
+                mass_kg=declare(self, 'mass_kg', 2.0, 'point mass [kg]', read_only=True,
+                                min_value=1e-3),
+                stiffness_n_m=declare(self, 'stiffness_n_m', 1000.0, 'impedance K [N/m]',
+                                      read_only=True, min_value=0.0),
+                damping_n_s_m=declare(self, 'damping_n_s_m', 40.0, 'impedance D [N s/m]',
+                                      read_only=True, min_value=0.0),
+                wall_point_m=tuple(float_list(self, 'wall_point_m', [0.0, 0.0, 10.0],
+                                              'a point of the wall surface [m]', length=3,
+                                              read_only=True)),
+                wall_normal=tuple(float_list(self, 'wall_normal', [0.0, 0.0, 1.0],
+                                             'wall normal, pointing into the wall', length=3,
+                                             read_only=True)),
+                wall_stiffness_n_m=declare(self, 'wall_stiffness_n_m', 2000.0,
+                                           'wall stiffness [N/m]', read_only=True,
+                                           min_value=0.0),
+                wall_damping_n_s_m=declare(self, 'wall_damping_n_s_m', 0.0,
+                                           'wall damping [N s/m]', read_only=True,
+                                           min_value=0.0))
+        except ValueError as err:
+            raise ParameterError(str(err)) from err
+        self.rate_hz = declare(self, 'rate_hz', 500.0, 'simulation and publish rate [Hz]',
+                               read_only=True, min_value=1.0, max_value=5000.0)
+        self.delay_s = declare(self, 'delay_s', 0.0, 'one-way delay, each direction [s]',
+                               min_value=0.0, max_value=5.0)
+        self.loss = declare(self, 'loss', 0.0, 'fraction of messages dropped per direction',
+                            min_value=0.0, max_value=1.0)
+        self.frame_id = declare(self, 'frame_id', 'tool', 'frame of the published wrench',
+                                read_only=True)
+        self.robot = PointFollower(params)
+        self._rng = random.Random(declare(self, 'seed', 0, 'seed of the loss', read_only=True))
+        self.incoming = collections.deque()  # (due time, position)
+        self.outgoing = collections.deque()  # (due time, message)
+        self.x_ref = None
+        self._last_ref = None
+        self.v_ref = np.zeros(3)
+        self.counts = {'poses': 0, 'rejected_poses': 0, 'dropped': 0}
+        self.wrench_pub = self.create_publisher(WrenchStamped, '/teleop/follower/wrench', 10)
+        self.create_subscription(PoseStamped, '/teleop/leader/pose', self._on_pose, 10)
+        self.add_on_set_parameters_callback(self._on_parameters)
+        self.create_timer(1.0 / self.rate_hz, self._tick)
+
+    def _on_parameters(self, params):
+        from .common import accept
+        for p in params:
+            if p.name in ('delay_s', 'loss'):
+                setattr(self, p.name, p.value)
+        return accept()
+
+    def _drop(self) -> bool:
+        if self.loss > 0.0 and self._rng.random() < self.loss:
+            self.counts['dropped'] += 1
+            return True
+        return False
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        p = msg.pose.position
+        position = [p.x, p.y, p.z]
+        if not all(math.isfinite(v) for v in position):
+            self.counts['rejected_poses'] += 1
+            return
+        if self._drop():
+            return
+        self.counts['poses'] += 1
+        self.incoming.append((time.monotonic() + self.delay_s, position))
+
+    def _tick(self) -> None:
+        now = time.monotonic()
+        dt = 1.0 / self.rate_hz
+        while self.incoming and self.incoming[0][0] <= now:
+            position = np.array(self.incoming.popleft()[1])
+            if self.x_ref is None:
+                self.robot.reset(position)
+            elif self._last_ref is not None:
+                self.v_ref = (position - self._last_ref[1]) / max(now - self._last_ref[0], dt)
+            self.x_ref, self._last_ref = position, (now, position)
+        if self.x_ref is None:
+            return
+        if now - self._last_ref[0] > REF_VELOCITY_HOLD_S:
+            self.v_ref[:] = 0.0  # no new pose: the target stands still
+        force = self.robot.step(self.x_ref, self.v_ref, dt)
+        msg = WrenchStamped()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.frame_id
+        msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = force.tolist()
+        if not self._drop():
+            self.outgoing.append((now + self.delay_s, msg))
+        while self.outgoing and self.outgoing[0][0] <= now:
+            self.wrench_pub.publish(self.outgoing.popleft()[1])
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+def main(args=None):
+    return run_node(RemoteSim, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,244 @@
+"""`teleop_bridge`: the exoskeleton as the leader of a remote robot (topics only).
+
+On every /exo/joint_states sample:
+- /teleop/leader/joint_states: the joints mapped to the remote's (names, sign, scale,
+  offset: core/teleop.py JointMap);
+- /teleop/leader/pose: PoseStamped of the `hand` frame in exo_base, position through the
+  workspace scale and the clutch (`~/clutch` std_srvs/SetBool: false = out, the pose holds;
+  true = in, re-indexed so the remote does not jump);
+- /teleop/feedback_torque: JointState effort tau = J_hand^T [f; m] of the follower's contact
+  wrench, mapped from its tool frame into exo_base (follower_rotation_rpy), scaled by
+  force_scale / moment_scale and limited to feedback_torque_limit_nm. The controller adds it.
+Passivity (one-port, core/passivity.py): the force-feedback port at the hand is observed,
+PO = sum F . v dt + E_diss with F the feedback force against the hand motion; when PO < 0
+damping alpha v is added. /teleop/passivity (Float64MultiArray) carries
+[E_in, E_out, E_diss, PO, alpha] for inspection.
+Link loss: no valid /teleop/follower/wrench for link_timeout_s -> the feedback fades to zero
+within fade_down_s (50 ms) and a WARN; it fades back in over fade_up_s. A wrench with a
+non-finite value or another frame_id than follower_frame_id is rejected and counted.
+"""
+
+import math
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool
+
+from ..core.model import ExoModel
+from ..core.passivity import LeaderPassivity, PassivityParams
+from ..core.teleop import (
+    JointMap,
+    LinkFade,
+    WorkspaceMap,
+    feedback_torque,
+    quaternion_xyzw,
+    rpy_matrix,
+)
+from .common import (
+    ParameterError,
+    declare,
+    diag_status,
+    float_list,
+    joint_state,
+    joint_vector,
+    run_node,
+    stamp_s,
+)
+
+MAX_DT_S = 0.05
+PASSIVITY_EVERY = 10  # samples between /teleop/passivity messages
+
+
+class TeleopBridge(Node):
+    """The bridge (see module docstring)."""
+
+    NAME = 'teleop_bridge'
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NAME, **kwargs)
+        try:
+            self.joint_map = JointMap(
+                names=tuple(declare(self, 'remote_joints',
+                                    ['shoulder_1', 'shoulder_2', 'shoulder_3', 'elbow'],
+                                    'remote joint names, in exo chain order', read_only=True)),
+                sign=tuple(float_list(self, 'joint_sign', [1.0] * 4, '+1 / -1 per joint',
+                                      read_only=True)),
+                scale=tuple(float_list(self, 'joint_scale', [1.0] * 4, 'per joint',
+                                       read_only=True)),
+                offset_rad=tuple(float_list(self, 'joint_offset_rad', [0.0] * 4,
+                                            'per joint [rad]', read_only=True)))
+            self.workspace = WorkspaceMap(declare(
+                self, 'workspace_scale', 1.0, 'remote motion per hand motion', read_only=True,
+                min_value=1e-3, max_value=100.0))
+        except ValueError as err:
+            raise ParameterError(str(err)) from err
+        self.follower_frame = declare(self, 'follower_frame_id', 'tool',
+                                      'frame_id the follower wrench must have', read_only=True)
+        self.R_map = rpy_matrix(float_list(self, 'follower_rotation_rpy', [0.0, 0.0, 0.0],
+                                           'exo_base <- follower tool frame (roll pitch yaw)',
+                                           length=3, read_only=True))
+        self.force_scale = declare(self, 'force_scale', 0.5, 'felt force per contact force',
+                                   min_value=0.0, max_value=10.0)
+        self.moment_scale = declare(self, 'moment_scale', 0.0,
+                                    'felt moment per contact moment', min_value=0.0,
+                                    max_value=10.0)
+        self.limit_nm = declare(self, 'feedback_torque_limit_nm', 5.0, 'per joint [N m]',
+                                min_value=0.0, max_value=20.0)
+        self.link_timeout_s = declare(self, 'link_timeout_s', 0.1,
+                                      'older follower data -> link lost [s]', min_value=1e-3)
+        self.fade = LinkFade(declare(self, 'fade_down_s', 0.05, 'fade out on link loss [s]',
+                                     read_only=True, min_value=1e-3),
+                             declare(self, 'fade_up_s', 0.5, 'fade back in [s]',
+                                     read_only=True, min_value=1e-3))
+        self.passivity_on = declare(self, 'passivity', True, 'one-port PO/PC on the feedback')
+        self.pc = LeaderPassivity(PassivityParams(max_damping=declare(
+            self, 'max_damping', 200.0, 'PC damping cap [N s/m]', read_only=True,
+            min_value=1e-3)))
+        self.state = ExoModel().state()
+        self.wrench = np.zeros(6)
+        self.wrench_time = -math.inf
+        self.link_up = False
+        self.counts = {'samples': 0, 'rejected_joint_states': 0, 'rejected_wrenches': 0,
+                       'link_losses': 0}
+        self._last_stamp = None
+        if declare(self, 'clutch_on_start', True, 'engage the clutch at the first sample',
+                   read_only=True):
+            self._engage_pending = True
+        self.pubs = {
+            'joints': self.create_publisher(JointState, '/teleop/leader/joint_states', 10),
+            'pose': self.create_publisher(PoseStamped, '/teleop/leader/pose', 10),
+            'torque': self.create_publisher(JointState, '/teleop/feedback_torque', 10),
+            'passivity': self.create_publisher(Float64MultiArray, '/teleop/passivity', 10),
+            'diag': self.create_publisher(DiagnosticArray, '/diagnostics', 10)}
+        self.create_subscription(WrenchStamped, '/teleop/follower/wrench', self._on_wrench, 10)
+        self.create_subscription(JointState, '/exo/joint_states', self._on_joint_state, 10)
+        self.create_service(SetBool, '~/clutch', self._on_clutch)
+        self.add_on_set_parameters_callback(self._on_parameters)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    _engage_pending = False
+
+    # -- inputs ---------------------------------------------------------------------------
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        f, m = msg.wrench.force, msg.wrench.torque
+        values = [f.x, f.y, f.z, m.x, m.y, m.z]
+        if msg.header.frame_id != self.follower_frame or not all(map(math.isfinite, values)):
+            self.counts['rejected_wrenches'] += 1
+            self.get_logger().warn(
+                f'/teleop/follower/wrench rejected: frame_id {msg.header.frame_id!r} '
+                f'(expected {self.follower_frame!r}), values {values}',
+                throttle_duration_sec=1.0)
+            return
+        self.wrench = np.concatenate([self.R_map @ values[:3], self.R_map @ values[3:]])
+        self.wrench_time = time.monotonic()
+
+    def _on_clutch(self, request, response):
+        if request.data:
+            self._engage_pending = True
+            response.message = 'clutch in at the next sample'
+        else:
+            self.workspace.release()
+            response.message = 'clutch out: the leader pose holds'
+        response.success = True
+        return response
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            q = np.array(joint_vector(msg, 'position'))
+            qd = np.array(joint_vector(msg, 'velocity'))
+        except ValueError as err:
+            self.counts['rejected_joint_states'] += 1
+            self.get_logger().warn(f'/exo/joint_states rejected: {err}',
+                                   throttle_duration_sec=1.0)
+            return
+        t = stamp_s(msg)
+        dt = 0.0 if self._last_stamp is None else min(max(t - self._last_stamp, 0.0), MAX_DT_S)
+        self._last_stamp = t
+        st = self.state.update(q, qd, coriolis=False)
+        pose = st.frame_pose('hand')
+        if self._engage_pending:
+            self._engage_pending = False
+            self.workspace.engage(pose[:3, 3])
+        target = self.workspace.step(pose[:3, 3])
+        q_remote, qd_remote = self.joint_map.apply(q, qd)
+        self.pubs['joints'].publish(joint_state(msg.header.stamp, q_remote, qd_remote,
+                                                joints=self.joint_map.names))
+        self.pubs['pose'].publish(self._pose(msg.header.stamp, target, pose[:3, :3]))
+        tau = self._feedback(st.frame_jacobian('hand'), qd, dt)
+        self.pubs['torque'].publish(joint_state(msg.header.stamp, effort=tau))
+        self.counts['samples'] += 1
+        if self.counts['samples'] % PASSIVITY_EVERY == 0:
+            e = self.pc.energy
+            self.pubs['passivity'].publish(Float64MultiArray(
+                data=[e.e_in, e.e_out, e.e_diss, self.pc.po, self.pc.alpha]))
+
+    # -- the feedback -------------------------------------------------------------------
+    def _feedback(self, J_hand: np.ndarray, qd: np.ndarray, dt: float) -> np.ndarray:
+        """tau [N m]: faded on link loss, passive, limited (module docstring)."""
+        fresh = time.monotonic() - self.wrench_time <= self.link_timeout_s and \
+            self.workspace.engaged
+        if fresh != self.link_up:
+            self.link_up = fresh
+            if fresh:
+                self.get_logger().info('follower wrench back: feedback fades in')
+            else:
+                self.counts['link_losses'] += 1
+                self.get_logger().warn('no follower wrench for '
+                                       f'{self.link_timeout_s * 1e3:.0f} ms (or clutch out): '
+                                       'feedback fades to zero')
+        gain = self.fade.step(fresh, dt)
+        felt = gain * np.concatenate([self.force_scale * self.wrench[:3],
+                                      self.moment_scale * self.wrench[3:]])
+        if self.passivity_on and dt > 0.0:
+            v_hand = J_hand[:3] @ qd
+            # F_L = -felt force: the force the channel applies against the hand's motion
+            felt[:3] = -self.pc.step(-felt[:3], v_hand, None, dt)
+        return feedback_torque(J_hand, felt, self.limit_nm)
+
+    def _pose(self, stamp, position, R) -> PoseStamped:
+        msg = PoseStamped()
+        msg.header.stamp = stamp
+        msg.header.frame_id = 'exo_base'
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = position.tolist()
+        o = msg.pose.orientation
+        o.x, o.y, o.z, o.w = quaternion_xyzw(R).tolist()
+        return msg
+
+    # -- parameters and diagnostics -------------------------------------------------------
+    def _on_parameters(self, params):
+        from .common import accept
+        names = {'force_scale': 'force_scale', 'moment_scale': 'moment_scale',
+                 'feedback_torque_limit_nm': 'limit_nm', 'link_timeout_s': 'link_timeout_s',
+                 'passivity': 'passivity_on'}
+        for p in params:
+            if p.name in names:
+                setattr(self, names[p.name], p.value)
+        return accept()
+
+    def _publish_diagnostics(self) -> None:
+        level = DiagnosticStatus.OK if self.link_up else DiagnosticStatus.WARN
+        e = self.pc.energy
+        values = dict(self.counts, feedback_gain=self.fade.gain, e_in_j=e.e_in,
+                      e_out_j=e.e_out, e_diss_j=e.e_diss)
+        diag = DiagnosticArray()
+        diag.header.stamp = self.get_clock().now().to_msg()
+        diag.status = [diag_status(f'{self.NAME}: link', level,
+                                   'follower wrench fresh' if self.link_up else
+                                   'no follower wrench: feedback off', values)]
+        self.pubs['diag'].publish(diag)
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+def main(args=None):
+    return run_node(TeleopBridge, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,190 @@
+"""teleop_bridge and remote_sim in-process: callbacks fed directly, expected values computed
+with the test's own kinematics (reference_model)."""
+
+import math
+import time
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.parameter import Parameter
+from reference_model import link_frames, point, point_jacobian
+from std_srvs.srv import SetBool
+
+from exo_teleop.nodes.common import ParameterError, joint_state
+from exo_teleop.nodes.remote_sim import RemoteSim
+from exo_teleop.nodes.teleop_bridge import TeleopBridge
+
+Q = np.array([0.1, 0.4, -0.2, 0.9])
+HAND = (3, np.array([0.30, 0.0, 0.0]))  # link_4, xyz (config/exo_tables.yaml)
+
+
+def stamp(t_s: float) -> Time:
+    return Time(sec=int(1000 + t_s), nanosec=int(round((t_s % 1.0) * 1e9)) % 1_000_000_000)
+
+
+def make(cls, **params):
+    return cls(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+
+
+def capture(node, *names):
+    sent = {}
+    for name in names:
+        sent[name] = []
+        node.pubs[name].publish = sent[name].append
+    return sent
+
+
+def wrench_msg(force, frame='tool', moment=(0.0, 0.0, 0.0)):
+    msg = WrenchStamped()
+    msg.header.frame_id = frame
+    f, m = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z = (float(v) for v in force)
+    m.x, m.y, m.z = (float(v) for v in moment)
+    return msg
+
+
+@pytest.fixture
+def bridge(ros):
+    node = make(TeleopBridge, passivity=False, force_scale=0.5,
+                feedback_torque_limit_nm=20.0, follower_rotation_rpy=[0.0, 0.0, math.pi / 2])
+    node.sent = capture(node, 'joints', 'pose', 'torque', 'passivity')
+    yield node
+    node.destroy_node()
+
+
+def feed(node, k, q=Q, qd=(0.0,) * 4):
+    node._on_joint_state(joint_state(stamp(0.001 * k), q, qd, [0.0] * 4))
+    return np.array(node.sent['torque'][-1].effort)
+
+
+def test_feedback_torque_is_the_hand_jacobian_transpose_of_the_mapped_force(bridge):
+    for k in range(600):  # past the 0.5 s fade-in, the follower streaming
+        bridge._on_wrench(wrench_msg([4.0, 0.0, -2.0]))
+        tau = feed(bridge, k)
+    # tool -> exo_base: yaw 90 deg maps tool x to base y
+    f_base = np.array([0.0, 4.0, -2.0])
+    want = point_jacobian(Q, *HAND)[:3].T @ (0.5 * f_base)
+    np.testing.assert_allclose(tau, want, atol=1e-9)
+
+
+def test_pose_is_the_hand_and_the_clutch_reindexes(bridge):
+    feed(bridge, 0)
+    pose = bridge.sent['pose'][-1].pose
+    p0 = point(Q, 'hand')
+    np.testing.assert_allclose([pose.position.x, pose.position.y, pose.position.z], p0,
+                               atol=1e-9)
+    R = link_frames(Q)[3][:3, :3]  # hand axes = link_4 axes
+    w = pose.orientation.w
+    assert abs(w) == pytest.approx(0.5 * math.sqrt(1.0 + np.trace(R)), abs=1e-9)  # q ~ -q
+    # clutch out: the hand moves, the pose holds; clutch in: no jump, then it follows again
+    bridge._on_clutch(SetBool.Request(data=False), SetBool.Response())
+    q1 = Q + [0.2, 0.0, 0.0, 0.0]
+    feed(bridge, 1, q=q1)
+    held = bridge.sent['pose'][-1].pose.position
+    np.testing.assert_allclose([held.x, held.y, held.z], p0, atol=1e-9)
+    bridge._on_clutch(SetBool.Request(data=True), SetBool.Response())
+    feed(bridge, 2, q=q1)
+    again = bridge.sent['pose'][-1].pose.position
+    np.testing.assert_allclose([again.x, again.y, again.z], p0, atol=1e-9)
+    q2 = q1 + [0.0, 0.1, 0.0, 0.0]
+    feed(bridge, 3, q=q2)
+    moved = bridge.sent['pose'][-1].pose.position
+    np.testing.assert_allclose([moved.x, moved.y, moved.z],
+                               p0 + point(q2, 'hand') - point(q1, 'hand'), atol=1e-9)
+
+
+def test_bad_wrenches_are_rejected_and_counted(bridge):
+    bridge._on_wrench(wrench_msg([1.0, 0.0, 0.0]))
+    before = bridge.wrench.copy()
+    bridge._on_wrench(wrench_msg([math.nan, 0.0, 0.0]))
+    bridge._on_wrench(wrench_msg([5.0, 0.0, 0.0], frame='world'))
+    assert bridge.counts['rejected_wrenches'] == 2
+    np.testing.assert_allclose(bridge.wrench, before)
+
+
+def test_link_loss_fades_the_feedback_out_within_50_ms_and_back_smoothly(bridge):
+    for k in range(600):
+        bridge._on_wrench(wrench_msg([10.0, 0.0, 0.0]))
+        full = feed(bridge, k)
+    assert np.abs(full).max() > 0.5
+    bridge.wrench_time = time.monotonic() - 1.0  # the follower went silent a second ago
+    faded = [feed(bridge, 600 + k) for k in range(60)]  # 1 ms samples
+    assert np.abs(faded[49]).max() < 1e-9  # zero within 50 ms
+    assert bridge.counts['link_losses'] == 1
+    back = []
+    for k in range(600):
+        bridge._on_wrench(wrench_msg([10.0, 0.0, 0.0]))
+        back.append(feed(bridge, 700 + k))
+    steps = np.abs(np.diff(back, axis=0)).max()
+    assert steps < 0.01 * np.abs(full).max() + 1e-12  # 0.5 s fade: 0.2 % per ms
+    np.testing.assert_allclose(back[-1], full, atol=1e-9)
+
+
+def test_joint_map_renames_and_maps(ros):
+    node = make(TeleopBridge, remote_joints=['a', 'b', 'c', 'd'],
+                joint_sign=[1.0, -1.0, 1.0, 1.0], joint_scale=[1.0, 1.0, 2.0, 1.0],
+                joint_offset_rad=[0.0, 0.0, 0.0, 0.5])
+    sent = capture(node, 'joints', 'pose', 'torque', 'passivity')
+    node._on_joint_state(joint_state(stamp(0.0), Q, [0.1] * 4, [0.0] * 4))
+    msg = sent['joints'][-1]
+    assert list(msg.name) == ['a', 'b', 'c', 'd']
+    np.testing.assert_allclose(msg.position, [Q[0], -Q[1], 2 * Q[2], Q[3] + 0.5])
+    np.testing.assert_allclose(msg.velocity, [0.1, -0.1, 0.2, 0.1])
+    node.destroy_node()
+
+
+def test_bridge_refuses_a_bad_sign_at_start(ros):
+    with pytest.raises(ParameterError, match='sign'):
+        make(TeleopBridge, joint_sign=[1.0, 0.5, 1.0, 1.0])
+
+
+def test_passivity_damps_a_port_that_returns_energy(ros):
+    """The follower force pushes the hand along its motion: the PO goes negative, alpha acts
+    and the energy is dissipated (PO back to >= 0 within the damping cap)."""
+    node = make(TeleopBridge, passivity=True, force_scale=1.0, feedback_torque_limit_nm=20.0)
+    node.sent = sent = capture(node, 'joints', 'pose', 'torque', 'passivity')
+    qd = np.array([0.0, 0.5, 0.0, 0.0])
+    v_hand = point_jacobian(Q, *HAND)[:3] @ qd
+    for k in range(600):  # a force along the motion
+        node._on_wrench(wrench_msg(5.0 * v_hand / np.linalg.norm(v_hand)))
+        feed(node, k, qd=qd)
+    assert node.pc.energy.e_out > 0.0 and node.pc.energy.e_diss > 0.0
+    assert node.pc.po >= -1e-9
+    assert sent['passivity'] and len(sent['passivity'][-1].data) == 5
+    node.destroy_node()
+
+
+# -- remote_sim -------------------------------------------------------------------------------
+def pose_msg(position):
+    msg = PoseStamped()
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in position)
+    return msg
+
+
+def test_remote_sim_delays_and_pushes_back_from_the_wall(ros):
+    node = make(RemoteSim, delay_s=0.05, wall_point_m=[0.0, 0.0, 0.30],
+                wall_normal=[0.0, 0.0, 1.0], wall_stiffness_n_m=2000.0, rate_hz=500.0)
+    sent = []
+    node.wrench_pub.publish = sent.append
+    node._on_pose(pose_msg([0.1, 0.0, 0.29]))
+    node._tick()
+    assert node.x_ref is None  # not delivered before the delay
+    time.sleep(0.06)
+    node._tick()
+    assert node.x_ref is not None and sent == []  # its answer waits 50 ms too
+    # the target 2 cm inside the wall: at rest the impedance K d_ref = wall k depth
+    node._on_pose(pose_msg([0.1, 0.0, 0.32]))
+    time.sleep(0.06)
+    for _ in range(1500):
+        node._tick()
+    depth = node.robot.x[2] - 0.30
+    # 1000 (0.32 - z) = 2000 (z - 0.30) -> z = 0.30667
+    assert depth == pytest.approx(0.02 / 3.0, rel=0.02)
+    force = sent[-1].wrench.force
+    assert force.z == pytest.approx(-2000.0 * depth, rel=0.05) and sent[-1].header.frame_id \
+        == 'tool'
+    node._on_pose(pose_msg([math.nan, 0.0, 0.0]))
+    assert node.counts['rejected_poses'] == 1
+    node.destroy_node()
