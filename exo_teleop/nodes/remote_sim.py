@@ -3,7 +3,8 @@
 Subscribes /teleop/leader/pose (PoseStamped, the leader hand in exo_base after the bridge's
 workspace scaling); a point robot tracks it with impedance control and touches a virtual
 wall; publishes /teleop/follower/wrench (WrenchStamped in `frame_id`, the wall's force on
-the tool). The follower starts at the first pose it receives. `delay_s` delays both
+the tool). The follower starts at the first pose it receives; its target velocity is the
+difference of the last two poses (zero once no pose came for 50 ms). `delay_s` delays both
 directions (round trip = 2 delay_s) and `loss` drops that fraction of the messages in each
 direction, in the application (this kernel has no netem). Poses that are not finite are
 rejected and counted.
