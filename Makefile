@@ -5,7 +5,7 @@ VENV ?= .venv
 STAMP := $(VENV)/.exo-installed
 RUN := source ./env.sh &&
 
-.PHONY: demo test bench study urdf clean
+.PHONY: demo demo-teleop test bench study urdf clean
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -19,6 +19,12 @@ demo: $(STAMP)
 	$(RUN) exo-teleop bringup --config config/demo.yaml --duration 20 --switch-off 10 \
 		--record out/demo/session --report out/demo/report --log-dir out/demo/logs
 
+demo-teleop: $(STAMP)
+	rm -rf out/demo_teleop/session
+	$(RUN) exo-teleop bringup --config config/demo.yaml --teleop --duration 20 \
+		--record out/demo_teleop/session --report out/demo_teleop/report \
+		--log-dir out/demo_teleop/logs
+
 test: $(STAMP)
 	$(RUN) ruff check exo_teleop test bench
 	$(RUN) python -m pytest -q
@@ -29,6 +35,7 @@ bench: $(STAMP)
 	$(RUN) python bench/bench_record.py
 	$(RUN) python bench/bench_loop.py
 	$(RUN) python bench/bench_loop.py --config config/demo.yaml --out out/bench_loop_demo.json
+	$(RUN) python bench/bench_teleop.py
 
 study: $(STAMP)
 	$(RUN) python -m exo_teleop.tools.study --out docs/figures

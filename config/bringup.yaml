@@ -54,3 +54,19 @@ trajectory:
     radius_m: 0.05
     period_s: 4.0
     approach_s: 2.0
+teleop_bridge:
+  ros__parameters:
+    remote_joints: [shoulder_1, shoulder_2, shoulder_3, elbow]
+    workspace_scale: 1.0
+    follower_frame_id: tool
+    follower_rotation_rpy: [0.0, 0.0, 0.0]
+    force_scale: 0.5
+    feedback_torque_limit_nm: 5.0
+    link_timeout_s: 0.1
+    passivity: true
+remote_sim:
+  ros__parameters:
+    delay_s: 0.0
+    wall_point_m: [0.0, 0.0, -0.56]
+    wall_normal: [0.0, 0.0, -1.0]
+    wall_stiffness_n_m: 2000.0

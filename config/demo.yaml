@@ -47,3 +47,18 @@ admittance:
     inertia_kgm2: [0.5, 0.5, 0.5, 0.5]
     damping_nm_s_rad: [2.0, 2.0, 2.0, 2.0]
     stiffness_nm_rad: [0.0, 0.0, 0.0, 0.0]
+# --teleop: the exoskeleton leads a simulated follower that meets a floor 1 cm below the
+X
+teleop_bridge:
+  ros__parameters:
+    force_scale: 0.5
+    feedback_torque_limit_nm: 5.0
+    link_timeout_s: 0.1
+    passivity: true
+remote_sim:
+  ros__parameters:
+    rate_hz: 500.0
+    delay_s: 0.025                  # 50 ms round trip, added in the application
+    wall_point_m: [0.0, 0.0, -0.56]
+    wall_normal: [0.0, 0.0, -1.0]   # pointing into the floor
+    wall_stiffness_n_m: 2000.0

@@ -10,9 +10,9 @@ from ..core.tables import JOINT_NAMES
 
 JOINT_TOPICS = ('/exo/joint_states', '/exo/command', '/exo/reference', '/mock/truth/friction',
                 '/exo/observer/friction', '/mock/truth/external_torque', '/exo/external_torque',
-                '/mock/truth/arm_joint_states')
+                '/mock/truth/arm_joint_states', '/teleop/feedback_torque')
 WRENCH_TOPICS = ('/exo/ft/elbow', '/exo/ft/hand', '/mock/truth/wrench/elbow',
-                 '/mock/truth/wrench/hand')
+                 '/mock/truth/wrench/hand', '/teleop/follower/wrench')
 
 
 def add_parser(sub, name: str) -> None:
@@ -98,6 +98,15 @@ def metrics(data: dict) -> dict:
         if name in s and 'effort' in s[name]['values']:
             out['interaction_torque_rms_Nm'] = _rms(s[name]['values']['effort']).tolist()
             break
+    fb = s.get('/teleop/feedback_torque')
+    if fb is not None and 'effort' in fb['values']:
+        out['feedback_torque_rms_Nm'] = _rms(fb['values']['effort']).tolist()
+        out['feedback_torque_max_Nm'] = float(np.abs(fb['values']['effort']).max())
+    contact = s.get('/teleop/follower/wrench')
+    if contact is not None and 'wrench' in contact['values']:
+        force = np.linalg.norm(contact['values']['wrench'][:, :3], axis=1)
+        out['follower_contact_force_max_N'] = float(force.max())
+        out['follower_contact_fraction'] = float(np.mean(force > 1e-6))
     ref = s.get('/exo/reference')
     if js is not None and ref is not None and 'position' in ref['values']:
         q_ref = np.column_stack([np.interp(js['t'], ref['t'], ref['values']['position'][:, j])
