@@ -48,7 +48,7 @@ admittance:
     damping_nm_s_rad: [2.0, 2.0, 2.0, 2.0]
     stiffness_nm_rad: [0.0, 0.0, 0.0, 0.0]
 # --teleop: the exoskeleton leads a simulated follower that meets a floor 1 cm below the
-X
+# hand's home position (exo_base z = -0.550 m) while the mock arm moves
 teleop_bridge:
   ros__parameters:
     force_scale: 0.5

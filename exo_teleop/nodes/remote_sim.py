@@ -18,6 +18,7 @@ import time
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
 
 from ..core.remote import FollowerParams, PointFollower
 from .common import ParameterError, declare, float_list, run_node
@@ -71,7 +72,8 @@ class RemoteSim(Node):
         self.v_ref = np.zeros(3)
         self.counts = {'poses': 0, 'rejected_poses': 0, 'dropped': 0}
         self.wrench_pub = self.create_publisher(WrenchStamped, '/teleop/follower/wrench', 10)
-        self.create_subscription(PoseStamped, '/teleop/leader/pose', self._on_pose, 10)
+        self.create_subscription(PoseStamped, '/teleop/leader/pose', self._on_pose,
+                                 qos_profile_sensor_data)
         self.add_on_set_parameters_callback(self._on_parameters)
         self.create_timer(1.0 / self.rate_hz, self._tick)
 

@@ -25,6 +25,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
@@ -115,7 +116,10 @@ class TeleopBridge(Node):
             'torque': self.create_publisher(JointState, '/teleop/feedback_torque', 10),
             'passivity': self.create_publisher(Float64MultiArray, '/teleop/passivity', 10),
             'diag': self.create_publisher(DiagnosticArray, '/diagnostics', 10)}
-        self.create_subscription(WrenchStamped, '/teleop/follower/wrench', self._on_wrench, 10)
+        # best effort: matches a remote publishing reliable or best effort (a reliable
+        # subscription would not hear a best-effort publisher); only the newest matters
+        self.create_subscription(WrenchStamped, '/teleop/follower/wrench', self._on_wrench,
+                                 qos_profile_sensor_data)
         self.create_subscription(JointState, '/exo/joint_states', self._on_joint_state, 10)
         self.create_service(SetBool, '~/clutch', self._on_clutch)
         self.add_on_set_parameters_callback(self._on_parameters)
