@@ -26,6 +26,7 @@ from sensor_msgs.msg import JointState
 from ..core.model import ExoModel, ModelParams
 from ..core.observer import MomentumObserver, ObserverParams
 from .common import (
+    accept,
     declare,
     diag_status,
     float_list,
@@ -86,7 +87,15 @@ class MomentumObserverNode(Node):
             self.create_subscription(WrenchStamped, f'/exo/ft/{name}',
                                      lambda msg, n=name: self._on_wrench(n, msg), 10)
         self.create_subscription(JointState, '/exo/joint_states', self._on_joint_state, 10)
+        self.add_on_set_parameters_callback(self._on_parameters)
         self.create_timer(1.0, self._publish_diagnostics)
+
+    def _on_parameters(self, params):
+        """The two timeouts change at run time (their ranges are checked by rclpy first)."""
+        for p in params:
+            if p.name in ('wrench_timeout_s', 'max_gap_s'):
+                setattr(self, p.name, p.value)
+        return accept()
 
     def _on_wrench(self, name: str, msg: WrenchStamped) -> None:
         try:

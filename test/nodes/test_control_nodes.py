@@ -234,3 +234,13 @@ def test_observer_residual_tracks_a_constant_disturbance(ros):
     t = 0.399
     np.testing.assert_allclose(r_sent[-1].effort, d * (1.0 - math.exp(-15.0 * t)), rtol=0.02)
     node.destroy_node()
+
+
+def test_observer_timeouts_change_at_run_time_within_their_range(ros):
+    node = make(MomentumObserverNode)
+    assert set_param(node, 'wrench_timeout_s', 0.2).successful
+    assert node.wrench_timeout_s == 0.2
+    result = set_param(node, 'wrench_timeout_s', -1.0)
+    assert not result.successful and node.wrench_timeout_s == 0.2
+    assert not set_param(node, 'gain_per_s', [1.0] * 4).successful  # read-only
+    node.destroy_node()
