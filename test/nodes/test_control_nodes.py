@@ -196,7 +196,7 @@ def wrench(frame, values):
 
 
 def test_observer_external_torque_from_sensor_frames(ros):
-    node = make(MomentumObserverNode)
+    node = make(MomentumObserverNode, wrench_timeout_s=5.0)  # a host stall is not staleness
     ext = capture(node, 'pub_ext')
     capture(node, 'pub_r')
     capture(node, 'pub_fric')
@@ -215,7 +215,7 @@ def test_observer_external_torque_from_sensor_frames(ros):
     node._on_wrench('hand', wrench('exo_base', w_h))
     node._on_wrench('elbow', wrench('elbow_ft', [math.nan] * 6))
     assert node.counts['rejected_wrenches'] == 2
-    node.wrench_time['hand'] -= 1.0
+    node.wrench_time['hand'] -= 10.0
     node._on_joint_state(joint_state(stamp(0.001), Q, QD, [0.0] * 4))
     assert len(ext) == 1 and node.counts['stale_samples'] == 1
     node.destroy_node()

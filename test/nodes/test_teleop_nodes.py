@@ -2,7 +2,6 @@
 with the test's own kinematics (reference_model)."""
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -12,6 +11,8 @@ from rclpy.parameter import Parameter
 from reference_model import link_frames, point, point_jacobian
 from std_srvs.srv import SetBool
 
+from exo_teleop.nodes import remote_sim as remote_module
+from exo_teleop.nodes import teleop_bridge as bridge_module
 from exo_teleop.nodes.common import ParameterError, joint_state
 from exo_teleop.nodes.remote_sim import RemoteSim
 from exo_teleop.nodes.teleop_bridge import TeleopBridge
@@ -45,6 +46,24 @@ def wrench_msg(force, frame='tool', moment=(0.0, 0.0, 0.0)):
     return msg
 
 
+class Clock:
+    """The bridge's `time` module: link freshness on the samples' clock, not the host's
+    (a 100 ms host stall must not look like a lost link)."""
+
+    def __init__(self):
+        self.t = 100.0
+
+    def monotonic(self):
+        return self.t
+
+
+@pytest.fixture(autouse=True)
+def clock(monkeypatch):
+    fake = Clock()
+    monkeypatch.setattr(bridge_module, 'time', fake)
+    return fake
+
+
 @pytest.fixture
 def bridge(ros):
     node = make(TeleopBridge, passivity=False, force_scale=0.5,
@@ -55,6 +74,8 @@ def bridge(ros):
 
 
 def feed(node, k, q=Q, qd=(0.0,) * 4):
+    """Joint state sample k (1 ms apart, the clock moves with it)."""
+    bridge_module.time.t = 100.0 + 0.001 * k
     node._on_joint_state(joint_state(stamp(0.001 * k), q, qd, [0.0] * 4))
     return np.array(node.sent['torque'][-1].effort)
 
@@ -109,14 +130,17 @@ def test_link_loss_fades_the_feedback_out_within_50_ms_and_back_smoothly(bridge)
         bridge._on_wrench(wrench_msg([10.0, 0.0, 0.0]))
         full = feed(bridge, k)
     assert np.abs(full).max() > 0.5
-    bridge.wrench_time = time.monotonic() - 1.0  # the follower went silent a second ago
-    faded = [feed(bridge, 600 + k) for k in range(60)]  # 1 ms samples
-    assert np.abs(faded[49]).max() < 1e-9  # zero within 50 ms
+    # the follower goes silent after sample 599: the link counts as lost 0.1 s later
+    # (link_timeout_s), and from then the feedback reaches zero within 50 ms
+    silent = [feed(bridge, 600 + k) for k in range(200)]
+    np.testing.assert_allclose(silent[97], full)  # under 0.1 s: not yet lost
+    assert 0.0 < np.abs(silent[140]).max() < np.abs(full).max()  # fading, not a step
+    assert np.abs(silent[150]).max() < 1e-9  # zero 50 ms after the loss
     assert bridge.counts['link_losses'] == 1
     back = []
     for k in range(600):
         bridge._on_wrench(wrench_msg([10.0, 0.0, 0.0]))
-        back.append(feed(bridge, 700 + k))
+        back.append(feed(bridge, 800 + k))
     steps = np.abs(np.diff(back, axis=0)).max()
     assert steps < 0.01 * np.abs(full).max() + 1e-12  # 0.5 s fade: 0.2 % per ms
     np.testing.assert_allclose(back[-1], full, atol=1e-9)
@@ -163,28 +187,31 @@ def pose_msg(position):
     return msg
 
 
-def test_remote_sim_delays_and_pushes_back_from_the_wall(ros):
+def test_remote_sim_delays_and_pushes_back_from_the_wall(ros, monkeypatch):
+    clock = Clock()
+    monkeypatch.setattr(remote_module, 'time', clock)
     node = make(RemoteSim, delay_s=0.05, wall_point_m=[0.0, 0.0, 0.30],
                 wall_normal=[0.0, 0.0, 1.0], wall_stiffness_n_m=2000.0, rate_hz=500.0)
     sent = []
     node.wrench_pub.publish = sent.append
     node._on_pose(pose_msg([0.1, 0.0, 0.29]))
+    clock.t += 0.04
     node._tick()
     assert node.x_ref is None  # not delivered before the delay
-    time.sleep(0.06)
+    clock.t += 0.02
     node._tick()
     assert node.x_ref is not None and sent == []  # its answer waits 50 ms too
     # the target 2 cm inside the wall: at rest the impedance K d_ref = wall k depth
     node._on_pose(pose_msg([0.1, 0.0, 0.32]))
-    time.sleep(0.06)
     for _ in range(1500):
+        clock.t += 0.002
         node._tick()
     depth = node.robot.x[2] - 0.30
     # 1000 (0.32 - z) = 2000 (z - 0.30) -> z = 0.30667
     assert depth == pytest.approx(0.02 / 3.0, rel=0.02)
     force = sent[-1].wrench.force
-    assert force.z == pytest.approx(-2000.0 * depth, rel=0.05) and sent[-1].header.frame_id \
-        == 'tool'
+    assert force.z == pytest.approx(-2000.0 * depth, rel=0.05)
+    assert sent[-1].header.frame_id == 'tool'
     node._on_pose(pose_msg([math.nan, 0.0, 0.0]))
     assert node.counts['rejected_poses'] == 1
     node.destroy_node()
