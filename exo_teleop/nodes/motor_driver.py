@@ -184,6 +184,7 @@ class MotorDriver(Node):
         self._commands_seen = 0  # commands_received at the previous cycle
         self.cycles_no_new_command = 0  # enabled cycles with no command since the last one
         self._last_state_stamp = 0.0
+        self._last_cycle_s = time.monotonic()
         self.states_published = 0
         # joint-state stamp -> command arrival [s]: the controller answers each state sample
         self.command_latency_s = collections.deque(maxlen=LATENCY_KEEP)
@@ -412,6 +413,10 @@ class MotorDriver(Node):
     def _send_cycle(self) -> None:
         """This cycle's frames: torque only, or torque + the firmware gains (MotorImpedance)."""
         impedance = self.impedance
+        now = time.monotonic()
+        # the fade runs on elapsed time, at most two periods per cycle (no jump after a stall)
+        dt = min(max(now - self._last_cycle_s, 0.0), 2.0 * self.period_s)
+        self._last_cycle_s = now
         if self.stale or self.fault or not self.enabled or not impedance.configured:
             impedance.reset()
             self.chain.send_torques(self.last_torque)
@@ -419,7 +424,7 @@ class MotorDriver(Node):
         states = self.chain.states
         kp, kd, q_des, v_des = impedance.step(
             self.command_position, self.command_velocity, [s.q_rad for s in states],
-            [s.qd_rad_s for s in states], self.last_torque, self.period_s)
+            [s.qd_rad_s for s in states], self.last_torque, dt)
         if any(kp) or any(kd):
             self.chain.send_commands(self.last_torque, q_des, v_des, kp, kd)
         else:

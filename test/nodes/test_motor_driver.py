@@ -253,7 +253,7 @@ def test_firmware_gains_pull_towards_the_command_position_within_the_limit(rig):
                                    position=[float(x) for x in position],
                                    velocity=[0.0] * 4))
             time.sleep(0.01)
-    send(target, 0.5)  # past the 0.2 s fade-in
+    send(target, 1.0)  # well past the 0.2 s fade-in
     motor = rig.mock.bank.motors[1]
     assert motor.command.kp == pytest.approx(20.0, abs=0.2)  # 12-bit field over 0..500
     assert motor.command.kd == pytest.approx(1.0, abs=0.01)
