@@ -21,7 +21,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 
 from ..core.remote import FollowerParams, PointFollower
-from .common import ParameterError, declare, float_list, run_node
+from .common import ParameterError, accept, declare, float_list, run_node
 
 REF_VELOCITY_HOLD_S = 0.05  # the target velocity (pose differences) is trusted this long
 
@@ -78,7 +78,6 @@ class RemoteSim(Node):
         self.create_timer(1.0 / self.rate_hz, self._tick)
 
     def _on_parameters(self, params):
-        from .common import accept
         for p in params:
             if p.name in ('delay_s', 'loss'):
                 setattr(self, p.name, p.value)

@@ -42,6 +42,7 @@ from ..core.teleop import (
 )
 from .common import (
     ParameterError,
+    accept,
     declare,
     diag_status,
     float_list,
@@ -107,9 +108,8 @@ class TeleopBridge(Node):
         self.counts = {'samples': 0, 'rejected_joint_states': 0, 'rejected_wrenches': 0,
                        'link_losses': 0}
         self._last_stamp = None
-        if declare(self, 'clutch_on_start', True, 'engage the clutch at the first sample',
-                   read_only=True):
-            self._engage_pending = True
+        self._engage_pending = declare(self, 'clutch_on_start', True,
+                                       'engage the clutch at the first sample', read_only=True)
         self.pubs = {
             'joints': self.create_publisher(JointState, '/teleop/leader/joint_states', 10),
             'pose': self.create_publisher(PoseStamped, '/teleop/leader/pose', 10),
@@ -124,8 +124,6 @@ class TeleopBridge(Node):
         self.create_service(SetBool, '~/clutch', self._on_clutch)
         self.add_on_set_parameters_callback(self._on_parameters)
         self.create_timer(1.0, self._publish_diagnostics)
-
-    _engage_pending = False
 
     # -- inputs ---------------------------------------------------------------------------
     def _on_wrench(self, msg: WrenchStamped) -> None:
@@ -215,7 +213,6 @@ class TeleopBridge(Node):
 
     # -- parameters and diagnostics -------------------------------------------------------
     def _on_parameters(self, params):
-        from .common import accept
         names = {'force_scale': 'force_scale', 'moment_scale': 'moment_scale',
                  'feedback_torque_limit_nm': 'limit_nm', 'link_timeout_s': 'link_timeout_s',
                  'passivity': 'passivity_on'}
