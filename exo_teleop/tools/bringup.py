@@ -2,7 +2,8 @@
 
 Order: recorder (with --record), mock_hardware (unless motor_driver talks to real
 SocketCAN), motor_driver, ft_sensor, momentum_observer, controller, the reference node
-(admittance or trajectory), and with --teleop teleop_bridge + remote_sim. Each node is its
+(admittance or trajectory), and with --teleop teleop_bridge (+ remote_sim unless
+`--teleop bridge`: the follower runs elsewhere). Each node is its
 own process (its section of --config as parameters), or with --compose all of them share one
 process and one executor; mock_hardware (it stands for the devices) and the recorder (it
 needs its own GIL) stay separate processes either way. Every child gets its own
@@ -54,8 +55,9 @@ def add_parser(sub, name: str) -> None:
                         'torque (the paper\'s transparency experiment)')
     p.add_argument('--report', metavar='DIR',
                    help='after the run, write the session report of --record to DIR')
-    p.add_argument('--teleop', action='store_true',
-                   help='also teleop_bridge and remote_sim (the simulated follower)')
+    p.add_argument('--teleop', nargs='?', const='sim', choices=('sim', 'bridge'),
+                   help='also teleop_bridge, and with "sim" (the default) remote_sim, the '
+                        'simulated follower; "bridge" for a follower running elsewhere')
     p.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
                    help='override one parameter (YAML value), repeatable')
     p.add_argument('--log-dir', help='child logs (default: a new temporary directory)')
@@ -124,7 +126,8 @@ def plan(args, config: dict) -> list[str]:
     names = ['recorder'] if args.record else []
     names += ['mock_hardware'] if mock else []
     names += ['motor_driver', 'ft_sensor', 'momentum_observer', 'controller', args.reference]
-    names += ['teleop_bridge', 'remote_sim'] if args.teleop else []
+    names += ['teleop_bridge'] if args.teleop else []
+    names += ['remote_sim'] if args.teleop == 'sim' else []
     return names
 
 

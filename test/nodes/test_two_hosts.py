@@ -1,22 +1,22 @@
 """Leader and follower on two "hosts": network namespaces joined by a veth pair.
 
-ns A (leader): teleop_bridge + a probe that publishes /exo/joint_states and records what
-comes back; ns B (follower): remote_sim, its wall pushing on the follower from the start.
+ns A (leader): the whole leader graph, `exo-teleop bringup --teleop bridge` (mock hardware,
+drivers, observer, controller, admittance, teleop_bridge), recorded; ns B (follower):
+remote_sim, its wall pushing on the follower from the start. The bag of A must show the
+follower's wrench (it came over the link) and the feedback torque made from it.
 DDS runs over the veth only: UDPv4 transport (no shared memory), discovery range SUBNET
 plus the peer's address as a static peer, inside the namespaces and only there. Root only;
 skipped with the reason otherwise. Everything created here is deleted at the end.
 """
 
-import json
 import os
 import shutil
 import subprocess
 import sys
-import textwrap
-import time
 import uuid
 
 import pytest
+from repo_paths import REPO
 
 TAG = uuid.uuid4().hex[:6]
 NS = {'leader': f'exo_l_{TAG}', 'follower': f'exo_f_{TAG}'}
@@ -78,50 +78,33 @@ def in_ns(side: str, argv: list[str], **kwargs) -> subprocess.Popen:
                             **kwargs)
 
 
-PROBE = textwrap.dedent('''
-    import json, sys, time
-    import rclpy
-    from geometry_msgs.msg import WrenchStamped
-    from sensor_msgs.msg import JointState
-    from exo_teleop.nodes.common import joint_state
-    rclpy.init()
-    node = rclpy.create_node('two_host_probe')
-    got = {'wrench': [], 'torque': []}
-    node.create_subscription(WrenchStamped, '/teleop/follower/wrench',
-                             lambda m: got['wrench'].append(m.wrench.force.z), 10)
-    node.create_subscription(JointState, '/teleop/feedback_torque',
-                             lambda m: got['torque'].append(max(map(abs, m.effort))), 10)
-    pub = node.create_publisher(JointState, '/exo/joint_states', 10)
-    end = time.monotonic() + float(sys.argv[1])
-    while time.monotonic() < end:
-        pub.publish(joint_state(node.get_clock().now().to_msg(), [0.0, 0.3, 0.0, 0.6],
-                                [0.0] * 4, [0.0] * 4))
-        rclpy.spin_once(node, timeout_sec=0.005)
-    print(json.dumps({k: [len(v), max(v, default=0.0)] for k, v in got.items()}))
-''')
+def test_leader_graph_and_follower_talk_over_the_veth_only(two_hosts, tmp_path):
+    import numpy as np
 
-
-def test_leader_and_follower_talk_over_the_veth_only(two_hosts):
-    # the hand of the home posture, 1 cm inside a floor: the follower is pushed up at once
+    from exo_teleop.tools.report_cmd import load_series
+    # a wall surface far above with its normal down: the follower is inside it at once
     follower = in_ns('follower', [sys.executable, '-m', 'exo_teleop.nodes.remote_sim',
                                   '--ros-args', '-p', 'wall_point_m:=[0.0, 0.0, 10.0]',
-                                  '-p', 'wall_normal:=[0.0, 0.0, -1.0]'])
-    bridge = in_ns('leader', [sys.executable, '-m', 'exo_teleop.nodes.teleop_bridge',
-                              '--ros-args', '-p', 'passivity:=false'])
+                                  '-p', 'wall_normal:=[0.0, 0.0, -1.0]',
+                                  '-p', 'wall_stiffness_n_m:=10.0'])
+    bag = tmp_path / 'bag'
+    leader = in_ns('leader', [sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup',
+                              '--config', str(REPO / 'config' / 'demo.yaml'),
+                              '--teleop', 'bridge', '--duration', '10', '--record', str(bag),
+                              '--log-dir', str(tmp_path / 'logs')])
     try:
-        time.sleep(2.0)
-        probe = in_ns('leader', [sys.executable, '-c', PROBE, '12'])
-        out, _ = probe.communicate(timeout=60)
-        result = json.loads(out.strip().splitlines()[-1])
+        out, _ = leader.communicate(timeout=120)
     finally:
-        for proc in (bridge, follower):
-            proc.terminate()
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-    # the wall (below every point: normal -z, surface at z = 10 m) pushes the follower down
-    # with ~2000 N/m x 10 m; what matters: it crossed from B to A, and the bridge turned it
-    # into feedback torque for the leader
-    assert result['wrench'][0] > 20, result
-    assert result['torque'][0] > 20 and result['torque'][1] > 0.0, result
+        if leader.poll() is None:
+            leader.kill()
+        follower.terminate()
+        try:
+            follower.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            follower.kill()
+    assert leader.returncode == 0, out
+    series = load_series(bag)['series']
+    wrench = series.get('/teleop/follower/wrench')
+    assert wrench is not None and len(wrench['t']) > 100, out  # from the other namespace
+    torque = series['/teleop/feedback_torque']['values']['effort']
+    assert np.abs(torque).max() > 0.1  # and turned into feedback for the exoskeleton
