@@ -16,7 +16,8 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 demo: $(STAMP)
 	$(RUN) exo-teleop model --check
 	rm -rf out/demo/session
-	$(RUN) exo-teleop bringup --config config/demo.yaml --duration 20 --switch-off 10 \
+	$(RUN) exo-teleop bringup --config config/demo.yaml --duration 20 \
+		$(if $(TELEOP),--teleop,--switch-off 10) \
 		--record out/demo/session --report out/demo/report --log-dir out/demo/logs
 
 demo-teleop: $(STAMP)
