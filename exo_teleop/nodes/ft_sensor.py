@@ -100,6 +100,7 @@ class FtSensor(Node):
     """The F/T sensor node (see module docstring)."""
 
     NAME = 'ft_sensor'
+    EXECUTOR = 'single'  # device threads: the stock executor (README "Executors")
 
     def __init__(self, **kwargs):
         super().__init__(self.NAME, **kwargs)

@@ -39,6 +39,7 @@ class MockHardware(Node):
     """Plant + emulated motors and sensors (see module docstring)."""
 
     NAME = 'mock_hardware'
+    EXECUTOR = 'single'  # device threads: the stock executor (README "Executors")
 
     def __init__(self, **kwargs):
         super().__init__(self.NAME, **kwargs)

@@ -158,6 +158,7 @@ class MotorDriver(Node):
     """The motor driver node (see module docstring)."""
 
     NAME = 'motor_driver'
+    EXECUTOR = 'single'  # device threads: the stock executor (README "Executors")
 
     def __init__(self, **kwargs):
         super().__init__(self.NAME, **kwargs)

@@ -44,6 +44,7 @@ class Recorder(Node):
     """The recorder node (see module docstring)."""
 
     NAME = 'recorder'
+    EXECUTOR = 'single'  # device threads: the stock executor (README "Executors")
 
     def __init__(self, **kwargs):
         super().__init__(self.NAME, **kwargs)

@@ -41,8 +41,9 @@ def add_parser(sub, name: str) -> None:
     p.add_argument('--config', default=str(config_path('bringup.yaml')),
                    help='ROS parameter file with one section per node')
     p.add_argument('--compose', action='store_true', help='all nodes in one process')
-    p.add_argument('--executor', choices=('events', 'single'), default='events',
-                   help='rclpy executor of every node (default events)')
+    p.add_argument('--executor', choices=('events', 'single'),
+                   help='rclpy executor of every node (default: each node\'s own, events for '
+                        'the control nodes, single for the device nodes; composed: single)')
     p.add_argument('--duration', type=float, default=0.0,
                    help='stop after this many seconds from enabling (0 = until Ctrl-C)')
     p.add_argument('--record', metavar='BAG', help='record every topic to this bag directory')
@@ -120,7 +121,7 @@ def plan(args, config: dict) -> list[str]:
         config.setdefault('mock_hardware', {})['scenario'] = args.scenario
     if args.record:
         config.setdefault('recorder', {})['output'] = str(Path(args.record).resolve())
-    if not args.compose:
+    if not args.compose and args.executor:
         for section in config.values():
             section['executor'] = args.executor
     names = ['recorder'] if args.record else []
@@ -303,9 +304,10 @@ def run(args) -> int:
     write_params(config, params)
     stop = StopRequest()
     supervisor = Supervisor()
-    children = start_children(names, params, args.compose, args.executor, log_dir)
+    executor = args.executor or ('single' if args.compose else 'per node')
+    children = start_children(names, params, args.compose, executor, log_dir)
     say(f'started {", ".join(c.label for c in children)} '
-        f'({"composed, " if args.compose else ""}{args.executor} executor); logs in {log_dir}')
+        f'({"composed, " if args.compose else ""}{executor} executor); logs in {log_dir}')
     code, timeline = 0, {}
     try:
         code = supervise(args, supervisor, children, stop, timeline)

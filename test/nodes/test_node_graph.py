@@ -180,7 +180,7 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
     config = bringup.load_config(str(DEMO))
     bringup.apply_overrides(config, port_settings())
     args = Namespace(mode='pd_mo', scenario='sinusoid', record=None, compose=False,
-                     executor='events', reference='admittance', teleop=None)
+                     executor=None, reference='admittance', teleop=None)
     names = bringup.plan(args, config)
     params = tmp_path / 'params.yaml'
     bringup.write_params(config, params)
@@ -235,7 +235,7 @@ def test_bringup_refuses_bad_options_in_one_line(tmp_path):
 def test_plan_starts_the_mock_unless_the_driver_names_real_can(interface, mock):
     config = {'motor_driver': {'can_interface': interface},
               'mock_hardware': {'socketcand_port': 1234, 'elbow.port': 5, 'hand.port': 6}}
-    args = Namespace(mode=None, scenario=None, record=None, compose=False, executor='events',
+    args = Namespace(mode=None, scenario=None, record=None, compose=False, executor=None,
                      reference='trajectory', teleop=None)
     names = bringup.plan(args, config)
     assert ('mock_hardware' in names) == mock
