@@ -103,3 +103,15 @@ def stop_process(proc, timeout_s=5.0):
             proc.kill()
             proc.wait()
     return proc.stdout.read() if proc.stdout else ''
+
+
+def enable_motors(node, timeout_s=15.0, attempts=5):
+    """Call /motor_driver/enable; retry when a reply late by a host stall made it refuse
+    (the driver wants every motor heard within 100 ms). Returns the last response."""
+    from std_srvs.srv import Trigger
+    for _ in range(attempts):
+        response = call(node, Trigger, '/motor_driver/enable', timeout_s=timeout_s)
+        if response.success or 'has not answered' not in response.message:
+            return response
+        time.sleep(0.3)
+    return response

@@ -15,7 +15,7 @@ from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from ros_helpers import Graph, Recorder, call, free_port, stop_process, wait_for
+from ros_helpers import Graph, Recorder, call, enable_motors, free_port, stop_process, wait_for
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -110,7 +110,7 @@ def test_states_and_wrenches_flow_across_processes(processes):
 
 def test_commanded_torque_is_applied_then_silent_motor_faults(processes):
     probe, rec, procs = processes
-    assert call(probe, Trigger, '/motor_driver/enable', timeout_s=15.0).success
+    assert enable_motors(probe).success
     pub = probe.create_publisher(JointState, '/exo/command', 10)
     assert wait_for(lambda: pub.get_subscription_count() > 0, 15.0)  # DDS discovery
     names = ['shoulder_1', 'shoulder_2', 'shoulder_3', 'elbow']

@@ -12,7 +12,7 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.parameter import Parameter
-from ros_helpers import Graph, Recorder, call, wait_for
+from ros_helpers import Graph, Recorder, call, enable_motors, wait_for
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -102,7 +102,7 @@ def test_joint_states_report_the_plant(rig):
 
 
 def test_enable_then_torque_reaches_the_motors_clipped_to_the_limit(rig):
-    assert call(rig.probe, Trigger, '/motor_driver/enable').success
+    assert enable_motors(rig.probe).success
     # within limits: applied torque = command to one quantum
     command_until_applied(rig, [0.5, -1.5, 0.8, 0.3])
     # over the limit: clipped to 20 N m, never more
@@ -122,7 +122,7 @@ def test_speed_limit_removes_accelerating_torque(rig):
     the max: during a VM stall the motor keeps its last command (the exact rule is tested in
     test/core/test_safety.py).
     """
-    assert call(rig.probe, Trigger, '/motor_driver/enable').success
+    assert enable_motors(rig.probe).success
     n0 = len(rig.states.messages)
     hold_command(rig, [4.0, 0.0, 0.0, 0.0], 1.2)
     speeds = np.array([m.velocity[0] for m in rig.states.messages[n0:]])
@@ -133,14 +133,14 @@ def test_speed_limit_removes_accelerating_torque(rig):
 
 
 def test_stale_command_gives_zero_torque(rig):
-    assert call(rig.probe, Trigger, '/motor_driver/enable').success
+    assert enable_motors(rig.probe).success
     command_until_applied(rig, [1.0, 1.0, 1.0, 1.0])
     assert wait_for(lambda: is_zero(applied(rig)), 1.0)  # timeout 0.1 s, no command
     assert rig.driver.stale
 
 
 def test_bad_commands_are_counted_and_never_forwarded(rig):
-    assert call(rig.probe, Trigger, '/motor_driver/enable').success
+    assert enable_motors(rig.probe).success
     before = rig.driver.commands_rejected
     for _ in range(10):
         rig.command([1.0, 2.0, 3.0], names=JOINT_NAMES[:3])  # a joint missing
@@ -160,7 +160,7 @@ def test_silent_motor_faults_every_motor_to_zero_within_3_cycles(rig):
     a stall can fault the chain before motor 2 goes silent; such an attempt is repeated."""
     for _attempt in range(3):
         rig.mock.set_parameters([Parameter('fault_silent_motor', value=0)])
-        assert call(rig.probe, Trigger, '/motor_driver/enable').success
+        assert enable_motors(rig.probe).success
         command_until_applied(rig, [1.0, 1.0, 1.0, 1.0])
         if rig.driver.fault:
             continue
@@ -185,12 +185,12 @@ def test_silent_motor_faults_every_motor_to_zero_within_3_cycles(rig):
     rig.mock.set_parameters([Parameter('fault_silent_motor', value=0)])
     hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.2)
     assert rig.driver.fault and is_zero(applied(rig))
-    assert call(rig.probe, Trigger, '/motor_driver/enable').success
+    assert enable_motors(rig.probe).success
     command_until_applied(rig, [1.0, 1.0, 1.0, 1.0])
 
 
 def test_reply_error_code_faults(rig):
-    assert call(rig.probe, Trigger, '/motor_driver/enable').success
+    assert enable_motors(rig.probe).success
     rig.mock.set_parameters([Parameter('fault_error_code', value=2)])  # the code first,
     rig.mock.set_parameters([Parameter('fault_error_motor', value=3)])  # then the motor
     hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.3)
@@ -209,7 +209,7 @@ def test_garbage_frames_are_counted_and_the_driver_keeps_running(rig):
 
 
 def test_zero_refused_while_enabled(rig):
-    assert call(rig.probe, Trigger, '/motor_driver/enable').success
+    assert enable_motors(rig.probe).success
     assert not call(rig.probe, Trigger, '/motor_driver/zero').success
     call(rig.probe, Trigger, '/motor_driver/disable')
     assert call(rig.probe, Trigger, '/motor_driver/zero').success
@@ -241,7 +241,7 @@ def test_bad_parameters_refused_at_start(ros, extra, name):
                                   'damping_nm_s_rad': [1.0] * 4}], indirect=True)
 def test_firmware_gains_pull_towards_the_command_position_within_the_limit(rig):
     """MIT kp/kd from the driver's gains, p_des relative to the motor's own position."""
-    assert call(rig.probe, Trigger, '/motor_driver/enable').success
+    assert enable_motors(rig.probe).success
     pub = rig.probe.create_publisher(JointState, '/exo/command', 10)
     q_now = np.array(rig.states.last.position)
     target = q_now + np.array([0.05, -0.05, 0.05, -0.05])

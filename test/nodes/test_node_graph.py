@@ -23,9 +23,8 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from reference_model import point
 from repo_paths import REPO
-from ros_helpers import Graph, Recorder, call, free_port, wait_for
+from ros_helpers import Graph, Recorder, call, enable_motors, free_port, wait_for
 from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
 
 from exo_teleop.core.sim import SimConfig, override, run_scenario
 from exo_teleop.tools import bringup
@@ -193,7 +192,7 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
     try:
         assert wait_for(lambda: commands.messages, 60.0), 'no /exo/command'
         time.sleep(1.0)
-        assert call(probe, Trigger, '/motor_driver/enable', timeout_s=10.0).success
+        assert enable_motors(probe).success
         # the controller holds the arm against gravity: torque flows
         assert wait_for(lambda: truth.messages and max(
             abs(x) for x in truth.messages[-1].effort) > 0.5, 10.0)
