@@ -53,12 +53,20 @@ def wait_for(predicate, timeout_s=10.0, period_s=0.01):
     return value
 
 
-def call(node, srv_type, name, request=None, timeout_s=5.0):
-    """Call a service from `node` (spun elsewhere) and wait for the response."""
+def call(node, srv_type, name, request=None, timeout_s=5.0, attempts=3):
+    """Call a service from `node` (spun elsewhere) and wait for the response.
+
+    The request is sent again if no response came within timeout_s / attempts: with a fresh
+    client, DDS can drop a response sent before the client's reply reader is matched.
+    Only for services that may be called twice (every service here)."""
     client = node.create_client(srv_type, name)
     assert client.wait_for_service(timeout_sec=timeout_s), f'no service {name}'
-    future = client.call_async(request or srv_type.Request())
-    assert wait_for(future.done, timeout_s), f'{name} did not answer'
+    request = request or srv_type.Request()
+    for _ in range(attempts):
+        future = client.call_async(request)
+        if wait_for(future.done, timeout_s / attempts):
+            break
+    assert future.done(), f'{name} did not answer'
     node.destroy_client(client)
     return future.result()
 

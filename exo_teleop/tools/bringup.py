@@ -233,14 +233,16 @@ class Supervisor:
         try:
             if not client.wait_for_service(timeout_sec=timeout_s):
                 return False, f'{service}: not available'
-            future = client.call_async(Trigger.Request())
-            deadline = time.monotonic() + timeout_s
-            while not future.done() and time.monotonic() < deadline:
-                time.sleep(0.01)
-            if not future.done():
-                return False, f'{service}: no answer in {timeout_s:g} s'
-            result = future.result()
-            return result.success, result.message
+            # sent again once: DDS can drop the response to a client that is not matched yet
+            for _ in range(2):
+                future = client.call_async(Trigger.Request())
+                deadline = time.monotonic() + timeout_s / 2
+                while not future.done() and time.monotonic() < deadline:
+                    time.sleep(0.01)
+                if future.done():
+                    result = future.result()
+                    return result.success, result.message
+            return False, f'{service}: no answer in {timeout_s:g} s'
         finally:
             self.node.destroy_client(client)
 
