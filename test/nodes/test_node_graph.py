@@ -109,7 +109,8 @@ def test_tracking_close_to_the_simulation_and_a_bumpless_mode_switch(ros, tmp_pa
         assert run.wait(60) == 0, run.output()
     finally:
         graph.close()
-    series = load_series(run.bag)['series']
+    data = load_series(run.bag)
+    series = data['series']
     js, ref = series['/exo/joint_states'], series['/exo/reference']
     # task-space error of the hand 5-9 s after enabling (on the circle), own kinematics; the
     # median of 1 s RMS windows, so one 100 ms host stall does not decide the test
@@ -126,15 +127,20 @@ def test_tracking_close_to_the_simulation_and_a_bumpless_mode_switch(ros, tmp_pa
     # 3x, not 2x: the graph runs at 100-200 Hz with 10-30 ms delays and 100 ms stalls here
     # (measured 2.0-2.9x); the sim's pd without friction feed-forward is 3x worse than pd_mo
     assert task_rms_m < 3.0 * sim_rms_m, (task_rms_m, sim_rms_m)
-    # the switch pd_mo -> pd drops the friction feed-forward (> 1 N m here): faded, so no
-    # loop step (consecutive commands at most 3 periods apart; a host stall is not a step)
+    # the switch pd_mo -> pd drops the friction feed-forward (> 1 N m here): it fades, so
+    # the switch step stays under 1 N m. The switch step: the commands received (log time)
+    # while the parameter was being set and the first one after, each against the one before
+    # (elsewhere the estimate itself jumps after a 100 ms host stall; that is not the switch)
     assert feedforward_nm > 1.0, feedforward_nm
     cmd = series['/exo/command']
-    near = window(cmd, switch_unix_s - 0.05, switched_unix_s + 0.1)
-    stamps, effort = cmd['stamp'][near], cmd['values']['effort'][near]
-    one_step = np.diff(stamps) < 3.0 / 250.0
-    assert one_step.sum() >= 3, one_step.sum()
-    steps = np.abs(np.diff(effort, axis=0))[one_step].max()
+    log_unix = cmd['t'] + data['t0_unix_s']
+    during = np.flatnonzero((log_unix >= switch_unix_s) & (log_unix <= switched_unix_s))
+    first_after = int(np.searchsorted(log_unix, switched_unix_s))
+    rows = sorted(set(during.tolist()) | {first_after})
+    rows = [k for k in rows if 0 < k < len(log_unix)]
+    assert rows, (switch_unix_s, switched_unix_s)
+    effort = cmd['values']['effort']
+    steps = max(float(np.abs(effort[k] - effort[k - 1]).max()) for k in rows)
     assert steps < 1.0, steps
 
 
