@@ -30,7 +30,8 @@ from .common import (
     diag_status,
     float_list,
     joint_state,
-    joint_vector,
+    publish_diagnostics,
+    read_joint_state,
     reject,
     run_node,
     stamp_s,
@@ -112,25 +113,21 @@ class AdmittanceNode(Node):
 
     # -- inputs ---------------------------------------------------------------------------
     def _on_joint_state(self, msg: JointState) -> None:
-        try:
-            self.q_now = np.array(joint_vector(msg, 'position'))
-        except ValueError as err:
+        read = read_joint_state(self, msg, '/exo/joint_states', 'position')
+        if read is None:
             self.rejected['joint_states'] += 1
-            self.get_logger().warn(f'/exo/joint_states rejected: {err}',
-                                   throttle_duration_sec=1.0)
             return
+        self.q_now = read[0]
         if self._enable_pending:
             self._enable_pending = False
             self.get_logger().info(self.enable())
 
     def _on_external(self, msg: JointState) -> None:
-        try:
-            tau_ext = np.array(joint_vector(msg, 'effort'))
-        except ValueError as err:
+        read = read_joint_state(self, msg, '/exo/external_torque', 'effort')
+        if read is None:
             self.rejected['external_torque'] += 1
-            self.get_logger().warn(f'/exo/external_torque rejected: {err}',
-                                   throttle_duration_sec=1.0)
             return
+        tau_ext = read[0]
         if not self.enabled:
             return
         t = stamp_s(msg)
@@ -168,13 +165,10 @@ class AdmittanceNode(Node):
 
     def _publish_diagnostics(self) -> None:
         level = DiagnosticStatus.OK if self.enabled else DiagnosticStatus.WARN
-        diag = DiagnosticArray()
-        diag.header.stamp = self.get_clock().now().to_msg()
         values = {'enabled': self.enabled, 'published': self.published,
                   **{f'rejected_{k}': v for k, v in self.rejected.items()}}
-        diag.status = [diag_status(f'{self.NAME}: model', level,
-                                   'enabled' if self.enabled else 'disabled', values)]
-        self.diag_pub.publish(diag)
+        publish_diagnostics(self, self.diag_pub, diag_status(
+            f'{self.NAME}: model', level, 'enabled' if self.enabled else 'disabled', values))
 
     def close(self) -> None:
         """Nothing to release."""

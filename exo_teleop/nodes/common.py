@@ -3,8 +3,9 @@
 import math
 import sys
 
+import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -82,6 +83,25 @@ def joint_state(stamp, position=None, velocity=None, effort=None,
     msg.velocity = [] if velocity is None else [float(x) for x in velocity]
     msg.effort = [] if effort is None else [float(x) for x in effort]
     return msg
+
+
+def read_joint_state(node, msg, topic: str, *fields: str, optional: tuple = ()):
+    """The `fields` of a JointState as arrays in chain order, or None after a throttled WARN
+    naming `topic` (the caller counts the rejection). A field in `optional` may be empty
+    (then zeros)."""
+    try:
+        return tuple(np.zeros(len(JOINT_NAMES)) if f in optional and not len(getattr(msg, f))
+                     else np.array(joint_vector(msg, f)) for f in fields)
+    except ValueError as err:
+        node.get_logger().warn(f'{topic} rejected: {err}', throttle_duration_sec=1.0)
+        return None
+
+
+def publish_diagnostics(node, publisher, *statuses: DiagnosticStatus) -> None:
+    """One DiagnosticArray stamped now."""
+    array = DiagnosticArray(status=list(statuses))
+    array.header.stamp = node.get_clock().now().to_msg()
+    publisher.publish(array)
 
 
 def stamp_s(msg) -> float:

@@ -37,7 +37,8 @@ from .common import (
     diag_status,
     float_list,
     joint_state,
-    joint_vector,
+    publish_diagnostics,
+    read_joint_state,
     reject,
     run_node,
     stamp_s,
@@ -132,35 +133,27 @@ class ControllerNode(Node):
 
     def _on_reference(self, msg: JointState) -> None:
         slot = self.inputs['reference']
-        try:
-            q_ref = np.array(joint_vector(msg, 'position'))
-            qd_ref = (np.array(joint_vector(msg, 'velocity')) if len(msg.velocity)
-                      else np.zeros(N_JOINTS))
-        except ValueError as err:
+        read = read_joint_state(self, msg, '/exo/reference', 'position', 'velocity',
+                                optional=('velocity',))
+        if read is None:
             slot.rejected += 1
-            self.get_logger().warn(f'/exo/reference rejected: {err}', throttle_duration_sec=1.0)
             return
-        slot.values, slot.time_s = (q_ref, qd_ref), self._now_s()
+        slot.values, slot.time_s = read, self._now_s()
 
     def _on_effort(self, name: str, msg: JointState) -> None:
         slot = self.inputs[name]
-        try:
-            slot.values = np.array(joint_vector(msg, 'effort'))
-        except ValueError as err:
+        read = read_joint_state(self, msg, name, 'effort')
+        if read is None:
             slot.rejected += 1
-            self.get_logger().warn(f'{name} rejected: {err}', throttle_duration_sec=1.0)
             return
-        slot.time_s = self._now_s()
+        slot.values, slot.time_s = read[0], self._now_s()
 
     def _on_joint_state(self, msg: JointState) -> None:
-        try:
-            q = np.array(joint_vector(msg, 'position'))
-            qd = np.array(joint_vector(msg, 'velocity'))
-        except ValueError as err:
+        read = read_joint_state(self, msg, '/exo/joint_states', 'position', 'velocity')
+        if read is None:
             self.rejected_joint_states += 1
-            self.get_logger().warn(f'/exo/joint_states rejected: {err}',
-                                   throttle_duration_sec=1.0)
             return
+        q, qd = read
         t = stamp_s(msg)
         dt = 0.0 if self._last_stamp is None else min(max(t - self._last_stamp, 0.0), MAX_DT_S)
         self._last_stamp = t
@@ -237,10 +230,8 @@ class ControllerNode(Node):
         rbf = self.controllers['rbf']
         if isinstance(rbf, RBFController):
             values['rbf_weight_norm_nm'] = float(np.linalg.norm(rbf.W))
-        diag = DiagnosticArray()
-        diag.header.stamp = self.get_clock().now().to_msg()
-        diag.status = [diag_status(f'{self.NAME}: control', level, message, values)]
-        self.diag_pub.publish(diag)
+        publish_diagnostics(self, self.diag_pub,
+                            diag_status(f'{self.NAME}: control', level, message, values))
 
     def close(self) -> None:
         """Nothing to release."""

@@ -21,6 +21,7 @@ from sensor_msgs.msg import JointState
 from ..core.human import HumanArm, HumanArmParams, random_smooth_motion
 from ..core.plant import Plant, PlantParams
 from ..core.tables import JOINT_NAMES, N_JOINTS
+from ..core.tables import SENSOR_FRAME_OF as SENSOR_FRAMES
 from ..core.trajectory import CircleParams, JointReference
 from ..devices import mit
 from ..devices.errors import DeviceConfigError
@@ -28,11 +29,10 @@ from ..devices.motors import MotorConfig
 from ..mock.can_servers import SocketcandServer, VirtualCanServer
 from ..mock.mit_firmware import MotorBank
 from ..mock.rdt_sensor import RdtSensorServer
-from .common import ParameterError, accept, declare, reject, run_node
+from .common import ParameterError, accept, declare, joint_state, reject, run_node
 
 SCENARIOS = ('idle', 'sinusoid', 'circle', 'random_smooth', 'detached')
 MAX_CATCH_UP_STEPS = 50  # after a stall longer than 50 steps, plant time is dropped
-SENSOR_FRAMES = {'elbow': 'elbow_ft', 'hand': 'hand_ft'}
 
 
 class MockHardware(Node):
@@ -277,15 +277,6 @@ class MockHardware(Node):
         with self._wrench_lock:
             self._sensor_wrench.update(wrenches)
 
-    def _joint_msg(self, stamp, position=None, velocity=None, effort=None) -> JointState:
-        msg = JointState()
-        msg.header.stamp = stamp
-        msg.name = list(JOINT_NAMES)
-        msg.position = [] if position is None else [float(x) for x in position]
-        msg.velocity = [] if velocity is None else [float(x) for x in velocity]
-        msg.effort = [] if effort is None else [float(x) for x in effort]
-        return msg
-
     def _publish_truth(self) -> None:
         stamp = self.get_clock().now().to_msg()
         with self._plant_lock:
@@ -293,12 +284,12 @@ class MockHardware(Node):
 
     def _publish_truth_locked(self, stamp) -> None:
         plant = self.plant
-        self._truth['joint_states'].publish(self._joint_msg(stamp, plant.q, plant.qd,
+        self._truth['joint_states'].publish(joint_state(stamp, plant.q, plant.qd,
                                                             self.applied_torque))
         arm_q = self.arm.joint_positions(np.array([self.t_sim]))[0]
-        self._truth['arm_joint_states'].publish(self._joint_msg(stamp, arm_q))
-        self._truth['friction'].publish(self._joint_msg(stamp, effort=plant.tau_f))
-        self._truth['external_torque'].publish(self._joint_msg(stamp, effort=plant.tau_ext))
+        self._truth['arm_joint_states'].publish(joint_state(stamp, arm_q))
+        self._truth['friction'].publish(joint_state(stamp, effort=plant.tau_f))
+        self._truth['external_torque'].publish(joint_state(stamp, effort=plant.tau_ext))
         forces = {'elbow': plant.f_elbow, 'hand': plant.f_hand}
         for name, pub in self._truth_wrench.items():
             msg = WrenchStamped()

@@ -25,18 +25,18 @@ from sensor_msgs.msg import JointState
 
 from ..core.model import ExoModel, ModelParams
 from ..core.observer import MomentumObserver, ObserverParams
+from ..core.tables import SENSOR_FRAME_OF as SENSOR_FRAMES
 from .common import (
     accept,
     declare,
     diag_status,
     float_list,
     joint_state,
-    joint_vector,
+    publish_diagnostics,
+    read_joint_state,
     run_node,
     stamp_s,
 )
-
-SENSOR_FRAMES = {'elbow': 'elbow_ft', 'hand': 'hand_ft'}
 
 
 def wrench_vector(msg: WrenchStamped, frame_id: str) -> list[float]:
@@ -107,15 +107,12 @@ class MomentumObserverNode(Node):
         self.wrench_time[name] = time.monotonic()
 
     def _on_joint_state(self, msg: JointState) -> None:
-        try:
-            q = np.array(joint_vector(msg, 'position'))
-            qd = np.array(joint_vector(msg, 'velocity'))
-            effort = np.array(joint_vector(msg, 'effort'))
-        except ValueError as err:
+        read = read_joint_state(self, msg, '/exo/joint_states', 'position', 'velocity',
+                                'effort')
+        if read is None:
             self.counts['rejected_joint_states'] += 1
-            self.get_logger().warn(f'/exo/joint_states rejected: {err}',
-                                   throttle_duration_sec=1.0)
             return
+        q, qd, effort = read
         t = stamp_s(msg)
         if self._last_stamp is not None and t <= self._last_stamp:
             self.counts['not_newer'] += 1
@@ -149,10 +146,8 @@ class MomentumObserverNode(Node):
             DiagnosticStatus.OK
         message = (f'wrench stale: {", ".join(stale)} (no external torque, no friction)'
                    if stale else 'ok') if self.counts['samples'] else 'no joint states'
-        diag = DiagnosticArray()
-        diag.header.stamp = self.get_clock().now().to_msg()
-        diag.status = [diag_status(f'{self.NAME}: observer', level, message, self.counts)]
-        self.diag_pub.publish(diag)
+        publish_diagnostics(self, self.diag_pub,
+                            diag_status(f'{self.NAME}: observer', level, message, self.counts))
 
     def close(self) -> None:
         """Nothing to release."""

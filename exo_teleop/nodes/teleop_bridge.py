@@ -47,7 +47,8 @@ from .common import (
     diag_status,
     float_list,
     joint_state,
-    joint_vector,
+    publish_diagnostics,
+    read_joint_state,
     run_node,
     stamp_s,
 )
@@ -150,14 +151,11 @@ class TeleopBridge(Node):
         return response
 
     def _on_joint_state(self, msg: JointState) -> None:
-        try:
-            q = np.array(joint_vector(msg, 'position'))
-            qd = np.array(joint_vector(msg, 'velocity'))
-        except ValueError as err:
+        read = read_joint_state(self, msg, '/exo/joint_states', 'position', 'velocity')
+        if read is None:
             self.counts['rejected_joint_states'] += 1
-            self.get_logger().warn(f'/exo/joint_states rejected: {err}',
-                                   throttle_duration_sec=1.0)
             return
+        q, qd = read
         t = stamp_s(msg)
         dt = 0.0 if self._last_stamp is None else min(max(t - self._last_stamp, 0.0), MAX_DT_S)
         self._last_stamp = t
@@ -226,12 +224,10 @@ class TeleopBridge(Node):
         e = self.pc.energy
         values = dict(self.counts, feedback_gain=self.fade.gain, e_in_j=e.e_in,
                       e_out_j=e.e_out, e_diss_j=e.e_diss)
-        diag = DiagnosticArray()
-        diag.header.stamp = self.get_clock().now().to_msg()
-        diag.status = [diag_status(f'{self.NAME}: link', level,
-                                   'follower wrench fresh' if self.link_up else
-                                   'no follower wrench: feedback off', values)]
-        self.pubs['diag'].publish(diag)
+        publish_diagnostics(self, self.pubs['diag'], diag_status(
+            f'{self.NAME}: link', level,
+            'follower wrench fresh' if self.link_up else 'no follower wrench: feedback off',
+            values))
 
     def close(self) -> None:
         """Nothing to release."""

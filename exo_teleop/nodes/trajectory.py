@@ -22,7 +22,7 @@ from .common import (
     declare,
     float_list,
     joint_state,
-    joint_vector,
+    read_joint_state,
     run_node,
     stamp_s,
 )
@@ -72,13 +72,11 @@ class TrajectoryNode(Node):
     def _on_joint_state(self, msg: JointState) -> None:
         t = stamp_s(msg)
         if self.path is None:
-            try:
-                q_start = np.array(joint_vector(msg, 'position'))
-            except ValueError as err:
+            read = read_joint_state(self, msg, '/exo/joint_states', 'position')
+            if read is None:
                 self.rejected += 1
-                self.get_logger().warn(f'/exo/joint_states rejected: {err}',
-                                       throttle_duration_sec=1.0)
                 return
+            q_start = read[0]
             self.path = ApproachThenCircle(self.table, q_start, self.approach_s)
             self.t0 = t
             self.get_logger().info(f'started from {np.round(q_start, 3).tolist()} rad')
