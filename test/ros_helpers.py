@@ -53,13 +53,15 @@ def wait_for(predicate, timeout_s=10.0, period_s=0.01):
     return value
 
 
-def call(node, srv_type, name, request=None, timeout_s=5.0, attempts=3):
+def call(node, srv_type, name, request=None, timeout_s=5.0, attempts=3, client=None):
     """Call a service from `node` (spun elsewhere) and wait for the response.
 
     The request is sent again if no response came within timeout_s / attempts: with a fresh
-    client, DDS can drop a response sent before the client's reply reader is matched.
-    Only for services that may be called twice (every service here)."""
-    client = node.create_client(srv_type, name)
+    client, DDS can drop a response sent before the client's reply reader is matched (pass a
+    `client` made early to avoid that under load). Only for services that may be called
+    twice (every service here)."""
+    own = client is None
+    client = client or node.create_client(srv_type, name)
     assert client.wait_for_service(timeout_sec=timeout_s), f'no service {name}'
     request = request or srv_type.Request()
     for _ in range(attempts):
@@ -67,7 +69,8 @@ def call(node, srv_type, name, request=None, timeout_s=5.0, attempts=3):
         if wait_for(future.done, timeout_s / attempts):
             break
     assert future.done(), f'{name} did not answer'
-    node.destroy_client(client)
+    if own:
+        node.destroy_client(client)
     return future.result()
 
 
