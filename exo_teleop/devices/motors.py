@@ -67,7 +67,11 @@ class MitMotorChain:
     Use as a context manager (or call `close()`): the buses are shut down on exit.
     """
 
-    def __init__(self, configs: list[MotorConfig], buses: dict[str, can.BusABC]):
+    def __init__(self, configs: list[MotorConfig], buses: dict[str, can.BusABC], *,
+                 clock=time.time, frame_timestamps: bool = True):
+        """clock() -> seconds stamps sends and replies (the node's clock: wall or simulated);
+        with frame_timestamps a received frame's own timestamp is used when it is plausible
+        on that clock (python-can stamps at receipt; socketcand: the server's send time)."""
         ids = [c.motor_id for c in configs]
         if len(set(ids)) != len(ids):
             raise DeviceConfigError(f'motor_ids: duplicate CAN id in {ids}')
@@ -76,6 +80,8 @@ class MitMotorChain:
             raise DeviceConfigError(f'can_channel: no bus opened for {sorted(missing)}')
         self.configs = configs
         self.buses = buses
+        self.clock = clock
+        self.frame_timestamps = frame_timestamps
         self.states = [MotorState() for _ in configs]
         self._index = {c.motor_id: i for i, c in enumerate(configs)}
         self.malformed_frames = 0  # wrong DLC
@@ -101,7 +107,7 @@ class MitMotorChain:
         cfg, msg, st = self.configs[i], self._messages[i], self.states[i]
         msg.data = bytearray(data)
         msg.dlc = 8
-        now = time.time()
+        now = self.clock()
         while st.in_flight and now - st.in_flight[0] > LOST_AFTER_S:
             st.in_flight.popleft()  # too old to be answered any more: lost
             st.frames_lost += 1
@@ -170,8 +176,9 @@ class MitMotorChain:
         except MalformedFrameError:
             self.malformed_frames += 1
             return 0
-        # python-can stamps at receipt (socketcand: the server's send time, same host clock)
-        stamp = msg.timestamp if 0.0 < time.time() - msg.timestamp < 1.0 else time.time()
+        now = self.clock()
+        stamp = msg.timestamp if self.frame_timestamps and 0.0 < now - msg.timestamp < 1.0 \
+            else now
         self._apply_reply(i, reply, stamp)
         return 1
 

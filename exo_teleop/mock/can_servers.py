@@ -19,22 +19,36 @@ SEND_QUEUE_FRAMES = 4096  # per client; beyond this a client that does not read 
 
 
 class VirtualCanServer:
-    """Answers frames on a python-can virtual channel from a background thread."""
+    """Answers frames on a python-can virtual channel: from a background thread, or (lockstep,
+    `threaded=False`) whenever the caller calls `poll()`."""
 
-    def __init__(self, bank: MotorBank, channel: str):
+    def __init__(self, bank: MotorBank, channel: str, threaded: bool = True):
         self.bank = bank
         self.bus = can.Bus(interface='virtual', channel=channel, receive_own_messages=False)
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name='mock-can-virtual', daemon=True)
-        self._thread.start()
+        self._thread = None
+        if threaded:
+            self._thread = threading.Thread(target=self._run, name='mock-can-virtual',
+                                            daemon=True)
+            self._thread.start()
 
     def _run(self) -> None:
         while not self._stop.is_set():
             msg = self.bus.recv(0.05)
-            if msg is None:
-                continue
-            for arb_id, data in self.bank.handle_frame(msg.arbitration_id, bytes(msg.data)):
-                self.send(arb_id, data)
+            if msg is not None:
+                self._answer(msg)
+
+    def poll(self) -> int:
+        """Answer every frame queued now (lockstep); returns how many were read."""
+        n = 0
+        while (msg := self.bus.recv(0.0)) is not None:
+            self._answer(msg)
+            n += 1
+        return n
+
+    def _answer(self, msg) -> None:
+        for arb_id, data in self.bank.handle_frame(msg.arbitration_id, bytes(msg.data)):
+            self.send(arb_id, data)
 
     def send(self, arbitration_id: int, data: bytes) -> None:
         """Put any frame on the bus (also used to inject garbage)."""
@@ -44,7 +58,8 @@ class VirtualCanServer:
     def close(self) -> None:
         """Stop the thread and release the channel."""
         self._stop.set()
-        self._thread.join(timeout=1.0)
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
         self.bus.shutdown()
 
 

@@ -1,18 +1,21 @@
 """Emulated ATI Net F/T sensor: RDT over UDP on 127.0.0.1, streaming after a start request.
 
+Real time: a thread streams at rate_hz. Lockstep (`threaded=False`): the caller's `step()`
+answers the requests that arrived and sends one record (transport `inprocess` for a
+deterministic order).
+
 The wrench comes from a callable (the plant's cuff force, in the sensor frame). Faults:
 `stall` (stop sending), `saturate` (status bits set, counts at the int32 limit) and
 `garbage` (a short packet and a random 36-byte packet with an old sequence every 100 ms).
 """
 
 import os
-import select
-import socket
 import threading
 import time
 from collections.abc import Callable
 
 from ..devices import rdt
+from ..devices.datagram import open_endpoint
 
 
 class RdtSensorServer:
@@ -20,14 +23,14 @@ class RdtSensorServer:
 
     def __init__(self, name: str, port: int, wrench: Callable[[], tuple], rate_hz: float = 1000.0,
                  counts_per_force: float = 1e6, counts_per_torque: float = 1e6,
-                 host: str = '127.0.0.1'):
+                 host: str = '127.0.0.1', transport: str = 'udp', threaded: bool = True):
         self.name = name
         self.wrench = wrench
         self.period_s = 1.0 / rate_hz
         self.cpf, self.cpt = counts_per_force, counts_per_torque
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind((host, port))
-        self.port = self.sock.getsockname()[1]
+        self.endpoint = open_endpoint(transport, (host, port))
+        self.port = self.endpoint.address[1]
+        self._next_garbage = 0.0
         self.stall = False
         self.saturate = False
         self.garbage = False
@@ -37,11 +40,13 @@ class RdtSensorServer:
         self._remaining = 0  # 0 = infinite
         self._sequence = 0
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name=f'mock-rdt-{name}', daemon=True)
-        self._thread.start()
+        self._thread = None
+        if threaded:
+            self._thread = threading.Thread(target=self._run, name=f'mock-rdt-{name}',
+                                            daemon=True)
+            self._thread.start()
 
-    def _handle_request(self) -> None:
-        data, addr = self.sock.recvfrom(64)
+    def _handle_request(self, data: bytes, addr) -> None:
         try:
             command, count = rdt.decode_request(data)
         except rdt.MalformedFrameError:
@@ -65,31 +70,38 @@ class RdtSensorServer:
 
     def _run(self) -> None:
         next_send = time.monotonic()
-        next_garbage = next_send
         while not self._stop.is_set():
-            timeout = max(0.0, next_send - time.monotonic())
-            readable, _, _ = select.select([self.sock], [], [], timeout)
-            if readable:
-                self._handle_request()
+            request = self.endpoint.recv(max(0.0, next_send - time.monotonic()))
+            if request is not None:
+                self._handle_request(*request)
                 continue
             now = time.monotonic()
             next_send = max(next_send + self.period_s, now - self.period_s)
-            if self._client is None or self.stall:
-                continue
-            try:
-                self.sock.sendto(self._record(), self._client)
-                self.packets_sent += 1
-                if self.garbage and now >= next_garbage:
-                    next_garbage = now + 0.1
-                    self.sock.sendto(b'\x00\x01\x02', self._client)
-                    # a well-sized record with a stale sequence number: out of order
-                    self.sock.sendto((1).to_bytes(4, 'big') + os.urandom(32), self._client)
-            except OSError:
+            self._send(now)
+
+    def step(self, now_s: float) -> None:
+        """Lockstep: answer the requests that arrived, then send one record."""
+        while (request := self.endpoint.recv(0.0)) is not None:
+            self._handle_request(*request)
+        self._send(now_s)
+
+    def _send(self, now_s: float) -> None:
+        if self._client is None or self.stall:
+            return
+        try:
+            self.endpoint.sendto(self._record(), self._client)
+            self.packets_sent += 1
+            if self.garbage and now_s >= self._next_garbage:
+                self._next_garbage = now_s + 0.1
+                self.endpoint.sendto(b'\x00\x01\x02', self._client)
+                # a well-sized record with a stale sequence number: out of order
+                self.endpoint.sendto((1).to_bytes(4, 'big') + os.urandom(32), self._client)
+        except OSError:
+            self._client = None
+        if self._remaining:
+            self._remaining -= 1
+            if self._remaining == 0:
                 self._client = None
-            if self._remaining:
-                self._remaining -= 1
-                if self._remaining == 0:
-                    self._client = None
 
     def skip_sequence(self, n: int) -> None:
         """Jump the sequence number by n, as if n records were lost on the way."""
@@ -98,5 +110,6 @@ class RdtSensorServer:
     def close(self) -> None:
         """Stop streaming and close the socket."""
         self._stop.set()
-        self._thread.join(timeout=1.0)
-        self.sock.close()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+        self.endpoint.close()

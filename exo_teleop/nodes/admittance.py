@@ -16,7 +16,6 @@ changed at run time; the reference continues from where it is.
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -36,13 +35,14 @@ from .common import (
     run_node,
     stamp_s,
 )
+from .intra import TopicNode
 
 MAX_DT_S = 0.05  # a longer gap between samples is integrated as this
 MODEL_PARAMETERS = {'inertia_kgm2': True, 'damping_nm_s_rad': True,  # name: must be > 0
                     'stiffness_nm_rad': False}  # (else >= 0)
 
 
-class AdmittanceNode(Node):
+class AdmittanceNode(TopicNode):
     """The admittance node (see module docstring)."""
 
     NAME = 'admittance'

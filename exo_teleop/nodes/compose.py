@@ -1,20 +1,35 @@
-"""Several nodes in one process on one executor (lower latency than one process each).
+"""Several nodes in one process: on one executor, or as the real-time loop.
 
-    python -m exo_teleop.nodes.compose --nodes mock_hardware,motor_driver,... \
-        [--executor events|single] --ros-args --params-file bringup.yaml
+    python -m exo_teleop.nodes.compose --nodes motor_driver,ft_sensor,... \
+        [--topology executor|loop] [--executor single|events] \
+        [--lockstep [--speed R] [--duration S] [--schedule JSON] [--timeline FILE]] \
+        --ros-args --params-file bringup.yaml
 
-Each node takes its parameters from its own section of the file (`motor_driver:
-ros__parameters: ...`), as with one process each. The CAN link between mock_hardware and
-motor_driver must then be the in-process `virtual` bus (the bringup sets it).
+Each node takes its parameters from its own section of the file, as with one process each.
+
+- `executor`: the nodes spin on one executor (each device node keeps its own thread).
+- `loop` (DESIGN section 10): an in-process hub hands every message a composed node publishes
+  to the composed subscribers directly (nodes/intra.py), and one loop thread (node
+  `rt_loop`, built first) runs read -> chain -> write at rate_hz; the executor in the main
+  thread serves services, parameters and outside topics.
+- `--lockstep` (implies loop): the mock's plant is stepped in the loop, the loop publishes
+  /clock and every node runs with use_sim_time. `--schedule` runs actions at exact simulated
+  times after the start ([[t_s, action], ...]; actions: enable, disable, trajectory_start,
+  admittance_enable, admittance_disable, mode=MODE); the process exits after `--duration`
+  simulated seconds and writes the simulated time of each action to `--timeline`.
 """
 
 import argparse
+import json
 import sys
+import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
-from .common import EXECUTORS, GIL_SWITCH_INTERVAL_S, ParameterError, make_executor, spin
+from .common import EXECUTORS, GIL_SWITCH_INTERVAL_S, ParameterError, make_executor
+
+TOPOLOGIES = ('executor', 'loop')
 
 
 def node_classes() -> dict:
@@ -38,42 +53,146 @@ def node_classes() -> dict:
     return {cls.NAME: cls for cls in classes}
 
 
-def main(argv=None) -> int:
-    """Construct the named nodes in order, spin them on one executor, close them in reverse."""
-    argv = sys.argv[1:] if argv is None else argv
+def parse_args(argv: list[str]):
     ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
     own = argv[:len(argv) - len(ros_args)]
     parser = argparse.ArgumentParser(prog='compose', description=__doc__.split('\n')[0])
     parser.add_argument('--nodes', required=True, help='comma-separated executable names')
-    parser.add_argument('--executor', choices=EXECUTORS, default='events')
+    parser.add_argument('--executor', choices=EXECUTORS, default='single')
+    parser.add_argument('--topology', choices=TOPOLOGIES, default='executor')
+    parser.add_argument('--lockstep', action='store_true')
+    parser.add_argument('--speed', type=float, default=0.0,
+                        help='lockstep: simulated seconds per wall second (0 = flat out)')
+    parser.add_argument('--duration', type=float, default=0.0,
+                        help='lockstep: simulated seconds, then exit (0 = until Ctrl-C)')
+    parser.add_argument('--schedule', default='[]', help='lockstep: JSON [[t_s, action], ...]')
+    parser.add_argument('--timeline', help='lockstep: write the actions\' times (JSON) here')
     args = parser.parse_args(own)
+    if args.lockstep:
+        args.topology = 'loop'
+        ros_args = ros_args or ['--ros-args']
+        ros_args = ros_args + ['-p', 'use_sim_time:=true']
+    return args, ros_args
+
+
+class Schedule:
+    """Lockstep actions by name, run in the loop thread at their simulated time."""
+
+    def __init__(self, nodes: dict, loop, timeline: dict):
+        self.nodes, self.loop, self.timeline = nodes, loop, timeline
+
+    def add(self, t_rel_s: float, action: str) -> None:
+        from .rt_loop import LOCKSTEP_START_S
+        self.loop.at(LOCKSTEP_START_S + t_rel_s, action, lambda: self.run(action))
+
+    def run(self, action: str) -> None:
+        from rclpy.parameter import Parameter
+        from std_srvs.srv import Trigger
+        services = {'enable': ('motor_driver', '_on_enable'),
+                    'disable': ('motor_driver', '_on_disable'),
+                    'trajectory_start': ('trajectory', '_on_start'),
+                    'admittance_enable': ('admittance', '_on_enable'),
+                    'admittance_disable': ('admittance', '_on_disable')}
+        if action.startswith('mode='):
+            result = self.nodes['controller'].set_parameters(
+                [Parameter('mode', value=action.split('=', 1)[1])])[0]
+            ok, message = result.successful, result.reason
+        elif action in services and services[action][0] in self.nodes:
+            name, method = services[action]
+            response = getattr(self.nodes[name], method)(Trigger.Request(), Trigger.Response())
+            ok, message = response.success, response.message
+        else:
+            ok, message = False, f'unknown action or node not composed: {action}'
+        self.timeline[action] = self.loop.t_s
+        sys.stdout.write(f'compose: t={self.loop.t_s:.3f} s {action}: '
+                         f'{"ok" if ok else "FAILED"} {message}\n')
+        sys.stdout.flush()
+
+
+def build(names: list[str], classes: dict, args, hub, nodes: dict, executor):
+    """Construct rt_loop (loop topology) and the named nodes in order onto `executor`."""
+    loop_node = None
+    if hub is not None:
+        from .loop_node import LoopNode
+        loop_node = LoopNode(hub, lockstep=args.lockstep, speed=args.speed,
+                             duration_s=args.duration)
+        nodes['rt_loop'] = loop_node
+        executor.add_node(loop_node)
+    for name in names:
+        nodes[name] = classes[name]()
+        executor.add_node(nodes[name])
+    if hub is not None:
+        hub.finalize()
+    return loop_node
+
+
+def main(argv=None) -> int:
+    """Construct the named nodes in order, spin them, close them in reverse."""
+    args, ros_args = parse_args(sys.argv[1:] if argv is None else argv)
     classes = node_classes()
     names = [n for n in args.nodes.split(',') if n]
     unknown = [n for n in names if n not in classes]
     if unknown:
         sys.stderr.write(f'compose: error: --nodes: unknown {unknown}; known {sorted(classes)}\n')
         return 2
+    try:
+        schedule = [(float(t), str(a)) for t, a in json.loads(args.schedule)]
+    except (ValueError, TypeError) as err:
+        sys.stderr.write(f'compose: error: --schedule: {err}\n')
+        return 2
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     rclpy.init(args=['compose', *ros_args])
-    nodes = []
+    nodes, timeline = {}, {}
+    hub = None
+    if args.topology == 'loop':
+        from .intra import IntraProcess
+        hub = IntraProcess().__enter__()
+    code = 0
     try:
         executor = make_executor(args.executor)
-        for name in names:
-            nodes.append(classes[name]())
-            executor.add_node(nodes[-1])
-        spin(executor)
+        loop_node = build(names, classes, args, hub, nodes, executor)
+        if loop_node is not None:
+            plan = Schedule(nodes, loop_node.loop, timeline)
+            for t_rel, action in schedule:
+                plan.add(t_rel, action)
+            loop_node.loop.start()
+        wall0 = time.perf_counter()
+        while rclpy.ok() and not (loop_node is not None and loop_node.loop.done()):
+            executor.spin_once(timeout_sec=0.1)
+        if loop_node is not None and args.timeline:
+            write_timeline(args.timeline, timeline, loop_node, time.perf_counter() - wall0)
     except ParameterError as err:
-        sys.stderr.write(f'{classes[names[len(nodes)]].NAME}: error: {err}\n')
-        return 2
+        failed = next((n for n in ['rt_loop', *names] if n not in nodes), '?')
+        sys.stderr.write(f'{failed}: error: {err}\n')
+        code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        for node in reversed(nodes):
-            node.close()
-            node.destroy_node()
+        close_all(nodes)
+        if hub is not None:
+            hub.__exit__(None, None, None)
         if rclpy.ok():
             rclpy.shutdown()
-    return 0
+    return code
+
+
+def write_timeline(path: str, timeline: dict, loop_node, wall_s: float) -> None:
+    loop = loop_node.loop
+    out = {'actions_s': timeline, 'end_s': loop.t_s, 'cycles': loop.cycles, 'wall_s': wall_s,
+           'overruns': loop.overruns, 'stats': loop_node.last_stats}
+    with open(path, 'w', encoding='utf-8') as f:
+        json.dump(out, f, indent=1)
+
+
+def close_all(nodes: dict) -> None:
+    """The loop first (no stage may run on a closed bus), then every node in reverse."""
+    if 'rt_loop' in nodes:
+        nodes['rt_loop'].close()
+    for node in reversed(list(nodes.values())):
+        try:
+            node.close()
+        finally:
+            node.destroy_node()
 
 
 if __name__ == '__main__':

@@ -22,7 +22,6 @@ import math
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ..core.blend import TorqueBlend
@@ -43,6 +42,7 @@ from .common import (
     run_node,
     stamp_s,
 )
+from .intra import TopicNode
 
 MAX_DT_S = 0.05  # a longer gap between samples is integrated as this (RBF adaptation)
 
@@ -60,7 +60,7 @@ class Latest:
         return self.values is not None and now_s - self.time_s <= timeout_s
 
 
-class ControllerNode(Node):
+class ControllerNode(TopicNode):
     """The controller node (see module docstring)."""
 
     NAME = 'controller'

@@ -9,75 +9,110 @@ The wrench is the one the arm applies on the exoskeleton, in the sensor frame (f
 """
 
 import math
-import socket
 import threading
 import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
-from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from ..devices import rdt
+from ..devices.datagram import TRANSPORTS, open_endpoint
 from ..devices.errors import MalformedFrameError
 from .common import ParameterError, accept, declare, reject, run_node
+from .intra import TopicNode, active_hub
 
 RETRY_START_S = 0.5  # resend the start request while nothing arrives
 
 
 class RdtClient:
-    """Receive thread of one sensor; publishes through `on_record(values, status)`."""
+    """One sensor's RDT stream; each accepted record goes to `on_record(values, status)`.
 
-    def __init__(self, name: str, address: str, port: int, cpf: float, cpt: float, on_record):
+    Alone, `start_thread()` receives in a thread of its own (every record published). In the
+    real-time loop, `drain(now_s)` is called once a cycle: it reads what is queued and passes
+    on only the newest record. `clock()` [s] is the node's clock (staleness, start retries).
+    """
+
+    def __init__(self, name: str, endpoint, target: tuple, cpf: float, cpt: float,
+                 on_record, clock=time.monotonic):
         self.name = name
-        self.target = (address, port)
+        self.endpoint = endpoint
+        self.target = target
         self.cpf, self.cpt = cpf, cpt
         self.on_record = on_record
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.settimeout(0.05)
+        self.clock = clock
         self.received = 0
         self.lost = 0
         self.out_of_order = 0
         self.malformed = 0
         self.last_status = 0
-        self.last_receipt = 0.0  # monotonic
+        self.last_receipt = 0.0  # clock() of the newest record, 0 = none yet
+        self._last_start = -math.inf
         self._sequence = None
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name=f'rdt-{name}', daemon=True)
+        self._thread = None
+
+    def start_thread(self) -> None:
+        self._thread = threading.Thread(target=self._run, name=f'rdt-{self.name}', daemon=True)
         self._thread.start()
 
-    def _run(self) -> None:
-        last_start = 0.0
-        while not self._stop.is_set():
-            now = time.monotonic()
-            if now - max(self.last_receipt, last_start) > RETRY_START_S:
-                try:
-                    self.sock.sendto(rdt.encode_request(rdt.CMD_START_REALTIME, 0), self.target)
-                except OSError:
-                    pass
-                last_start = now
+    def _request_start(self, now: float) -> None:
+        """(Re)send the start request while no record came for RETRY_START_S."""
+        if now - max(self.last_receipt, self._last_start) > RETRY_START_S:
             try:
-                data = self.sock.recv(256)
-            except (TimeoutError, OSError):
-                continue
-            self._handle(data)
+                self.endpoint.sendto(rdt.encode_request(rdt.CMD_START_REALTIME, 0),
+                                     self.target)
+            except OSError:
+                pass
+            self._last_start = now
 
-    def _handle(self, data: bytes) -> None:
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self._request_start(self.clock())
+            try:
+                packet = self.endpoint.recv(0.05)
+            except OSError:
+                continue
+            if packet is not None:
+                record = self._accept(packet[0])
+                if record is not None:
+                    self._deliver(record)
+
+    def drain(self, now_s: float) -> None:
+        """Loop stage: read every queued packet, deliver the newest valid record."""
+        self._request_start(now_s)
+        newest = None
+        while True:
+            try:
+                packet = self.endpoint.recv(0.0)
+            except OSError:
+                break
+            if packet is None:
+                break
+            newest = self._accept(packet[0]) or newest
+        if newest is not None:
+            self._deliver(newest)
+
+    def _accept(self, data: bytes):
+        """The decoded record, or None (malformed or out of order: counted)."""
         try:
             record = rdt.decode_record(data)
         except MalformedFrameError:
             self.malformed += 1
-            return
+            return None
         gap = rdt.sequence_gap(self._sequence, record.rdt_sequence)
         if gap < 0:
             self.out_of_order += 1
-            return
+            return None
         self._sequence = record.rdt_sequence
         self.lost += gap
         self.received += 1
         self.last_status = record.status
-        self.last_receipt = time.monotonic()
+        self.last_receipt = self.clock()
+        return record
+
+    def _deliver(self, record) -> None:
         try:
             self.on_record(record.wrench(self.cpf, self.cpt), record.status)
         except Exception:  # noqa: BLE001 - the ROS context went away under us (shutdown)
@@ -86,17 +121,18 @@ class RdtClient:
             self._stop.set()
 
     def close(self) -> None:
-        """Send stop, end the thread, close the socket."""
+        """Send stop, end the thread, close the endpoint."""
         self._stop.set()
         try:
-            self.sock.sendto(rdt.encode_request(rdt.CMD_STOP, 0), self.target)
+            self.endpoint.sendto(rdt.encode_request(rdt.CMD_STOP, 0), self.target)
         except OSError:
             pass
-        self._thread.join(timeout=1.0)
-        self.sock.close()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+        self.endpoint.close()
 
 
-class FtSensor(Node):
+class FtSensor(TopicNode):
     """The F/T sensor node (see module docstring)."""
 
     NAME = 'ft_sensor'
@@ -111,6 +147,12 @@ class FtSensor(Node):
                                      'tare every sensor from its first records')
         self.stale_timeout_s = declare(self, 'stale_timeout_s', 0.01,
                                        'no record for this long -> stale [s]', min_value=1e-4)
+        self.transport = declare(self, 'transport', 'udp',
+                                 f'RDT transport: {" | ".join(TRANSPORTS)} (inprocess: lockstep)',
+                                 read_only=True)
+        if self.transport not in TRANSPORTS:
+            raise ParameterError(f'transport: must be one of {TRANSPORTS}, got '
+                                 f'{self.transport!r}')
         self.lowpass_hz = declare(self, 'lowpass_hz', 0.0,
                                   'first-order low-pass cut-off, 0 = off [Hz]', min_value=0.0)
         self.sensors = {}
@@ -144,13 +186,29 @@ class FtSensor(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_service(Trigger, '~/bias', self._on_bias)
         self.add_on_set_parameters_callback(self._on_parameters)
-        self.rdt_clients = {name: RdtClient(name, cfg['address'], cfg['port'],
-                                        cfg['counts_per_force'], cfg['counts_per_torque'],
-                                        self._receiver(name))
-                        for name, cfg in self.sensors.items()}
+        self.rdt_clients = {
+            name: RdtClient(name, open_endpoint(self.transport), (cfg['address'], cfg['port']),
+                            cfg['counts_per_force'], cfg['counts_per_torque'],
+                            self._receiver(name), clock=self._now)
+            for name, cfg in self.sensors.items()}
+        hub = active_hub()
+        if hub is not None and hub.loop is not None:  # the loop thread reads the sockets
+            hub.loop.add_stage('read', self.read_stage, order=10)
+        else:
+            for client in self.rdt_clients.values():
+                client.start_thread()
         self.create_timer(0.5, self._publish_diagnostics)
         self.get_logger().info('sensors ' + ', '.join(
             f'{n} {c["address"]}:{c["port"]} ({c["frame_id"]})' for n, c in self.sensors.items()))
+
+    def _now(self) -> float:
+        """The node's clock [s]."""
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def read_stage(self, t_s: float, period_s: float) -> None:
+        """Loop stage: the newest wrench of each sensor (before the driver's joint state)."""
+        for client in self.rdt_clients.values():
+            client.drain(t_s)
 
     def _on_parameters(self, params):
         for param in params:
@@ -208,7 +266,7 @@ class FtSensor(Node):
     def _publish_diagnostics(self) -> None:
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
-        now = time.monotonic()
+        now = self._now()
         for name, client in self.rdt_clients.items():
             status = DiagnosticStatus(name=f'ft_sensor: {name}',
                                       hardware_id=f'{client.target[0]}:{client.target[1]}')

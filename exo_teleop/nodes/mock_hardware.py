@@ -8,6 +8,14 @@
   torque, cuff wrenches in exo_base), at truth_rate_hz.
 - Fault injection by parameter, at run time: fault_silent_motor, fault_error_motor +
   fault_error_code, fault_sensor_stall, fault_sensor_saturate, fault_garbage.
+
+Real time (default): the plant runs in a thread of its own at rate_hz, like hardware.
+Lockstep (`lockstep: true`, composed under the real-time loop): no threads; each loop cycle
+first answers the command frames that arrived (virtual CAN: each reply is the state at the
+start of the cycle, as a motor answers at once), sends one RDT record per sensor
+(`rdt_transport: inprocess`), publishes the truth every 1/truth_rate_hz, then steps the plant
+over the loop period with the torques just commanded: the same one cycle of delay as on the
+bus, and the same messages for the same seed.
 """
 
 import threading
@@ -15,7 +23,6 @@ import time
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ..core.human import HumanArm, HumanArmParams, random_smooth_motion
@@ -24,18 +31,20 @@ from ..core.tables import JOINT_NAMES, N_JOINTS
 from ..core.tables import SENSOR_FRAME_OF as SENSOR_FRAMES
 from ..core.trajectory import CircleParams, JointReference
 from ..devices import mit
+from ..devices.datagram import TRANSPORTS
 from ..devices.errors import DeviceConfigError
 from ..devices.motors import MotorConfig
 from ..mock.can_servers import SocketcandServer, VirtualCanServer
 from ..mock.mit_firmware import MotorBank
 from ..mock.rdt_sensor import RdtSensorServer
 from .common import ParameterError, accept, declare, joint_state, reject, run_node
+from .intra import TopicNode, active_hub
 
 SCENARIOS = ('idle', 'sinusoid', 'circle', 'random_smooth', 'detached')
 MAX_CATCH_UP_STEPS = 50  # after a stall longer than 50 steps, plant time is dropped
 
 
-class MockHardware(Node):
+class MockHardware(TopicNode):
     """Plant + emulated motors and sensors (see module docstring)."""
 
     NAME = 'mock_hardware'
@@ -57,9 +66,16 @@ class MockHardware(Node):
         self.motor_ids = [c.motor_id for c in configs]
         self.bank = MotorBank(configs)
         self.bank.set_joint_states(self.motor_ids, self.plant.q, self.plant.qd)
+        hub = active_hub()
+        self.lockstep = p['lockstep']
+        if self.lockstep and (hub is None or hub.loop is None):
+            raise ParameterError('lockstep: needs the real-time loop (compose --lockstep)')
+        if self.lockstep and p['can_interface'] != 'virtual':
+            raise ParameterError('lockstep: needs can_interface virtual')
         try:
             if p['can_interface'] == 'virtual':
-                self.can = VirtualCanServer(self.bank, p['can_channel'])
+                self.can = VirtualCanServer(self.bank, p['can_channel'],
+                                            threaded=not self.lockstep)
             else:
                 self.can = SocketcandServer(self.bank, p['can_channel'], p['socketcand_port'])
         except OSError as err:
@@ -71,7 +87,8 @@ class MockHardware(Node):
         for name in p['sensors']:
             self.sensors[name] = RdtSensorServer(
                 name, p[f'{name}.port'], self._wrench_source(name), p['ft_rate_hz'],
-                p['counts_per_force'], p['counts_per_torque'])
+                p['counts_per_force'], p['counts_per_torque'], transport=p['rdt_transport'],
+                threaded=not self.lockstep)
         self.t_sim = 0.0
         self.steps = 0
         self.dropped_steps = 0
@@ -85,10 +102,17 @@ class MockHardware(Node):
             WrenchStamped, f'/mock/truth/wrench/{name}', 10) for name in p['sensors']}
         self.add_on_set_parameters_callback(self._on_parameters)
         self._apply_faults(p)
-        self.create_timer(1.0 / p['truth_rate_hz'], self._publish_truth)
-        self._plant_thread = threading.Thread(target=self._run_plant, name='mock-plant',
-                                              daemon=True)
-        self._plant_thread.start()
+        self._plant_thread = None
+        if self.lockstep:
+            self._truth_every = max(1, round(p['rate_hz'] / p['truth_rate_hz']))
+            self._ft_period_s = 1.0 / p['ft_rate_hz']
+            self._next_ft_s = 0.0
+            hub.loop.add_stage('step', self.step_stage, order=0)
+        else:
+            self.create_timer(1.0 / p['truth_rate_hz'], self._publish_truth)
+            self._plant_thread = threading.Thread(target=self._run_plant, name='mock-plant',
+                                                  daemon=True)
+            self._plant_thread.start()
         self.get_logger().info(
             f'plant at {p["rate_hz"]:g} Hz, scenario {p["scenario"]}, motors {self.motor_ids} '
             f'on {p["can_interface"]} {p["can_channel"]}'
@@ -106,6 +130,12 @@ class MockHardware(Node):
                                      read_only=True),
             'can_channel': declare(self, 'can_channel', 'can0', 'CAN channel name',
                                    read_only=True),
+            'lockstep': declare(self, 'lockstep', False,
+                                'stepped by the real-time loop (simulated time), no threads',
+                                read_only=True),
+            'rdt_transport': declare(self, 'rdt_transport', 'udp',
+                                     f'RDT transport: {" | ".join(TRANSPORTS)}',
+                                     read_only=True),
             'socketcand_port': declare(self, 'socketcand_port', 29536,
                                        'socketcand server port on 127.0.0.1 (0 = any)',
                                        read_only=True, min_value=0, max_value=65535),
@@ -156,6 +186,9 @@ class MockHardware(Node):
         if p['can_interface'] not in ('virtual', 'socketcand'):
             raise ParameterError(f'can_interface: the mock serves virtual or socketcand, got '
                                  f'{p["can_interface"]!r}')
+        if p['rdt_transport'] not in TRANSPORTS:
+            raise ParameterError(f'rdt_transport: must be one of {TRANSPORTS}, got '
+                                 f'{p["rdt_transport"]!r}')
         if p['scenario'] not in SCENARIOS:
             raise ParameterError(f'scenario: must be one of {SCENARIOS}, got {p["scenario"]!r}')
         for name in ('motor_ids', 'direction', 'zero_offset_rad', 'transmission_ratio'):
@@ -198,7 +231,8 @@ class MockHardware(Node):
     def close(self) -> None:
         """Stop the plant and the emulated devices."""
         self._stop.set()
-        self._plant_thread.join(timeout=1.0)
+        if self._plant_thread is not None:
+            self._plant_thread.join(timeout=1.0)
         self.can.close()
         for sensor in self.sensors.values():
             sensor.close()
@@ -251,6 +285,19 @@ class MockHardware(Node):
             if delay > 0:
                 time.sleep(delay)
 
+    def step_stage(self, t_s: float, period_s: float) -> None:
+        """Lockstep loop stage (see the module docstring)."""
+        self.can.poll()
+        if t_s + 1e-9 >= self._next_ft_s:
+            self._next_ft_s = max(self._next_ft_s + self._ft_period_s, t_s)
+            for sensor in self.sensors.values():
+                sensor.step(t_s)
+        substeps = max(1, round(period_s / self.dt))
+        for _ in range(substeps):
+            if self.steps % self._truth_every == 0:
+                self._publish_truth()
+            self._step_plant()
+
     def _step_plant(self) -> None:
         plant = self.plant
         pos, vel = (None, None) if self.detached else self.arm.cuff_points_at(self.t_sim)
@@ -263,8 +310,8 @@ class MockHardware(Node):
             self.steps += 1
             self.bank.set_joint_states(self.motor_ids, plant.q, plant.qd)
             self._update_sensor_wrenches()
-        if self.p['fault_garbage'] and time.monotonic() >= self._garbage_next:
-            self._garbage_next = time.monotonic() + 0.1
+        if self.p['fault_garbage'] and self.t_sim >= self._garbage_next:
+            self._garbage_next = self.t_sim + 0.1
             self._send_garbage()
 
     def _update_sensor_wrenches(self) -> None:

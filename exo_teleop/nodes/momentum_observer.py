@@ -15,12 +15,10 @@ is dropped and counted; a gap over max_gap_s restarts the observer (counted).
 """
 
 import math
-import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ..core.model import ExoModel, ModelParams
@@ -37,6 +35,7 @@ from .common import (
     run_node,
     stamp_s,
 )
+from .intra import TopicNode
 
 
 def wrench_vector(msg: WrenchStamped, frame_id: str) -> list[float]:
@@ -50,7 +49,7 @@ def wrench_vector(msg: WrenchStamped, frame_id: str) -> list[float]:
     return values
 
 
-class MomentumObserverNode(Node):
+class MomentumObserverNode(TopicNode):
     """The observer node (see module docstring)."""
 
     NAME = 'momentum_observer'
@@ -104,7 +103,7 @@ class MomentumObserverNode(Node):
             self.counts['rejected_wrenches'] += 1
             self.get_logger().warn(f'/exo/ft/{name} rejected: {err}', throttle_duration_sec=1.0)
             return
-        self.wrench_time[name] = time.monotonic()
+        self.wrench_time[name] = self.now_s()
 
     def _on_joint_state(self, msg: JointState) -> None:
         read = read_joint_state(self, msg, '/exo/joint_states', 'position', 'velocity',
@@ -123,7 +122,7 @@ class MomentumObserverNode(Node):
             self.counts['restarts'] += 1
         self._last_stamp = t
         st = self.state.update(q, qd, self.coriolis)
-        now = time.monotonic()
+        now = self.now_s()
         fresh = all(now - self.wrench_time[n] <= self.wrench_timeout_s for n in SENSOR_FRAMES)
         tau_ext = (st.sensor_torque(self.wrench['elbow'], self.wrench['hand']) if fresh
                    else np.zeros(4))
@@ -140,7 +139,7 @@ class MomentumObserverNode(Node):
             self.counts['stale_samples'] += 1
 
     def _publish_diagnostics(self) -> None:
-        now = time.monotonic()
+        now = self.now_s()
         stale = [n for n in SENSOR_FRAMES if now - self.wrench_time[n] > self.wrench_timeout_s]
         level = DiagnosticStatus.WARN if stale or self.counts['samples'] == 0 else \
             DiagnosticStatus.OK

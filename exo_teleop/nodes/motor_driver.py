@@ -17,7 +17,6 @@ import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.node import Node
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -29,6 +28,7 @@ from ..devices.can_bus import INTERFACES, open_bus
 from ..devices.errors import DeviceConfigError
 from ..devices.motors import MitMotorChain, MotorConfig
 from .common import ParameterError, accept, declare, joint_vector, reject, run_node
+from .intra import TopicNode, active_hub
 
 SILENT_CYCLES_FAULT = 3
 BUS_LOCK_TIMEOUT_S = 1.0  # services give up (and say so) rather than block the executor
@@ -154,7 +154,7 @@ def check_driver_parameters(p: dict) -> tuple[list[MotorConfig], JointLimits]:
     return configs, limits
 
 
-class MotorDriver(Node):
+class MotorDriver(TopicNode):
     """The motor driver node (see module docstring)."""
 
     NAME = 'motor_driver'
@@ -171,7 +171,10 @@ class MotorDriver(Node):
                                   self.p['socketcand_port']) for ch in channels}
         except DeviceConfigError as err:
             raise ParameterError(str(err)) from err
-        self.chain = MitMotorChain(self.configs, buses)
+        wall = self.p['can_interface'] != 'virtual' and not self.get_parameter(
+            'use_sim_time').value
+        self.chain = MitMotorChain(self.configs, buses, clock=self._now,
+                                   frame_timestamps=wall)
         self.period_s = 1.0 / self.p['rate_hz']
         self.enabled = False
         self.fault = ''  # reason, empty when healthy
@@ -185,7 +188,8 @@ class MotorDriver(Node):
         self._commands_seen = 0  # commands_received at the previous cycle
         self.cycles_no_new_command = 0  # enabled cycles with no command since the last one
         self._last_state_stamp = 0.0
-        self._last_cycle_s = time.monotonic()
+        self._last_cycle_s = self._now()
+        self.state_age_s = None  # at the last send: now - the newest reply [s]
         self.states_published = 0
         # joint-state stamp -> command arrival [s]: the controller answers each state sample
         self.command_latency_s = collections.deque(maxlen=LATENCY_KEEP)
@@ -194,7 +198,7 @@ class MotorDriver(Node):
         self.stale_cycles = 0
         self.last_torque = [0.0] * len(self.configs)
         self._diag_t0, self._diag_cycles = time.monotonic(), 0
-        self._load_t0 = time.monotonic()
+        self._load_t0 = time.monotonic()  # bus load and rates: wall time, whatever the clock
         self._load_frames = {ch: 0 for ch in buses}
         self.state_pub = self.create_publisher(JointState, '/exo/joint_states', 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -203,20 +207,32 @@ class MotorDriver(Node):
         self.create_service(Trigger, '~/disable', self._on_disable)
         self.create_service(Trigger, '~/zero', self._on_zero)
         self.add_on_set_parameters_callback(self._on_parameters)
-        # The CAN loop runs in its own thread, paced to absolute deadlines (an rclpy timer in
-        # the stock executor reached ~575 Hz here with the mock and sensors on the same cores).
-        # Services and the command subscription stay in the executor; the bus lock orders
-        # their frames against the loop's.
+        # Alone, the CAN loop runs in its own thread, paced to absolute deadlines (an rclpy
+        # timer in the stock executor reached ~575 Hz here with the mock and sensors on the
+        # same cores). Composed under a real-time loop, that loop calls read_stage and
+        # write_stage instead. Services stay in the executor; the bus lock orders their frames
+        # against the loop's.
         self._bus_lock = threading.Lock()
         self._stop = threading.Event()
-        self._loop_thread = threading.Thread(target=self._run_loop, name='motor-driver-loop',
-                                             daemon=True)
-        self._loop_thread.start()
+        self._loop_thread = None
+        hub = active_hub()
+        if hub is not None and hub.loop is not None:
+            hub.loop.add_stage('read', self.read_stage, order=20)
+            hub.loop.add_stage('write', self.write_stage, order=20)
+            hub.loop.state_age = lambda: self.state_age_s
+        else:
+            self._loop_thread = threading.Thread(target=self._run_loop,
+                                                 name='motor-driver-loop', daemon=True)
+            self._loop_thread.start()
         self.diag_timer = self.create_timer(0.5, self._publish_diagnostics)
         self.get_logger().info(
             f'{len(self.configs)} motors on {self.p["can_interface"]} {channels}, '
             f'{self.p["rate_hz"]:g} Hz, limits {self.p["torque_limit_nm"]:g} N m '
             f'{self.p["velocity_limit_rad_s"]:g} rad/s; disabled until ~/enable')
+
+    def _now(self) -> float:
+        """The node's clock [s] (wall time, or /clock with use_sim_time)."""
+        return self.get_clock().now().nanoseconds * 1e-9
 
     def _set_safety(self, limits: JointLimits) -> None:
         self.limits = limits
@@ -231,7 +247,8 @@ class MotorDriver(Node):
     def close(self) -> None:
         """Stop the loop, zero torque and exit motor mode, then release the buses."""
         self._stop.set()
-        self._loop_thread.join(timeout=1.0)
+        if self._loop_thread is not None:
+            self._loop_thread.join(timeout=1.0)
         if self.latency_log is not None:
             import numpy as np
             np.save(self.p['latency_log'], np.asarray(self.latency_log))
@@ -255,9 +272,9 @@ class MotorDriver(Node):
             return
         self.command = command
         self.command_position, self.command_velocity = position, velocity
-        self.command_time = time.monotonic()
+        self.command_time = now = self._now()
         self.commands_received += 1
-        latency = time.time() - (msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        latency = now - (msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
         if latency < 10.0:  # stamped with a joint-state stamp (not 0)
             self.command_latency_s.append(latency)
             if self.latency_log is not None:
@@ -298,7 +315,7 @@ class MotorDriver(Node):
                 self._bus_lock.release()
 
     def _on_enable(self, request, response):
-        now = time.time()
+        now = self._now()
         for cfg, st in zip(self.configs, self.chain.states, strict=True):
             if now - st.reply_time_s > ENABLE_REPLY_AGE_S:
                 response.success = False
@@ -363,7 +380,7 @@ class MotorDriver(Node):
         if self.fault or not self.enabled:
             return [0.0] * n
         fresh = self.command is not None and \
-            time.monotonic() - self.command_time <= self.p['command_timeout_s']
+            self._now() - self.command_time <= self.p['command_timeout_s']
         if not fresh:
             if not self.stale:
                 self.get_logger().warn(f'no fresh /exo/command for '
@@ -377,16 +394,15 @@ class MotorDriver(Node):
                                  self.command)
 
     def _run_loop(self) -> None:
-        """Run _tick every period until close(); after a stall, skip the missed cycles."""
+        """Alone: read + write every period until close(); after a stall, skip missed cycles."""
         deadline = time.monotonic()
         while not self._stop.is_set():
-            with self._bus_lock:
-                try:
-                    self._tick()
-                except Exception:  # noqa: BLE001
-                    if not self.context.ok():
-                        return  # shutting down: the publishers are gone
-                    raise
+            try:
+                self._tick()
+            except Exception:  # noqa: BLE001
+                if not self.context.ok():
+                    return  # shutting down: the publishers are gone
+                raise
             deadline += self.period_s
             delay = deadline - time.monotonic()
             if delay > 0.0:
@@ -395,26 +411,39 @@ class MotorDriver(Node):
                 deadline = time.monotonic()  # overrun: do not try to catch up
 
     def _tick(self) -> None:
-        """Drain replies, publish the state they give, decide and send this cycle's torque.
+        self.read_stage()
+        self.write_stage()
 
-        Replies to this cycle's frames are read at the next tick (no blocking wait here): the
-        published state is at most one period old and its stamp says when it was measured.
+    def read_stage(self, t_s: float = 0.0, period_s: float = 0.0) -> None:
+        """Drain the replies and publish the state they give (composed in the loop, that
+        publish runs the chain through to this cycle's /exo/command).
+
+        Replies to this cycle's frames are read at the next cycle (no blocking wait here):
+        the published state is at most one period old and its stamp says when it was
+        measured.
         """
-        self.chain.poll(0.0)
+        with self._bus_lock:
+            self.chain.poll(0.0)
         self._publish_state()
-        if self.enabled:
-            self._check_faults()
-            if self.commands_received == self._commands_seen:
-                self.cycles_no_new_command += 1
-        self._commands_seen = self.commands_received
-        self.last_torque = self._torque()
-        self._send_cycle()
-        self.cycles += 1
+
+    def write_stage(self, t_s: float = 0.0, period_s: float = 0.0) -> None:
+        """Check faults, decide this cycle's torque and send one frame per motor."""
+        with self._bus_lock:
+            if self.enabled:
+                self._check_faults()
+                if self.commands_received == self._commands_seen:
+                    self.cycles_no_new_command += 1
+            self._commands_seen = self.commands_received
+            self.last_torque = self._torque()
+            self._send_cycle()
+            newest = max(s.reply_time_s for s in self.chain.states)
+            self.state_age_s = self._now() - newest if newest else None
+            self.cycles += 1
 
     def _send_cycle(self) -> None:
         """This cycle's frames: torque only, or torque + the firmware gains (MotorImpedance)."""
         impedance = self.impedance
-        now = time.monotonic()
+        now = self._now()
         # the fade runs on elapsed time, at most two periods per cycle (no jump after a stall)
         dt = min(max(now - self._last_cycle_s, 0.0), 2.0 * self.period_s)
         self._last_cycle_s = now
@@ -468,7 +497,7 @@ class MotorDriver(Node):
                 status.level, status.message = DiagnosticStatus.ERROR, self.fault or 'error'
             elif self.enabled and self.stale:
                 status.level, status.message = DiagnosticStatus.WARN, 'stale command: zero torque'
-            elif time.time() - st.reply_time_s > ENABLE_REPLY_AGE_S:
+            elif self._now() - st.reply_time_s > ENABLE_REPLY_AGE_S:
                 status.level, status.message = DiagnosticStatus.WARN, 'not answering'
             else:
                 status.level = DiagnosticStatus.OK

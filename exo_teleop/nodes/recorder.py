@@ -3,20 +3,26 @@
 Subscriptions are raw (the CDR bytes are written as received, never deserialized), created as
 publishers appear (discovery every discovery_period_s), with QoS matching the publishers
 (best effort if any offers only that). Log time = receive time, publish time = header stamp
-when the type starts with a std_msgs/Header. `~/stop` (or Ctrl-C / SIGTERM) closes the bag.
+when the type starts with a std_msgs/Header (both on the node's clock: simulated time in
+lockstep). `~/stop` (or Ctrl-C / SIGTERM) closes the bag. Callbacks only queue the bytes; a
+writer thread of its own writes and compresses, so that composed in the real-time loop
+(where its callbacks run in the loop thread) recording costs the loop one serialization per
+message and nothing else.
 """
 
+import collections
 import importlib
 import struct
+import threading
 import time
 
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from ..bag.msgdefs import DefinitionNotFoundError, has_header
 from ..bag.writer import BagWriter, qos_dict
 from .common import ParameterError, declare, run_node
+from .intra import TopicNode
 
 DEFAULT_PREFIXES = ('/exo', '/teleop', '/mock', '/diagnostics')
 QUEUE_DEPTH = 1000
@@ -40,7 +46,7 @@ def _policy_name(policy) -> str:
     return policy.name.lower() if hasattr(policy, 'name') else str(policy)
 
 
-class Recorder(Node):
+class Recorder(TopicNode):
     """The recorder node (see module docstring)."""
 
     NAME = 'recorder'
@@ -70,6 +76,12 @@ class Recorder(Node):
             raise ParameterError(str(err)) from err
         self.received = {}
         self.skipped = {}  # topic -> reason
+        self._queue = collections.deque()  # (topic, bytes, log ns, publish ns)
+        self._bag_lock = threading.Lock()
+        self._writer_stop = threading.Event()
+        self._writer = threading.Thread(target=self._write_queued, name='recorder-writer',
+                                        daemon=True)
+        self._writer.start()
         self._raw_subscriptions = {}
         self.create_service(Trigger, '~/stop', self._on_stop)
         self.discovery_timer = self.create_timer(period, self.discover)
@@ -102,7 +114,8 @@ class Recorder(Node):
                    for p in publishers]
         try:
             msg_type = message_class(type_name)
-            self.bag.add_topic(topic, type_name, offered)
+            with self._bag_lock:
+                self.bag.add_topic(topic, type_name, offered)
             stamped = has_header(type_name)
         except (DefinitionNotFoundError, ImportError, AttributeError, ValueError) as err:
             self.skipped[topic] = str(err)
@@ -123,10 +136,21 @@ class Recorder(Node):
         def on_message(data: bytes) -> None:
             if self.bag is None:
                 return
-            now = time.time_ns()
-            self.bag.write(topic, data, now, header_stamp_ns(data) if stamped else now)
+            now = self.get_clock().now().nanoseconds
+            self._queue.append((topic, data, now, header_stamp_ns(data) if stamped else now))
             self.received[topic] += 1
         return on_message
+
+    def _write_queued(self) -> None:
+        """Writer thread: everything queued goes to the bag, until close()."""
+        while not self._writer_stop.wait(0.01):
+            self._flush()
+        self._flush()
+
+    def _flush(self) -> None:
+        with self._bag_lock:
+            while self._queue and self.bag is not None:
+                self.bag.write(*self._queue.popleft())
 
     def _on_stop(self, request, response):
         self.close()
@@ -137,8 +161,12 @@ class Recorder(Node):
     def close(self) -> None:
         """Close the bag (idempotent)."""
         if self.bag is not None:
-            bag, self.bag = self.bag, None
-            bag.close()
+            self._writer_stop.set()
+            self._writer.join(timeout=30.0)
+            self._flush()
+            with self._bag_lock:
+                bag, self.bag = self.bag, None
+                bag.close()
             self.get_logger().info(f'closed {bag.directory}: '
                                    f'{sum(self.received.values())} messages')
 

@@ -13,20 +13,19 @@ rejected and counted.
 import collections
 import math
 import random
-import time
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
-from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 
 from ..core.remote import FollowerParams, PointFollower
 from .common import ParameterError, accept, declare, float_list, run_node
+from .intra import TopicNode
 
 REF_VELOCITY_HOLD_S = 0.05  # the target velocity (pose differences) is trusted this long
 
 
-class RemoteSim(Node):
+class RemoteSim(TopicNode):
     """The simulated follower (see module docstring)."""
 
     NAME = 'remote_sim'
@@ -98,10 +97,10 @@ class RemoteSim(Node):
         if self._drop():
             return
         self.counts['poses'] += 1
-        self.incoming.append((time.monotonic() + self.delay_s, position))
+        self.incoming.append((self.now_s() + self.delay_s, position))
 
     def _tick(self) -> None:
-        now = time.monotonic()
+        now = self.now_s()
         dt = 1.0 / self.rate_hz
         while self.incoming and self.incoming[0][0] <= now:
             position = np.array(self.incoming.popleft()[1])

@@ -19,12 +19,10 @@ non-finite value or another frame_id than follower_frame_id is rejected and coun
 """
 
 import math
-import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, WrenchStamped
-from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -52,12 +50,13 @@ from .common import (
     run_node,
     stamp_s,
 )
+from .intra import TopicNode
 
 MAX_DT_S = 0.05
 PASSIVITY_EVERY = 10  # samples between /teleop/passivity messages
 
 
-class TeleopBridge(Node):
+class TeleopBridge(TopicNode):
     """The bridge (see module docstring)."""
 
     NAME = 'teleop_bridge'
@@ -138,7 +137,7 @@ class TeleopBridge(Node):
                 throttle_duration_sec=1.0)
             return
         self.wrench = np.concatenate([self.R_map @ values[:3], self.R_map @ values[3:]])
-        self.wrench_time = time.monotonic()
+        self.wrench_time = self.now_s()
 
     def _on_clutch(self, request, response):
         if request.data:
@@ -180,7 +179,7 @@ class TeleopBridge(Node):
     # -- the feedback -------------------------------------------------------------------
     def _feedback(self, J_hand: np.ndarray, qd: np.ndarray, dt: float) -> np.ndarray:
         """tau [N m]: faded on link loss, passive, limited (module docstring)."""
-        fresh = time.monotonic() - self.wrench_time <= self.link_timeout_s and \
+        fresh = self.now_s() - self.wrench_time <= self.link_timeout_s and \
             self.workspace.engaged
         if fresh != self.link_up:
             self.link_up = fresh

@@ -10,7 +10,6 @@ the reference runs at the loop rate with no timer of its own), published with th
 """
 
 import numpy as np
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -26,11 +25,12 @@ from .common import (
     run_node,
     stamp_s,
 )
+from .intra import TopicNode
 
 TABLE_DT_S = 0.001  # the IK table's step (samples in between use the nearest row)
 
 
-class TrajectoryNode(Node):
+class TrajectoryNode(TopicNode):
     """The trajectory node (see module docstring)."""
 
     NAME = 'trajectory'

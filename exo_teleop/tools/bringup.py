@@ -1,19 +1,27 @@
 """`exo-teleop bringup`: start the node graph, enable the motors, stop it safely.
 
-Order: recorder (with --record), mock_hardware (unless motor_driver talks to real
-SocketCAN), motor_driver, ft_sensor, momentum_observer, controller, the reference node
-(admittance or trajectory), and with --teleop teleop_bridge (+ remote_sim unless
-`--teleop bridge`: the follower runs elsewhere). Each node is its
-own process (its section of --config as parameters), or with --compose all of them share one
-process and one executor; mock_hardware (it stands for the devices) and the recorder (it
-needs its own GIL) stay separate processes either way. Every child gets its own
-session, so a Ctrl-C in the terminal reaches only the bringup, which then:
+Nodes: mock_hardware (unless motor_driver talks to real SocketCAN), motor_driver, ft_sensor,
+momentum_observer, the reference node (admittance or trajectory), controller, with --teleop
+teleop_bridge (+ remote_sim unless `--teleop bridge`: the follower runs elsewhere), and the
+recorder with --record. Topologies:
+- `loop` (default; DESIGN section 10): the device and control nodes in one process, one
+  real-time thread running read -> chain -> write at motor_driver.rate_hz with in-process
+  delivery; mock_hardware and remote_sim are processes of their own; the recorder is
+  composed in the loop process (`--recorder inprocess`, every message of the loop's topics
+  serialized once) or its own DDS process (`--recorder dds`).
+- `separate`: one process per node (or with --compose, one process on one executor).
+- `--lockstep [--rate R]`: the loop with the mock's plant stepped in it, one process in
+  simulated time (/clock, use_sim_time); R simulated seconds per wall second (0 = as fast as
+  it goes); --duration and --switch-off count simulated seconds; same seed, same bag.
+Every child gets its own session, so a Ctrl-C in the terminal reaches only the bringup,
+which then:
 1. calls /motor_driver/disable (zero torque, motors out of motor mode), then
 2. stops every process it started (SIGINT, SIGKILL after a grace time), recorder last.
 A child that dies on its own is a fault: the same shutdown, exit code 1.
 Motors are enabled only once /exo/joint_states arrives. Logs: one file per child in --log-dir.
 """
 
+import json
 import signal
 import subprocess
 import sys
@@ -29,7 +37,9 @@ from ..paths import config_path
 STOP_GRACE_S = 5.0
 JOINT_STATE_TIMEOUT_S = 30.0
 REFERENCES = ('admittance', 'trajectory')
-SEPARATE = ('recorder', 'mock_hardware')  # never composed
+SEPARATE = ('recorder', 'mock_hardware')  # never composed on one executor
+TOPOLOGIES = ('loop', 'separate')
+LOCKSTEP_SETTLE_S = 0.5  # simulated time from start to enable
 SETTLE_S = 1.0  # after the first command, before enabling
 ENABLE_ATTEMPTS = 5
 
@@ -40,7 +50,16 @@ def add_parser(sub, name: str) -> None:
                        description=__doc__.split('\n\n', 1)[1])
     p.add_argument('--config', default=str(config_path('bringup.yaml')),
                    help='ROS parameter file with one section per node')
-    p.add_argument('--compose', action='store_true', help='all nodes in one process')
+    p.add_argument('--topology', choices=TOPOLOGIES, default='loop',
+                   help='loop: the real-time loop (default); separate: one process per node')
+    p.add_argument('--lockstep', action='store_true',
+                   help='simulated time: the mock stepped inside the loop (deterministic)')
+    p.add_argument('--rate', type=float, default=1.0,
+                   help='lockstep pacing: simulated s per wall s (0 = as fast as it goes)')
+    p.add_argument('--recorder', choices=('inprocess', 'dds'), default='inprocess',
+                   help='loop topology: record in the loop process (default) or over DDS')
+    p.add_argument('--compose', action='store_true',
+                   help='separate topology: all nodes in one process on one executor')
     p.add_argument('--executor', choices=('events', 'single'),
                    help='rclpy executor of every node (default: each node\'s own, events for '
                         'the control nodes, single for the device nodes; composed: single)')
@@ -108,6 +127,18 @@ def plan(args, config: dict) -> list[str]:
     """Node names to start, in order; adjusts config for the choices made."""
     driver = config.setdefault('motor_driver', {})
     mock = driver.get('can_interface', 'socketcan') != 'socketcan'
+    if args.lockstep:
+        if not mock:
+            raise ValueError('--lockstep: needs mock hardware (motor_driver.can_interface '
+                             'socketcan means the real motors)')
+        if args.teleop:
+            raise ValueError('--lockstep: --teleop is not supported yet (remote_sim runs on '
+                             'timers, not in the loop)')
+        args.topology = 'loop'
+        config.setdefault('mock_hardware', {}).update(
+            can_interface='virtual', lockstep=True, rdt_transport='inprocess')
+        driver['can_interface'] = 'virtual'
+        config.setdefault('ft_sensor', {})['transport'] = 'inprocess'
     if mock:  # the drivers talk to the mock's ports
         hw = config.setdefault('mock_hardware', {})
         if 'socketcand_port' in hw:
@@ -121,15 +152,41 @@ def plan(args, config: dict) -> list[str]:
         config.setdefault('mock_hardware', {})['scenario'] = args.scenario
     if args.record:
         config.setdefault('recorder', {})['output'] = str(Path(args.record).resolve())
-    if not args.compose and args.executor:
+    if args.topology == 'loop':
+        config.setdefault('rt_loop', {}).setdefault('rate_hz', float(driver.get('rate_hz',
+                                                                                1000.0)))
+    elif not args.compose and args.executor:
         for section in config.values():
             section['executor'] = args.executor
-    names = ['recorder'] if args.record else []
-    names += ['mock_hardware'] if mock else []
-    names += ['motor_driver', 'ft_sensor', 'momentum_observer', 'controller', args.reference]
+    names = ['mock_hardware'] if mock else []
+    names += ['motor_driver', 'ft_sensor', 'momentum_observer', args.reference, 'controller']
     names += ['teleop_bridge'] if args.teleop else []
     names += ['remote_sim'] if args.teleop == 'sim' else []
+    if args.record:
+        recorder_first = args.topology == 'separate' or args.recorder == 'dds'
+        names = ['recorder'] + names if recorder_first else names + ['recorder']
     return names
+
+
+def loop_members(args, names: list[str]) -> list[str]:
+    """The nodes the loop process composes (the rest are processes of their own)."""
+    outside = {'remote_sim'} | (set() if args.lockstep else {'mock_hardware'})
+    if args.recorder == 'dds' and not args.lockstep:
+        outside.add('recorder')
+    return [n for n in names if n not in outside]
+
+
+def lockstep_schedule(args) -> list:
+    """[[t_s, action], ...] of a lockstep session (simulated seconds from the start)."""
+    t_enable = LOCKSTEP_SETTLE_S
+    schedule = [[t_enable, 'enable']]
+    if args.reference == 'trajectory':
+        schedule.append([t_enable, 'trajectory_start'])
+    if args.switch_off is not None:
+        if args.reference == 'admittance':
+            schedule.append([t_enable + args.switch_off, 'admittance_disable'])
+        schedule.append([t_enable + args.switch_off, 'mode=zero'])
+    return schedule
 
 
 def write_params(config: dict, path: Path) -> None:
@@ -170,21 +227,32 @@ class Child:
         return '\n'.join(text[-lines:])
 
 
-def start_children(names: list[str], params: Path, compose: bool, executor: str,
+def start_children(args, names: list[str], params: Path, executor: str,
                    log_dir: Path) -> list[Child]:
-    """The processes for `names` (recorder and mock_hardware always separate)."""
+    """The processes for `names` in the chosen topology."""
     ros_args = ['--ros-args', '--params-file', str(params)]
     py = [sys.executable, '-m']
-    children = []
-    own = [n for n in names if n in SEPARATE or not compose]
-    for name in own:
-        children.append(Child(name, py + [f'exo_teleop.nodes.{name}'] + ros_args,
-                              log_dir / f'{name}.log'))
-    if compose:
-        composed = [n for n in names if n not in SEPARATE]
+    if args.topology == 'loop':
+        members = loop_members(args, names)
+        own = [n for n in names if n not in members]
+        compose = ['--topology', 'loop', '--executor', args.executor or 'single']
+        if args.lockstep:
+            duration = LOCKSTEP_SETTLE_S + args.duration if args.duration else 0.0
+            compose += ['--lockstep', '--speed', str(args.rate), '--duration', str(duration),
+                        '--schedule', json.dumps(lockstep_schedule(args)),
+                        '--timeline', str(log_dir / 'timeline.json')]
+    elif args.compose:
+        members = [n for n in names if n not in SEPARATE]
+        own = [n for n in names if n in SEPARATE]
+        compose = ['--executor', executor]
+    else:
+        members, own = [], names
+    children = [Child(name, py + [f'exo_teleop.nodes.{name}'] + ros_args,
+                      log_dir / f'{name}.log') for name in own]
+    if members:
         children.append(Child('compose', py + ['exo_teleop.nodes.compose', '--nodes',
-                                               ','.join(composed), '--executor', executor]
-                              + ros_args, log_dir / 'compose.log'))
+                                               ','.join(members), *compose] + ros_args,
+                              log_dir / 'compose.log'))
     return children
 
 
@@ -305,11 +373,14 @@ def run(args) -> int:
     params = log_dir / 'params.yaml'
     write_params(config, params)
     stop = StopRequest()
-    supervisor = Supervisor()
     executor = args.executor or ('single' if args.compose else 'per node')
-    children = start_children(names, params, args.compose, executor, log_dir)
-    say(f'started {", ".join(c.label for c in children)} '
-        f'({"composed, " if args.compose else ""}{executor} executor); logs in {log_dir}')
+    if args.lockstep:
+        return run_lockstep(args, names, params, log_dir, stop)
+    supervisor = Supervisor()
+    children = start_children(args, names, params, executor, log_dir)
+    topology = 'loop' if args.topology == 'loop' else \
+        ('composed, ' if args.compose else '') + f'{executor} executor'
+    say(f'started {", ".join(c.label for c in children)} ({topology}); logs in {log_dir}')
     code, timeline = 0, {}
     try:
         code = supervise(args, supervisor, children, stop, timeline)
@@ -319,6 +390,36 @@ def run(args) -> int:
     if code == 0 and args.report:
         code = write_report(args, timeline)
     return code
+
+
+def run_lockstep(args, names: list[str], params: Path, log_dir: Path, stop) -> int:
+    """One process in simulated time; the schedule runs inside it (exact cycles)."""
+    children = start_children(args, names, params, 'single', log_dir)
+    child = children[0]
+    say(f'lockstep: {",".join(names)} in one process at {args.rate:g}x '
+        f'(0 = as fast as it goes); logs in {log_dir}')
+    while child.alive() and not stop:
+        time.sleep(0.05)
+    if stop:
+        say(f'{signal.Signals(stop.signal).name}: stopping')
+    code = child.stop(grace_s=30.0)
+    if code not in (0, -signal.SIGINT):
+        say(f'lockstep process exited with code {code}; last lines:\n{child.tail()}')
+        return 1
+    timeline_path = log_dir / 'timeline.json'
+    if not timeline_path.exists():
+        return 0 if stop else 1
+    lockstep = json.loads(timeline_path.read_text())
+    actions = lockstep['actions_s']
+    say(f'lockstep done: {lockstep["end_s"] - 1.0:.3f} simulated s in '
+        f'{lockstep["wall_s"]:.2f} wall s ({lockstep["cycles"]} cycles)')
+    if 'enable' not in actions:
+        say('motors were never enabled')
+        return 1
+    timeline = {'enabled_unix_s': actions['enable'], 'end_unix_s': lockstep['end_s']}
+    if 'mode=zero' in actions:
+        timeline['switch_off_unix_s'] = actions['mode=zero']
+    return write_report(args, timeline) if args.report else 0
 
 
 def dead_child(children: list[Child]) -> Child | None:

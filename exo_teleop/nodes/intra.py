@@ -1,0 +1,204 @@
+"""In-process delivery between composed nodes (what rclcpp's intra-process communication does).
+
+Every exo_teleop node derives from `TopicNode`. Run alone, it is a plain rclpy node. Composed
+under an active `IntraProcess` hub (`nodes/compose.py --topology loop`):
+
+- `publish(msg)` first hands `msg` to every composed subscription of that topic, in the
+  publishing thread, depth-first, in the order the subscriptions were made (composition
+  order), before it returns; then, only if something outside the process is matched on DDS,
+  publishes it there too (the one serialization). With nobody outside nothing is serialized.
+- A composed subscription on a topic that a composed node publishes takes that topic from
+  inside only (no DDS reader, so a message never arrives twice, and nothing on the network
+  can inject into the loop's own topics); a topic that no composed node publishes (an outside
+  robot, /clock from outside, a test probe) is subscribed on DDS as usual.
+- A raw subscription (the recorder) gets the serialized bytes, serialized once per publish.
+
+Delivered messages are shared, not copied: subscribers must not modify what they receive (no
+node here does). An exception in one subscriber is logged and counted; the publisher and the
+other subscribers carry on.
+"""
+
+import inspect
+import threading
+
+from rclpy.node import Node
+from rclpy.serialization import serialize_message
+
+_HUB = None  # the active hub of this process, or None (every node runs alone)
+
+
+def active_hub():
+    """The hub composed nodes register with, or None."""
+    return _HUB
+
+
+def _takes_one(callback) -> bool:
+    """Whether callback(msg) binds (else it wants (msg, message_info)), as rclpy decides."""
+    try:
+        inspect.signature(callback).bind(object())
+        return True
+    except TypeError:
+        return False
+
+
+class LocalSubscription:
+    """One composed subscription: its node, callback, whether it wants bytes."""
+
+    def __init__(self, node, topic: str, msg_type, callback, raw: bool, args: tuple,
+                 kwargs: dict):
+        self.node, self.topic, self.msg_type = node, topic, msg_type
+        self.callback, self.raw = callback, raw
+        self.args, self.kwargs = args, kwargs  # for a DDS subscription, made if needed
+        self.dds = None  # the rclpy Subscription when the topic is taken from DDS
+        self.active = True
+        self.errors = 0
+        self._call = callback if _takes_one(callback) else (lambda msg: callback(msg, {}))
+
+    def destroy(self) -> None:
+        """Stop delivering (and destroy the DDS subscription if there is one)."""
+        self.active = False
+        if self.dds is not None:
+            Node.destroy_subscription(self.node, self.dds)
+            self.dds = None
+
+
+class IntraPublisher:
+    """A publisher that delivers in-process first (see the module docstring)."""
+
+    def __init__(self, hub, publisher, topic: str):
+        self._hub = hub
+        self._publisher = publisher
+        self.topic = topic
+        self._local = hub.subscribers_of(topic)  # the hub's list: later subscribers show up
+        self.published = 0
+        self.serialized = 0  # messages that went over DDS
+
+    def publish(self, msg) -> None:
+        """Deliver to every composed subscriber, then to DDS if anyone outside listens."""
+        self.published += 1
+        data = None
+        for sub in self._local:
+            if not sub.active:
+                continue
+            try:
+                if sub.raw:
+                    if data is None:
+                        data = serialize_message(msg)
+                    sub.callback(data)
+                else:
+                    sub._call(msg)
+            except Exception as err:  # noqa: BLE001 - one subscriber must not stop the cycle
+                sub.errors += 1
+                self._hub.errors += 1
+                sub.node.get_logger().error(f'{self.topic} callback raised {err!r}',
+                                            throttle_duration_sec=1.0)
+        if self._publisher.get_subscription_count() > 0:
+            self._publisher.publish(msg)
+            self.serialized += 1
+
+    def get_subscription_count(self) -> int:
+        """Subscriptions matched on DDS plus the composed ones."""
+        return self._publisher.get_subscription_count() + sum(s.active for s in self._local)
+
+    def __getattr__(self, name):
+        return getattr(self._publisher, name)
+
+
+class IntraProcess:
+    """The process-wide table of composed publishers and subscriptions (one per process)."""
+
+    def __init__(self):
+        self._subscribers = {}  # topic -> [LocalSubscription] in creation order
+        self._publishers = {}  # topic -> [IntraPublisher]
+        self._pending = []  # subscriptions made before finalize()
+        self.finalized = False
+        self.errors = 0
+        self.lock = threading.Lock()
+        self.loop = None  # the RealTimeLoop that owns the devices, if any
+
+    def __enter__(self):
+        global _HUB
+        if _HUB is not None:
+            raise RuntimeError('an IntraProcess hub is already active in this process')
+        _HUB = self
+        return self
+
+    def __exit__(self, *exc):
+        global _HUB
+        _HUB = None
+
+    def subscribers_of(self, topic: str) -> list:
+        return self._subscribers.setdefault(topic, [])
+
+    def publishers_of(self, topic: str) -> list:
+        return self._publishers.get(topic, [])
+
+    def add_publisher(self, node, publisher) -> IntraPublisher:
+        wrapped = IntraPublisher(self, publisher, publisher.topic_name)
+        self._publishers.setdefault(wrapped.topic, []).append(wrapped)
+        return wrapped
+
+    def add_subscription(self, sub: LocalSubscription) -> None:
+        self.subscribers_of(sub.topic).append(sub)
+        if self.finalized:
+            self._connect(sub)
+        else:
+            self._pending.append(sub)
+
+    def finalize(self) -> None:
+        """Every node is built: topics nobody composed publishes are subscribed on DDS."""
+        self.finalized = True
+        for sub in self._pending:
+            self._connect(sub)
+        self._pending.clear()
+
+    def _connect(self, sub: LocalSubscription) -> None:
+        if sub.topic in self._publishers or not sub.active:
+            return
+        sub.dds = Node.create_subscription(sub.node, sub.msg_type, sub.topic, sub.callback,
+                                           *sub.args, raw=sub.raw, **sub.kwargs)
+
+    def dds_topics(self) -> list[str]:
+        """Topics the composed nodes take from DDS."""
+        return sorted({s.topic for subs in self._subscribers.values() for s in subs
+                       if s.dds is not None})
+
+    def counts(self) -> dict:
+        """{topic: (published, serialized)} over every composed publisher."""
+        return {topic: (sum(p.published for p in pubs), sum(p.serialized for p in pubs))
+                for topic, pubs in self._publishers.items()}
+
+
+class TopicNode(Node):
+    """rclpy Node whose topics go through the process's hub when one is active."""
+
+    def now_s(self) -> float:
+        """The node's clock [s]: wall time, or /clock with use_sim_time (every timeout)."""
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
+        publisher = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
+        hub = active_hub()
+        return publisher if hub is None else hub.add_publisher(self, publisher)
+
+    def create_subscription(self, msg_type, topic, callback, qos_profile, *, raw=False,
+                            **kwargs):
+        hub = active_hub()
+        if hub is None:
+            return super().create_subscription(msg_type, topic, callback, qos_profile,
+                                               raw=raw, **kwargs)
+        sub = LocalSubscription(self, self.resolve_topic_name(topic), msg_type, callback, raw,
+                                (qos_profile,), kwargs)
+        hub.add_subscription(sub)
+        return sub
+
+    def destroy_subscription(self, subscription) -> bool:
+        if isinstance(subscription, LocalSubscription):
+            subscription.destroy()
+            return True
+        return super().destroy_subscription(subscription)
+
+    def destroy_publisher(self, publisher) -> bool:
+        if isinstance(publisher, IntraPublisher):
+            publisher = publisher._publisher
+        return super().destroy_publisher(publisher)
