@@ -1,11 +1,16 @@
-"""The full node graph at 1 kHz (config/bringup.yaml, mock hardware), composed and as
-separate processes: loop latency, rate, cycles without a fresh command, CPU per process.
+"""The full graph at 1 kHz (config/bringup.yaml, mock hardware in its own process): the
+real-time loop topology (with each executor, with and without recording) against one
+process per node, and lockstep speed. Asserts nothing; prints a table.
 
-Latency = command arrival at motor_driver - the stamp of the joint state it answers (the
-driver logs every one: motor_driver.latency_log). Rate = driver loop and state rate from
-its diagnostics. Loss = joint states published - commands received. Asserts nothing.
+Loop rows: rate, busy time, lateness and state age at send come from the loop's own
+diagnostics ('rt_loop: loop'), on time = cycles that started less than half a period late;
+answered = commands received / joint states published (motor_driver diagnostics); CPU per
+process from /proc. With recording, "missing" = messages the loop published (its counters)
+minus those in the bag, for /exo/joint_states and /exo/command.
+Separate rows: latency = command arrival at motor_driver - the stamp of the joint state it
+answers (motor_driver.latency_log), as before this topology existed.
 
-Run: `python bench/bench_loop.py [--duration 30]` with env.sh sourced (or `make bench`).
+Run: `python bench/bench_loop.py [--duration 20]` with env.sh sourced (or `make bench`).
 """
 
 import argparse
@@ -21,7 +26,8 @@ from pathlib import Path
 import numpy as np
 
 TICKS = os.sysconf('SC_CLK_TCK')
-FLOOR_HZ = 921  # plain-Python 1 kHz loop on this VM (research/rclpy-baseline.md section 4)
+FLOOR = {'rate_hz': 992, 'busy_p50_ms': 0.574, 'busy_p99_ms': 1.243, 'age_p50_ms': 0.93,
+         'age_p99_ms': 3.8, 'cpu_pct': 60}  # research/loop-floor.md, one thread, publishing
 
 
 def cpu_s(pid: int) -> float:
@@ -30,7 +36,7 @@ def cpu_s(pid: int) -> float:
 
 
 def children(pid: int) -> dict[int, str]:
-    """Direct children of pid: {pid: node label} (from their command lines)."""
+    """Direct children of pid: {pid: label} (from their command lines)."""
     out = {}
     for task in Path(f'/proc/{pid}/task').iterdir():
         for child in (task / 'children').read_text().split():
@@ -41,7 +47,8 @@ def children(pid: int) -> dict[int, str]:
     return out
 
 
-def last_loop_diagnostics(stop: threading.Event, found: dict) -> None:
+def probe(stop: threading.Event, found: dict) -> None:
+    """Collect the rt_loop and motor_driver diagnostics (an outside DDS subscriber)."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
@@ -51,10 +58,12 @@ def last_loop_diagnostics(stop: threading.Event, found: dict) -> None:
 
     def on_diag(msg):
         for status in msg.status:
-            if status.name == 'motor_driver: loop':
-                found.update({kv.key: kv.value for kv in status.values})
-                found.setdefault('rates', []).append(float(found['loop_rate_hz']))
-    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name == 'rt_loop: loop':
+                found.setdefault('loop', []).append(values)
+            elif status.name == 'motor_driver: loop':
+                found.setdefault('driver', []).append(values)
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 50)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     while not stop.is_set():
@@ -63,70 +72,159 @@ def last_loop_diagnostics(stop: threading.Event, found: dict) -> None:
     rclpy.shutdown(context=context)
 
 
-def run(compose: bool, executor: str, duration: float, tmp: Path, config: str) -> dict:
-    log = tmp / f'latency_{int(compose)}_{executor}.npy'
+def bag_counts(bag: Path) -> dict:
+    from exo_teleop.bag.reader import read_messages
+    counts = {}
+    for m in read_messages(bag):
+        counts[m.topic] = counts.get(m.topic, 0) + 1
+    return counts
+
+
+def session(tmp: Path, label: str, extra: list[str], duration: float, config: str) -> dict:
+    """One bringup of `duration` s after a 2 s warm-up; figures of the steady part."""
+    log = tmp / f'latency_{label}.npy'
     argv = [sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup', '--config', config,
-            '--executor', executor,
-            '--duration', str(duration + 4.0), '--log-dir', str(tmp / f'logs_{int(compose)}'),
-            '--set', f'motor_driver.latency_log={log}']
-    if compose:
-        argv.append('--compose')
+            '--duration', str(duration + 3.0), '--log-dir', str(tmp / f'logs_{label}'),
+            '--set', f'motor_driver.latency_log={log}', *extra]
     found, stop = {}, threading.Event()
-    probe = threading.Thread(target=last_loop_diagnostics, args=(stop, found), daemon=True)
-    probe.start()
+    thread = threading.Thread(target=probe, args=(stop, found), daemon=True)
+    thread.start()
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
     for line in proc.stdout:
+        lines.append(line)
         if 'motors enabled' in line:
             break
-    time.sleep(2.0)  # warm-up
+    time.sleep(2.0)
     pids = children(proc.pid)
     cpu0 = {p: cpu_s(p) for p in pids}
     t0 = time.monotonic()
+    n_loop0 = len(found.get('loop', []))
     time.sleep(duration)
     cpu = {pids[p]: 100.0 * (cpu_s(p) - cpu0[p]) / (time.monotonic() - t0) for p in pids}
-    counts_mid = dict(found)
-    proc.wait(timeout=duration + 60)
+    loop = found.get('loop', [])[n_loop0:]
+    driver = list(found.get('driver', []))
+    lines += proc.stdout.readlines()
+    proc.wait(timeout=60)
     stop.set()
-    probe.join(timeout=5)
-    latency_ms = np.load(log) * 1e3 if log.exists() else np.array([np.nan])
-    rates = found.get('rates', [np.nan])[4:-2] or [np.nan]
-    states = int(counts_mid.get('states_published', 0))
-    commands = int(counts_mid.get('commands_received', 0))
-    return {'topology': 'composed' if compose else 'separate', 'executor': executor,
-            'loop_hz': float(np.median(rates)),
-            'latency_p50_ms': float(np.percentile(latency_ms, 50)),
-            'latency_p99_ms': float(np.percentile(latency_ms, 99)),
-            'latency_max_ms': float(np.max(latency_ms)),
-            'states': states, 'commands': commands,
-            'lost_pct': 100.0 * (states - commands) / max(states, 1),
-            'no_new_command_cycles': int(counts_mid.get('cycles_no_new_command', 0)),
-            'cpu_pct': cpu}
+    thread.join(timeout=5)
+    row = {'label': label, 'cpu_pct': cpu}
+    if loop:
+        f = {k: np.array([float(v[k]) for v in loop]) for k in loop[0] if k != 'scheduling'}
+        cycles = f['cycles'][-1] - f['cycles'][0] + 1e-9
+        late = f['late_cycles'][-1] - f['late_cycles'][0]
+        row.update(rate_hz=float(np.median(f['rate_hz'])),
+                   busy_p50_ms=float(np.median(f['busy_p50_ms'])),
+                   busy_p99_ms=float(np.median(f['busy_p99_ms'])),
+                   age_p50_ms=float(np.median(f['state_age_p50_ms'])),
+                   age_p99_ms=float(np.median(f['state_age_p99_ms'])),
+                   on_time_pct=100.0 * (1.0 - late / cycles),
+                   overruns=int(f['overruns'][-1] - f['overruns'][0]),
+                   max_gap_ms=float(f['max_gap_ms'][-1]))
+    elif driver:
+        row.update(rate_hz=float(np.median([float(d['loop_rate_hz']) for d in driver][2:-1]
+                                           or [np.nan])))
+    latency = np.load(log) * 1e3 if log.exists() else np.array([])
+    if len(latency):
+        row.update(latency_p50_ms=float(np.percentile(latency, 50)),
+                   latency_p99_ms=float(np.percentile(latency, 99)))
+    if driver:
+        states = int(driver[-1]['states_published'])
+        commands = int(driver[-1]['commands_received'])
+        row.update(answered_pct=100.0 * commands / max(states, 1))
+    if '--record' in extra:
+        bag = Path(extra[extra.index('--record') + 1])
+        counts = bag_counts(bag)
+        row['bag_joint_states'] = counts.get('/exo/joint_states', 0)
+        row['bag_commands'] = counts.get('/exo/command', 0)
+        log_text = (tmp / f'logs_{label}' / 'compose.log')
+        row['published'] = published_counts(log_text)
+    return row
+
+
+def published_counts(log: Path) -> dict:
+    """The loop process's own counts at exit ('compose: published ...' line)."""
+    if not log.exists():
+        return {}
+    for line in reversed(log.read_text().splitlines()):
+        if line.startswith('compose: published '):
+            return json.loads(line.split(' ', 2)[2])
+    return {}
+
+
+def lockstep_speed(tmp: Path, duration: float, record: bool) -> dict:
+    label = f'lockstep_{"rec" if record else "norec"}'
+    argv = [sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup', '--lockstep', '--rate',
+            '0', '--duration', str(duration), '--log-dir', str(tmp / label)]
+    if record:
+        argv += ['--record', str(tmp / f'{label}_bag')]
+    t0 = time.monotonic()
+    subprocess.run(argv, check=True, capture_output=True, text=True)
+    timeline = json.loads((tmp / label / 'timeline.json').read_text())
+    return {'label': label, 'sim_s': timeline['end_s'] - 1.0, 'loop_wall_s': timeline['wall_s'],
+            'speed': (timeline['end_s'] - 1.0) / timeline['wall_s'],
+            'total_wall_s': time.monotonic() - t0}
+
+
+def fmt(row: dict, key: str, spec: str = '.2f') -> str:
+    value = row.get(key)
+    return '-' if value is None else format(value, spec)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--duration', type=float, default=30.0)
-    parser.add_argument('--config', default='config/bringup.yaml',
-                        help='bringup config (default: the 1 kHz one; config/demo.yaml: 250 Hz)')
+    parser.add_argument('--duration', type=float, default=20.0)
+    parser.add_argument('--config', default='config/bringup.yaml')
     parser.add_argument('--out', default='out/bench_loop.json')
+    parser.add_argument('--quick', action='store_true', help='loop rows only')
     args = parser.parse_args()
     rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for compose, executor in ((True, 'events'), (False, 'events'), (False, 'single')):
-            rows.append(run(compose, executor, args.duration, Path(tmp), args.config))
-    print(f'\nfull graph, {args.config}, {args.duration:g} s (plain-Python 1 kHz floor: '
-          f'{FLOOR_HZ} Hz)\n')
-    print('| topology | executor | loop Hz | latency p50 / p99 / max ms | states | commands '
-          '| lost % | cycles w/o new command | CPU % per process |')
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        variants = [('loop single', ['--executor', 'single']),
+                    ('loop events', ['--executor', 'events']),
+                    ('loop single, record inprocess', ['--record', str(tmp / 'bag_in')]),
+                    ('loop events, record inprocess', ['--record', str(tmp / 'bag_ev'),
+                                                       '--executor', 'events']),
+                    ('loop single, record dds', ['--record', str(tmp / 'bag_dds'),
+                                                 '--recorder', 'dds'])]
+        if not args.quick:
+            variants += [('separate events', ['--topology', 'separate', '--executor',
+                                              'events'])]
+        for label, extra in variants:
+            rows.append(session(tmp, label.replace(' ', '_').replace(',', ''), extra,
+                                args.duration, args.config))
+            rows[-1]['label'] = label
+        speeds = [lockstep_speed(tmp, 10.0, record) for record in (False, True)]
+    print(f'\n1 kHz graph, {args.config}, {args.duration:g} s steady, mock in its own process\n')
+    print('| topology | rate Hz | busy p50 / p99 ms | state age p50 / p99 ms | on time % | '
+          'overruns | max gap ms | answered % | CPU % per process |')
     print('|---|---|---|---|---|---|---|---|---|')
+    print(f"| floor (one thread, loop-floor.md) | {FLOOR['rate_hz']} | {FLOOR['busy_p50_ms']} / "
+          f"{FLOOR['busy_p99_ms']} | {FLOOR['age_p50_ms']} / {FLOOR['age_p99_ms']} | - | - | - "
+          f"| - | loop {FLOOR['cpu_pct']} |")
     for r in rows:
         cpu = ', '.join(f'{k} {v:.0f}' for k, v in sorted(r['cpu_pct'].items()))
-        print(f"| {r['topology']} | {r['executor']} | {r['loop_hz']:.0f} | "
-              f"{r['latency_p50_ms']:.2f} / {r['latency_p99_ms']:.2f} / "
-              f"{r['latency_max_ms']:.1f} | {r['states']} | {r['commands']} | "
-              f"{r['lost_pct']:.2f} | {r['no_new_command_cycles']} | {cpu} |")
+        age = (f"{fmt(r, 'age_p50_ms')} / {fmt(r, 'age_p99_ms')}" if 'age_p50_ms' in r else
+               f"latency {fmt(r, 'latency_p50_ms')} / {fmt(r, 'latency_p99_ms')}")
+        print(f"| {r['label']} | {fmt(r, 'rate_hz', '.0f')} | {fmt(r, 'busy_p50_ms')} / "
+              f"{fmt(r, 'busy_p99_ms')} | {age} | {fmt(r, 'on_time_pct', '.2f')} | "
+              f"{fmt(r, 'overruns', 'd')} | {fmt(r, 'max_gap_ms', '.1f')} | "
+              f"{fmt(r, 'answered_pct', '.2f')} | {cpu} |")
+    print('\n| recording | joint states published / in bag | commands published / in bag |')
+    print('|---|---|---|')
+    for r in rows:
+        if 'bag_joint_states' in r:
+            pub = r.get('published', {})
+            print(f"| {r['label']} | {pub.get('/exo/joint_states', '?')} / "
+                  f"{r['bag_joint_states']} | {pub.get('/exo/command', '?')} / "
+                  f"{r['bag_commands']} |")
+    print('\n| lockstep (--rate 0) | simulated s | loop wall s | simulated s per wall s |')
+    print('|---|---|---|---|')
+    for s in speeds:
+        print(f"| {s['label']} | {s['sim_s']:.1f} | {s['loop_wall_s']:.2f} | {s['speed']:.2f} |")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(rows, indent=2))
+    Path(args.out).write_text(json.dumps({'rows': rows, 'lockstep': speeds}, indent=2))
     return 0
 
 

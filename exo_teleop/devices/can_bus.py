@@ -29,3 +29,16 @@ def open_bus(interface: str, channel: str, host: str = '127.0.0.1',
     except (OSError, can.CanError) as err:
         raise DeviceConfigError(f'can_interface {interface!r} channel {channel!r}: '
                                 f'cannot open ({err})') from err
+
+
+def send_all(bus: can.BusABC, messages: list) -> None:
+    """Send frames in order. On a socketcand bus they go out in one TCP write (python-can
+    4.6's `_tcp_send`; per frame that is one sendall + one setsockopt each, ~1/4 of a 1 kHz
+    cycle on this machine); any other bus sends them one by one."""
+    tcp_send = getattr(bus, '_tcp_send', None)
+    if tcp_send is not None and len(messages) > 1:
+        from can.interfaces.socketcand.socketcand import convert_can_message_to_ascii_message
+        tcp_send(''.join(convert_can_message_to_ascii_message(m) for m in messages))
+        return
+    for msg in messages:
+        bus.send(msg)

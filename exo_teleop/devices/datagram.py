@@ -22,12 +22,16 @@ class UdpEndpoint:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(bind or ('127.0.0.1', 0))
         self.address = self.sock.getsockname()
+        self._timeout_s = None  # settimeout only when it changes (a syscall each time)
 
     def sendto(self, data: bytes, address: tuple) -> None:
         self.sock.sendto(data, address)
 
     def recv(self, timeout_s: float):
-        self.sock.settimeout(timeout_s if timeout_s > 0 else 0.0)
+        timeout_s = timeout_s if timeout_s > 0 else 0.0
+        if timeout_s != self._timeout_s:
+            self.sock.settimeout(timeout_s)
+            self._timeout_s = timeout_s
         try:
             return self.sock.recvfrom(RECV_BYTES)
         except (BlockingIOError, TimeoutError):

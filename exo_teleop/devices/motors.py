@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import can
 
 from . import mit
+from .can_bus import send_all
 from .errors import DeviceConfigError, MalformedFrameError
 
 LOST_AFTER_S = 0.05  # a command unanswered this long is counted lost
@@ -89,6 +90,7 @@ class MitMotorChain:
         self.frames_sent = {ch: 0 for ch in buses}
         self.frames_received = {ch: 0 for ch in buses}
         self.latency_samples = collections.deque(maxlen=20000)  # reply latencies [s]
+        self._outgoing = {}  # channel -> frames of this call, in motor order
         self._messages = [can.Message(arbitration_id=c.motor_id, is_extended_id=False,
                                       data=bytes(8)) for c in configs]
 
@@ -104,6 +106,7 @@ class MitMotorChain:
             bus.shutdown()
 
     def _send(self, i: int, data: bytes) -> None:
+        """Queue motor i's frame; `_flush()` puts the queued frames on their buses."""
         cfg, msg, st = self.configs[i], self._messages[i], self.states[i]
         msg.data = bytearray(data)
         msg.dlc = 8
@@ -113,14 +116,20 @@ class MitMotorChain:
             st.frames_lost += 1
         st.in_flight.append(now)
         st.unanswered += 1
-        self.buses[cfg.channel].send(msg)
+        self._outgoing.setdefault(cfg.channel, []).append(msg)
         self.frames_sent[cfg.channel] += 1
+
+    def _flush(self) -> None:
+        outgoing, self._outgoing = self._outgoing, {}
+        for channel, messages in outgoing.items():
+            send_all(self.buses[channel], messages)
 
     def send_torques(self, tau_joint_nm) -> None:
         """One torque-mode command per motor (joint torques [N m] in chain order)."""
         for i, (cfg, tau) in enumerate(zip(self.configs, tau_joint_nm, strict=True)):
             t_motor = cfg.direction * tau / cfg.transmission_ratio
             self._send(i, mit.torque_command(t_motor, cfg.ranges))
+        self._flush()
 
     def send_commands(self, tau_joint_nm, q_des_rad, v_des_rad_s, kp_nm_rad,
                       kd_nm_s_rad) -> None:
@@ -135,11 +144,13 @@ class MitMotorChain:
             self._send(i, mit.encode_command(p_motor, d * v_des_rad_s[i] * r,
                                              kp_nm_rad[i] / r ** 2, kd_nm_s_rad[i] / r ** 2,
                                              d * tau_joint_nm[i] / r, cfg.ranges))
+        self._flush()
 
     def send_special(self, frame: bytes) -> None:
         """Send a special frame (enter / exit / zero) to every motor."""
         for i in range(len(self.configs)):
             self._send(i, frame)
+        self._flush()
         if frame == mit.SET_ZERO:
             for st in self.states:
                 st.motor_p_rad = None  # the motor's zero moved: restart unwrapping

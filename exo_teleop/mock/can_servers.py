@@ -91,6 +91,7 @@ class SocketcandServer:
         self._listener.settimeout(0.2)
         self.port = self._listener.getsockname()[1]
         self._clients: dict[socket.socket, queue.Queue] = {}  # rawmode clients
+        self._send_locks: dict[socket.socket, threading.Lock] = {}  # one writer at a time
         self.frames_dropped = 0
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -118,8 +119,9 @@ class SocketcandServer:
             if packet is None:
                 return
             try:
-                conn.sendall(packet)
-            except OSError:
+                with self._send_locks[conn]:
+                    conn.sendall(packet)
+            except (OSError, KeyError):
                 self.frames_dropped += 1
 
     def _serve(self, conn: socket.socket) -> None:
@@ -136,23 +138,44 @@ class SocketcandServer:
                 if not chunk:
                     break
                 buffer += chunk.decode('ascii', errors='replace')
+                replies = []
                 while '>' in buffer:
                     head, buffer = buffer.split('>', 1)
                     start = head.find('<')
                     if start < 0:
                         self.bad_commands += 1
                         continue
-                    rawmode = self._command(conn, head[start + 1:].strip(), rawmode)
+                    rawmode = self._command(conn, head[start + 1:].strip(), rawmode, replies)
+                if replies:
+                    self._reply(conn, replies)
         except OSError:
             pass
         finally:
             with self._lock:
                 out = self._clients.pop(conn, None)
+                self._send_locks.pop(conn, None)
             if out is not None:
                 out.put(None)
             conn.close()
 
-    def _command(self, conn: socket.socket, command: str, rawmode: bool) -> bool:
+    def _reply(self, conn: socket.socket, replies: list) -> None:
+        """The answers to one received chunk: straight back to the client that sent it, in
+        one write from this thread (like a motor answering at once), and queued for every
+        other client (they hear the bus too)."""
+        stamp = time.time()
+        packet = b''.join(format_frame(arb_id, data, stamp) for arb_id, data in replies)
+        with self._send_locks[conn]:
+            conn.sendall(packet)
+        with self._lock:
+            others = [out for c, out in self._clients.items() if c is not conn]
+        for out in others:
+            try:
+                out.put_nowait(packet)
+            except queue.Full:
+                self.frames_dropped += 1
+
+    def _command(self, conn: socket.socket, command: str, rawmode: bool,
+                 replies: list) -> bool:
         if command == f'open {self.channel}':
             conn.sendall(b'< ok >')
             return rawmode
@@ -161,6 +184,7 @@ class SocketcandServer:
             out = queue.Queue(maxsize=SEND_QUEUE_FRAMES)
             with self._lock:
                 self._clients[conn] = out
+                self._send_locks[conn] = threading.Lock()
             threading.Thread(target=self._sender, args=(conn, out), daemon=True,
                              name='mock-socketcand-send').start()
             return True
@@ -168,8 +192,7 @@ class SocketcandServer:
         if parsed is None:
             self.bad_commands += 1
             return rawmode
-        for arb_id, data in self.bank.handle_frame(*parsed):
-            self.send(arb_id, data)
+        replies.extend(self.bank.handle_frame(*parsed))
         return rawmode
 
     def send(self, arbitration_id: int, data: bytes) -> None:

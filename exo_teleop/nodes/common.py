@@ -61,6 +61,10 @@ def joint_vector(msg, field: str, joints=JOINT_NAMES) -> list[float]:
     values = getattr(msg, field)
     if len(values) != len(msg.name):
         raise ValueError(f'{field}: {len(values)} values for {len(msg.name)} names')
+    if tuple(msg.name) == tuple(joints):  # the usual case: already in chain order
+        out = [float(v) for v in values]
+        if all(map(math.isfinite, out)):
+            return out
     index = {name: i for i, name in enumerate(msg.name)}
     out = []
     for joint in joints:

@@ -157,8 +157,16 @@ def main(argv=None) -> int:
                 plan.add(t_rel, action)
             loop_node.loop.start()
         wall0 = time.perf_counter()
+        # every spin_once rebuilds the wait set in Python (ms with this many entities): wake
+        # only for work, and for the loop's end through a guard condition
+        timeout_s = 0.1  # the EventsExecutor has no guard conditions: it polls for the end
+        if args.executor == 'single':
+            wake = nodes[names[0]].create_guard_condition(lambda: None)
+            if loop_node is not None:
+                loop_node.loop.on_done = wake.trigger
+            timeout_s = 1.0
         while rclpy.ok() and not (loop_node is not None and loop_node.loop.done()):
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_once(timeout_sec=timeout_s)
         if loop_node is not None and args.timeline:
             write_timeline(args.timeline, timeline, loop_node, time.perf_counter() - wall0)
     except ParameterError as err:
@@ -170,6 +178,8 @@ def main(argv=None) -> int:
     finally:
         close_all(nodes)
         if hub is not None:
+            counts = {topic: published for topic, (published, _) in hub.counts().items()}
+            sys.stdout.write(f'compose: published {json.dumps(counts)}\n')
             hub.__exit__(None, None, None)
         if rclpy.ok():
             rclpy.shutdown()

@@ -128,9 +128,6 @@ class ControllerNode(TopicNode):
         return made
 
     # -- inputs -------------------------------------------------------------------------
-    def _now_s(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
     def _on_reference(self, msg: JointState) -> None:
         slot = self.inputs['reference']
         read = read_joint_state(self, msg, '/exo/reference', 'position', 'velocity',
@@ -138,7 +135,7 @@ class ControllerNode(TopicNode):
         if read is None:
             slot.rejected += 1
             return
-        slot.values, slot.time_s = read, self._now_s()
+        slot.values, slot.time_s = read, self.now_s()
 
     def _on_effort(self, name: str, msg: JointState) -> None:
         slot = self.inputs[name]
@@ -146,7 +143,7 @@ class ControllerNode(TopicNode):
         if read is None:
             slot.rejected += 1
             return
-        slot.values, slot.time_s = read[0], self._now_s()
+        slot.values, slot.time_s = read[0], self.now_s()
 
     def _on_joint_state(self, msg: JointState) -> None:
         read = read_joint_state(self, msg, '/exo/joint_states', 'position', 'velocity')
@@ -157,7 +154,7 @@ class ControllerNode(TopicNode):
         t = stamp_s(msg)
         dt = 0.0 if self._last_stamp is None else min(max(t - self._last_stamp, 0.0), MAX_DT_S)
         self._last_stamp = t
-        tau = self.compute(q, qd, dt, self._now_s())
+        tau = self.compute(q, qd, dt, self.now_s())
         self.samples += 1
         tracking = self.active_source not in ('none', 'zero')
         q_ref, qd_ref = self.inputs['reference'].values if tracking else (None, None)

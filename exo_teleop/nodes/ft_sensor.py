@@ -189,7 +189,7 @@ class FtSensor(TopicNode):
         self.rdt_clients = {
             name: RdtClient(name, open_endpoint(self.transport), (cfg['address'], cfg['port']),
                             cfg['counts_per_force'], cfg['counts_per_torque'],
-                            self._receiver(name), clock=self._now)
+                            self._receiver(name), clock=self.now_s)
             for name, cfg in self.sensors.items()}
         hub = active_hub()
         if hub is not None and hub.loop is not None:  # the loop thread reads the sockets
@@ -201,9 +201,6 @@ class FtSensor(TopicNode):
         self.get_logger().info('sensors ' + ', '.join(
             f'{n} {c["address"]}:{c["port"]} ({c["frame_id"]})' for n, c in self.sensors.items()))
 
-    def _now(self) -> float:
-        """The node's clock [s]."""
-        return self.get_clock().now().nanoseconds * 1e-9
 
     def read_stage(self, t_s: float, period_s: float) -> None:
         """Loop stage: the newest wrench of each sensor (before the driver's joint state)."""
@@ -266,7 +263,7 @@ class FtSensor(TopicNode):
     def _publish_diagnostics(self) -> None:
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
-        now = self._now()
+        now = self.now_s()
         for name, client in self.rdt_clients.items():
             status = DiagnosticStatus(name=f'ft_sensor: {name}',
                                       hardware_id=f'{client.target[0]}:{client.target[1]}')

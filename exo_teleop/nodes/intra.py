@@ -20,6 +20,7 @@ other subscribers carry on.
 
 import inspect
 import threading
+import time
 
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
@@ -173,8 +174,12 @@ class TopicNode(Node):
     """rclpy Node whose topics go through the process's hub when one is active."""
 
     def now_s(self) -> float:
-        """The node's clock [s]: wall time, or /clock with use_sim_time (every timeout)."""
-        return self.get_clock().now().nanoseconds * 1e-9
+        """The node's clock [s]: /clock with use_sim_time, else the system time (what the
+        node's ROS clock then returns, at a tenth of the cost of Clock.now())."""
+        clock = self.get_clock()
+        if clock.ros_time_is_active:
+            return clock.now().nanoseconds * 1e-9
+        return time.time()
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
         publisher = super().create_publisher(msg_type, topic, qos_profile, **kwargs)

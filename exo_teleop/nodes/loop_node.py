@@ -49,7 +49,8 @@ class LoopNode(TopicNode):
         self.clock_pub = self.create_publisher(Clock, '/clock', 10) if lockstep else None
         self.loop = RealTimeLoop(params, self.now_s,
                                  publish_clock=self._publish_clock if lockstep else None,
-                                 on_stats=self._on_stats, on_done=on_done)
+                                 on_stats=self._on_stats, on_done=on_done,
+                                 context_ok=self.context.ok, log_error=self._log_error)
         self.last_stats = {}
         hub.loop = self.loop
         self.get_logger().info(
@@ -59,6 +60,9 @@ class LoopNode(TopicNode):
 
     def _publish_clock(self, t_s: float) -> None:
         self.clock_pub.publish(Clock(clock=Time(nanoseconds=round(t_s * 1e9)).to_msg()))
+
+    def _log_error(self, text: str) -> None:
+        self.get_logger().error(text, throttle_duration_sec=1.0)
 
     def _on_stats(self, stats: dict) -> None:
         self.last_stats = stats

@@ -9,7 +9,8 @@
 - Fault injection by parameter, at run time: fault_silent_motor, fault_error_motor +
   fault_error_code, fault_sensor_stall, fault_sensor_saturate, fault_garbage.
 
-Real time (default): the plant runs in a thread of its own at rate_hz, like hardware.
+Real time (default): the plant runs in a thread of its own at rate_hz, like hardware; the
+same thread sends the RDT records (at ft_rate_hz, the force of the step just taken).
 Lockstep (`lockstep: true`, composed under the real-time loop): no threads; each loop cycle
 first answers the command frames that arrived (virtual CAN: each reply is the state at the
 start of the cycle, as a motor answers at once), sends one RDT record per sensor
@@ -88,7 +89,7 @@ class MockHardware(TopicNode):
             self.sensors[name] = RdtSensorServer(
                 name, p[f'{name}.port'], self._wrench_source(name), p['ft_rate_hz'],
                 p['counts_per_force'], p['counts_per_torque'], transport=p['rdt_transport'],
-                threaded=not self.lockstep)
+                threaded=False)  # stepped by the plant (thread or loop): one GIL owner less
         self.t_sim = 0.0
         self.steps = 0
         self.dropped_steps = 0
@@ -103,10 +104,10 @@ class MockHardware(TopicNode):
         self.add_on_set_parameters_callback(self._on_parameters)
         self._apply_faults(p)
         self._plant_thread = None
+        self._ft_period_s = 1.0 / p['ft_rate_hz']
+        self._next_ft_s = 0.0
         if self.lockstep:
             self._truth_every = max(1, round(p['rate_hz'] / p['truth_rate_hz']))
-            self._ft_period_s = 1.0 / p['ft_rate_hz']
-            self._next_ft_s = 0.0
             hub.loop.add_stage('step', self.step_stage, order=0)
         else:
             self.create_timer(1.0 / p['truth_rate_hz'], self._publish_truth)
@@ -276,6 +277,7 @@ class MockHardware(TopicNode):
         next_deadline = time.monotonic()
         while not self._stop.is_set():
             self._step_plant()
+            self._send_records(time.monotonic())
             next_deadline += self.dt
             now = time.monotonic()
             if now - next_deadline > MAX_CATCH_UP_STEPS * self.dt:
@@ -288,15 +290,19 @@ class MockHardware(TopicNode):
     def step_stage(self, t_s: float, period_s: float) -> None:
         """Lockstep loop stage (see the module docstring)."""
         self.can.poll()
-        if t_s + 1e-9 >= self._next_ft_s:
-            self._next_ft_s = max(self._next_ft_s + self._ft_period_s, t_s)
-            for sensor in self.sensors.values():
-                sensor.step(t_s)
+        self._send_records(t_s)
         substeps = max(1, round(period_s / self.dt))
         for _ in range(substeps):
             if self.steps % self._truth_every == 0:
                 self._publish_truth()
             self._step_plant()
+
+    def _send_records(self, now_s: float) -> None:
+        """One RDT record per sensor every 1/ft_rate_hz (requests answered first)."""
+        if now_s + 1e-9 >= self._next_ft_s:
+            self._next_ft_s = max(self._next_ft_s + self._ft_period_s, now_s)
+            for sensor in self.sensors.values():
+                sensor.step(now_s)
 
     def _step_plant(self) -> None:
         plant = self.plant

@@ -173,7 +173,7 @@ class MotorDriver(TopicNode):
             raise ParameterError(str(err)) from err
         wall = self.p['can_interface'] != 'virtual' and not self.get_parameter(
             'use_sim_time').value
-        self.chain = MitMotorChain(self.configs, buses, clock=self._now,
+        self.chain = MitMotorChain(self.configs, buses, clock=self.now_s,
                                    frame_timestamps=wall)
         self.period_s = 1.0 / self.p['rate_hz']
         self.enabled = False
@@ -188,7 +188,7 @@ class MotorDriver(TopicNode):
         self._commands_seen = 0  # commands_received at the previous cycle
         self.cycles_no_new_command = 0  # enabled cycles with no command since the last one
         self._last_state_stamp = 0.0
-        self._last_cycle_s = self._now()
+        self._last_cycle_s = self.now_s()
         self.state_age_s = None  # at the last send: now - the newest reply [s]
         self.states_published = 0
         # joint-state stamp -> command arrival [s]: the controller answers each state sample
@@ -220,6 +220,7 @@ class MotorDriver(TopicNode):
             hub.loop.add_stage('read', self.read_stage, order=20)
             hub.loop.add_stage('write', self.write_stage, order=20)
             hub.loop.state_age = lambda: self.state_age_s
+            hub.loop.fault_hooks.append(self.emergency_stop)
         else:
             self._loop_thread = threading.Thread(target=self._run_loop,
                                                  name='motor-driver-loop', daemon=True)
@@ -230,9 +231,6 @@ class MotorDriver(TopicNode):
             f'{self.p["rate_hz"]:g} Hz, limits {self.p["torque_limit_nm"]:g} N m '
             f'{self.p["velocity_limit_rad_s"]:g} rad/s; disabled until ~/enable')
 
-    def _now(self) -> float:
-        """The node's clock [s] (wall time, or /clock with use_sim_time)."""
-        return self.get_clock().now().nanoseconds * 1e-9
 
     def _set_safety(self, limits: JointLimits) -> None:
         self.limits = limits
@@ -272,7 +270,7 @@ class MotorDriver(TopicNode):
             return
         self.command = command
         self.command_position, self.command_velocity = position, velocity
-        self.command_time = now = self._now()
+        self.command_time = now = self.now_s()
         self.commands_received += 1
         latency = now - (msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
         if latency < 10.0:  # stamped with a joint-state stamp (not 0)
@@ -315,7 +313,7 @@ class MotorDriver(TopicNode):
                 self._bus_lock.release()
 
     def _on_enable(self, request, response):
-        now = self._now()
+        now = self.now_s()
         for cfg, st in zip(self.configs, self.chain.states, strict=True):
             if now - st.reply_time_s > ENABLE_REPLY_AGE_S:
                 response.success = False
@@ -371,6 +369,14 @@ class MotorDriver(TopicNode):
                 self._set_fault(f'motor {cfg.motor_id} ({cfg.joint}) error {st.error}: '
                                 f'{mit.ERROR_CODES.get(st.error, "unknown")}')
 
+    def emergency_stop(self, reason: str) -> None:
+        """Fault (latched until ~/enable) and send zero torque now."""
+        if not self.fault:
+            self._set_fault(reason)
+        self.last_torque = [0.0] * len(self.configs)
+        with self._bus_lock:
+            self.chain.send_torques(self.last_torque)
+
     def _set_fault(self, reason: str) -> None:
         self.fault = reason
         self.get_logger().error(f'FAULT: {reason}; all motors at zero torque until ~/enable')
@@ -380,7 +386,7 @@ class MotorDriver(TopicNode):
         if self.fault or not self.enabled:
             return [0.0] * n
         fresh = self.command is not None and \
-            self._now() - self.command_time <= self.p['command_timeout_s']
+            self.now_s() - self.command_time <= self.p['command_timeout_s']
         if not fresh:
             if not self.stale:
                 self.get_logger().warn(f'no fresh /exo/command for '
@@ -437,13 +443,13 @@ class MotorDriver(TopicNode):
             self.last_torque = self._torque()
             self._send_cycle()
             newest = max(s.reply_time_s for s in self.chain.states)
-            self.state_age_s = self._now() - newest if newest else None
+            self.state_age_s = self.now_s() - newest if newest else None
             self.cycles += 1
 
     def _send_cycle(self) -> None:
         """This cycle's frames: torque only, or torque + the firmware gains (MotorImpedance)."""
         impedance = self.impedance
-        now = self._now()
+        now = self.now_s()
         # the fade runs on elapsed time, at most two periods per cycle (no jump after a stall)
         dt = min(max(now - self._last_cycle_s, 0.0), 2.0 * self.period_s)
         self._last_cycle_s = now
@@ -497,7 +503,7 @@ class MotorDriver(TopicNode):
                 status.level, status.message = DiagnosticStatus.ERROR, self.fault or 'error'
             elif self.enabled and self.stale:
                 status.level, status.message = DiagnosticStatus.WARN, 'stale command: zero torque'
-            elif self._now() - st.reply_time_s > ENABLE_REPLY_AGE_S:
+            elif self.now_s() - st.reply_time_s > ENABLE_REPLY_AGE_S:
                 status.level, status.message = DiagnosticStatus.WARN, 'not answering'
             else:
                 status.level = DiagnosticStatus.OK

@@ -88,13 +88,17 @@ class RealTimeLoop:
     """The loop thread (see the module docstring). `now_s()` is the nodes' clock."""
 
     def __init__(self, params: LoopParams, now_s, *, publish_clock=None, on_stats=None,
-                 on_done=None):
+                 on_done=None, context_ok=lambda: True, log_error=None):
         self.p = params
         self.period_s = 1.0 / params.rate_hz
         self.now_s = now_s
         self.publish_clock = publish_clock  # lockstep: callable(t_s) that publishes /clock
         self.on_stats = on_stats  # callable(dict) once a second of loop time
         self.on_done = on_done  # callable() when a lockstep run reaches duration_s
+        self.context_ok = context_ok  # False once ROS shuts down: the loop ends quietly
+        self.log_error = log_error  # callable(text), throttled by the caller
+        self.fault_hooks = []  # callables(reason): a stage raised (motor_driver: zero torque)
+        self.stage_errors = 0
         self.steps, self.reads, self.writes = [], [], []
         self.state_age = None  # callable() -> state age at send [s] of the last write
         self.schedule = []  # (t_s, label, callable), run in time order
@@ -160,7 +164,10 @@ class RealTimeLoop:
 
     def _run(self) -> None:
         self._configure_thread()
-        wall_period = self.period_s / self.p.speed if self.p.speed > 0 else 0.0
+        if self.p.lockstep:
+            wall_period = self.period_s / self.p.speed if self.p.speed > 0 else 0.0
+        else:
+            wall_period = self.period_s
         deadline = time.perf_counter()
         last_start = None
         k = 0
@@ -185,7 +192,12 @@ class RealTimeLoop:
                 t = self.now_s()
                 period = self.period_s if t_prev is None else t - t_prev
             t_prev, self.t_s = t, t
-            self._cycle(t, period)
+            try:
+                self._cycle(t, period)
+            except Exception as err:  # noqa: BLE001 - the loop must keep the motors safe
+                if not self.context_ok():
+                    return  # ROS is shutting down: the nodes close their devices next
+                self._stage_failed(err)
             self.cycles += 1
             k += 1
             self.busy.add(time.perf_counter() - start)
@@ -197,6 +209,19 @@ class RealTimeLoop:
                     self.on_done()
                 return
             deadline = self._sleep(deadline, wall_period)
+
+    def _stage_failed(self, err: Exception) -> None:
+        """A stage raised: count it, say it, and fault the devices (zero torque)."""
+        import traceback
+        self.stage_errors += 1
+        reason = f'loop stage raised {err!r}'
+        if self.log_error is not None:
+            self.log_error(reason + '\n' + traceback.format_exc())
+        for hook in self.fault_hooks:
+            try:
+                hook(reason)
+            except Exception:  # noqa: BLE001, S110 - a hook must not stop the others
+                pass
 
     def _cycle(self, t: float, period: float) -> None:
         for _, _, fn in self.steps:

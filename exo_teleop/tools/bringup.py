@@ -39,6 +39,7 @@ JOINT_STATE_TIMEOUT_S = 30.0
 REFERENCES = ('admittance', 'trajectory')
 SEPARATE = ('recorder', 'mock_hardware')  # never composed on one executor
 TOPOLOGIES = ('loop', 'separate')
+LOOP_EXECUTOR = 'events'  # bench_loop: smaller worst gap and more cycles on time than single
 LOCKSTEP_SETTLE_S = 0.5  # simulated time from start to enable
 SETTLE_S = 1.0  # after the first command, before enabling
 ENABLE_ATTEMPTS = 5
@@ -61,8 +62,9 @@ def add_parser(sub, name: str) -> None:
     p.add_argument('--compose', action='store_true',
                    help='separate topology: all nodes in one process on one executor')
     p.add_argument('--executor', choices=('events', 'single'),
-                   help='rclpy executor of every node (default: each node\'s own, events for '
-                        'the control nodes, single for the device nodes; composed: single)')
+                   help='rclpy executor (loop topology: of the loop process, default events, '
+                        'the one with the smaller worst loop gap in bench/bench_loop.py; '
+                        'separate: of every node, default each node\'s own; composed: single)')
     p.add_argument('--duration', type=float, default=0.0,
                    help='stop after this many seconds from enabling (0 = until Ctrl-C)')
     p.add_argument('--record', metavar='BAG', help='record every topic to this bag directory')
@@ -235,7 +237,7 @@ def start_children(args, names: list[str], params: Path, executor: str,
     if args.topology == 'loop':
         members = loop_members(args, names)
         own = [n for n in names if n not in members]
-        compose = ['--topology', 'loop', '--executor', args.executor or 'single']
+        compose = ['--topology', 'loop', '--executor', args.executor or LOOP_EXECUTOR]
         if args.lockstep:
             duration = LOCKSTEP_SETTLE_S + args.duration if args.duration else 0.0
             compose += ['--lockstep', '--speed', str(args.rate), '--duration', str(duration),
@@ -268,10 +270,12 @@ class Supervisor:
         rclpy.init(args=['bringup'], signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node('bringup')
         from diagnostic_msgs.msg import DiagnosticArray
+        # the first joint state and command only: a 1 kHz subscription from outside would
+        # make the loop serialize and send every message to this process
         self.counts = {'/exo/joint_states': 0, '/exo/command': 0}
-        for topic in self.counts:
-            self.node.create_subscription(JointState, topic,
-                                          lambda msg, t=topic: self._count(t), 10)
+        self._first = {topic: self.node.create_subscription(
+            JointState, topic, lambda msg, t=topic: self._count(t), 10)
+            for topic in self.counts}
         self.errors = []  # (time, 'node: status: message') of ERROR diagnostics, new ones
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
                                       50)
@@ -283,6 +287,9 @@ class Supervisor:
 
     def _count(self, topic: str) -> None:
         self.counts[topic] += 1
+        subscription = self._first.pop(topic, None)
+        if subscription is not None:
+            self.node.destroy_subscription(subscription)
 
     def _on_diagnostics(self, msg) -> None:
         for status in msg.status:
