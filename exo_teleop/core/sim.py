@@ -24,6 +24,7 @@ from .observer import MomentumObserver, ObserverParams
 from .plant import Plant, PlantParams
 from .tables import N_JOINTS, check_positive
 from .trajectory import CircleParams, CirclePath, JointReference
+from .wire import Wire, WireParams
 
 SCENARIOS = ('tracking', 'transparency', 'estimation', 'transparency-compare')
 PROGRESS_EVERY = 1000  # steps between progress callbacks
@@ -44,6 +45,7 @@ class SimConfig:
     rbf: RBFParams = field(default_factory=RBFParams)
     observer: ObserverParams = field(default_factory=ObserverParams)
     admittance: AdmittanceParams = field(default_factory=AdmittanceParams)
+    wire: WireParams = field(default_factory=WireParams)  # off: the paper's ideal loop
 
     def __post_init__(self):
         check_positive('dt_s', self.dt_s)
@@ -110,6 +112,7 @@ class ClosedLoop:
         self.arm = HumanArm(self.exo, cfg.arm) if attach_arm else None
         self.reference = None if use_admittance else JointReference.circle(
             self.exo, cfg.circle, cfg.dt_s)
+        self.wire = Wire(cfg.wire, N_JOINTS) if cfg.wire.enabled else None
 
     def run(self, duration_s: float, off_after_s: float | None = None,
             on_progress: Callable[[int, int], None] | None = None) -> Run:
@@ -124,6 +127,9 @@ class ClosedLoop:
         plant.reset()
         observer.reset()
         controller.reset()
+        wire = self.wire
+        if wire is not None:
+            wire.reset()
         if self.admittance:
             self.admittance.reset(plant.q)
         tau = np.zeros(N_JOINTS)
@@ -140,16 +146,19 @@ class ClosedLoop:
                 plant.sense(arm_pos[k], arm_vel[k])
             else:
                 plant.sense()
-            observer.step(qd, tau, st.M, st.CTqd, st.g, plant.tau_ext, dt)
+            q_m, qd_m = (q, qd) if wire is None else wire.measure(q, qd)
+            observer.step(qd_m, tau, st.M, st.CTqd, st.g, plant.tau_ext, dt)
             if admittance is not None:
                 q_ref, qd_ref = admittance.step(plant.tau_ext, dt)
             else:
                 row = reference.index(k)
                 q_ref, qd_ref = reference.q_ref[row], reference.qd_ref[row]
             if k < k_off:
-                tau = controller.step(q, qd, q_ref, qd_ref, st.g, observer.tau_f_hat, dt)
+                tau = controller.step(q_m, qd_m, q_ref, qd_ref, st.g, observer.tau_f_hat, dt)
             else:
                 tau = zero
+            if wire is not None:  # the joint gets the torque of an earlier state
+                tau = wire.send(tau)
             rec_q[k] = q
             rec_qd[k] = qd
             rec_q_ref[k] = q_ref

@@ -141,18 +141,25 @@ def encode_reply(motor_id: int, p: float, v: float, t: float, temperature_c: int
     ])
 
 
-def decode_reply(data: bytes, ranges: MotorRanges) -> MitReply:
-    """Decode an 8-byte reply; the motor is identified by data[0] (any arbitration id)."""
+def decode_reply(data: bytes, ranges: MotorRanges, unbiased: bool = True) -> MitReply:
+    """Decode an 8-byte reply; the motor is identified by data[0] (any arbitration id).
+
+    The firmware encodes by truncation, so the value lies anywhere in [u, u + 1) quanta:
+    `unbiased` decodes to the middle of that bin (u + 1/2). The firmware's own inverse (u,
+    the DESIGN formula) reads every value half a quantum low: -0.012 rad/s of velocity on an
+    AK10-9, which Kd = 20 N m s/rad turns into a 0.24 N m torque offset on every joint.
+    """
     if len(data) != 8:
         raise MalformedFrameError(f'MIT reply must have 8 bytes, got {len(data)}')
+    half = 0.5 if unbiased else 0.0
     p_u = (data[1] << 8) | data[2]
     v_u = (data[3] << 4) | (data[4] >> 4)
     t_u = ((data[4] & 0xF) << 8) | data[5]
     return MitReply(
         motor_id=data[0],
-        p=uint_to_float(p_u, -ranges.p_max, ranges.p_max, 16),
-        v=uint_to_float(v_u, -ranges.v_max, ranges.v_max, 12),
-        t=uint_to_float(t_u, -ranges.t_max, ranges.t_max, 12),
+        p=uint_to_float(p_u + half, -ranges.p_max, ranges.p_max, 16),
+        v=uint_to_float(v_u + half, -ranges.v_max, ranges.v_max, 12),
+        t=uint_to_float(t_u + half, -ranges.t_max, ranges.t_max, 12),
         temperature_c=data[6],
         error=data[7],
     )

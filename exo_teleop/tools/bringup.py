@@ -57,6 +57,10 @@ def add_parser(sub, name: str) -> None:
                    help='simulated time: the mock stepped inside the loop (deterministic)')
     p.add_argument('--rate', type=float, default=1.0,
                    help='lockstep pacing: simulated s per wall s (0 = as fast as it goes)')
+    p.add_argument('--at', action='append', default=[], metavar='S:ACTION',
+                   help='lockstep: run ACTION S simulated seconds after enabling (repeatable; '
+                        'enable, disable, trajectory_start, admittance_enable, '
+                        'admittance_disable, mode=MODE)')
     p.add_argument('--recorder', choices=('inprocess', 'dds'), default='inprocess',
                    help='loop topology: record in the loop process (default) or over DDS')
     p.add_argument('--compose', action='store_true',
@@ -129,6 +133,8 @@ def plan(args, config: dict) -> list[str]:
     """Node names to start, in order; adjusts config for the choices made."""
     driver = config.setdefault('motor_driver', {})
     mock = driver.get('can_interface', 'socketcan') != 'socketcan'
+    if args.at and not args.lockstep:
+        raise ValueError('--at: only with --lockstep (in real time, use the services)')
     if args.lockstep:
         if not mock:
             raise ValueError('--lockstep: needs mock hardware (motor_driver.can_interface '
@@ -188,7 +194,15 @@ def lockstep_schedule(args) -> list:
         if args.reference == 'admittance':
             schedule.append([t_enable + args.switch_off, 'admittance_disable'])
         schedule.append([t_enable + args.switch_off, 'mode=zero'])
-    return schedule
+    for item in args.at:
+        when, sep, action = item.partition(':')
+        try:
+            schedule.append([t_enable + float(when), action])
+        except ValueError:
+            raise ValueError(f'--at {item!r}: expected S:ACTION') from None
+        if not sep or not action:
+            raise ValueError(f'--at {item!r}: expected S:ACTION')
+    return sorted(schedule, key=lambda item: item[0])
 
 
 def write_params(config: dict, path: Path) -> None:

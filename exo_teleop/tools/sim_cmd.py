@@ -20,6 +20,9 @@ def add_parser(sub, name: str) -> None:
     p.add_argument('--duration', type=float, help='simulated time [s] (default 20)')
     p.add_argument('--seed', type=int, help='seed of the RBF centres and weights (default 0)')
     p.add_argument('--config', help='YAML file of SimConfig overrides (see config/sim.yaml)')
+    p.add_argument('--wire', action='store_true',
+                   help='model the bus as the node graph meets it: one cycle from a state to '
+                        'its torque, MIT 16/12-bit quantization (core/wire.py)')
     p.add_argument('--json', action='store_true', help='only the result JSON on stdout')
     p.add_argument('--plot', metavar='DIR', help='write PNG figures to DIR')
     p.add_argument('--save', metavar='FILE', help='write the time series (.npz or .csv)')
@@ -38,6 +41,8 @@ def load_config(args) -> SimConfig:
         cfg = override(cfg, {'duration_s': args.duration})
     if args.seed is not None:
         cfg = override(cfg, {'seed': args.seed})
+    if getattr(args, 'wire', False):
+        cfg = override(cfg, {'wire': {'enabled': True}})
     return cfg
 
 

@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from exo_teleop.devices import mit
@@ -46,13 +47,30 @@ def test_command_round_trip_within_one_quantum():
 
 
 def test_reply_decode_hand_computed():
-    """[id 3, p 0x8000, v 0x800, t 0x800, 40 degC, error 2]."""
-    reply = mit.decode_reply(bytes([0x03, 0x80, 0x00, 0x80, 0x08, 0x00, 0x28, 0x02]), AK10_9)
+    """[id 3, p 0x8000, v 0x800, t 0x800, 40 degC, error 2]: the middle of each bin."""
+    frame = bytes([0x03, 0x80, 0x00, 0x80, 0x08, 0x00, 0x28, 0x02])
+    reply = mit.decode_reply(frame, AK10_9)
     assert reply.motor_id == 3 and reply.temperature_c == 40 and reply.error == 2
-    assert reply.p == pytest.approx(32768 * 25 / 65535 - 12.5, abs=1e-12)
-    assert reply.v == pytest.approx(2048 * 100 / 4095 - 50, abs=1e-12)
-    assert reply.t == pytest.approx(2048 * 130 / 4095 - 65, abs=1e-12)
+    assert reply.p == pytest.approx(32768.5 * 25 / 65535 - 12.5, abs=1e-12)
+    assert reply.v == pytest.approx(2048.5 * 100 / 4095 - 50, abs=1e-12)
+    assert reply.t == pytest.approx(2048.5 * 130 / 4095 - 65, abs=1e-12)
     assert mit.ERROR_CODES[reply.error] == 'over-current'
+    biased = mit.decode_reply(frame, AK10_9, unbiased=False)  # the firmware's own inverse
+    assert biased.v == pytest.approx(2048 * 100 / 4095 - 50, abs=1e-12)
+
+
+def test_reply_decode_has_no_truncation_bias():
+    """Values spread over many bins: the mean error is ~0 (the firmware's inverse: -1/2 q)."""
+    quantum = 100.0 / 4095
+    values = np.linspace(-0.9, 0.9, 2001)  # rad/s, many bins, not aligned to them
+    errors, biased = [], []
+    for v in values:
+        frame = mit.encode_reply(1, 0.0, float(v), 0.0, 30, 0, AK10_9)
+        errors.append(mit.decode_reply(frame, AK10_9).v - v)
+        biased.append(mit.decode_reply(frame, AK10_9, unbiased=False).v - v)
+    assert abs(np.mean(errors)) < 0.05 * quantum
+    assert np.mean(biased) == pytest.approx(-0.5 * quantum, rel=0.05)
+    assert np.max(np.abs(errors)) <= 0.5 * quantum + 1e-12
 
 
 def test_reply_round_trip_and_bad_lengths():
