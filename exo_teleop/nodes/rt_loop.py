@@ -185,6 +185,12 @@ class RealTimeLoop:
                 self.late_cycles += 1
             if self.p.lockstep:
                 t = LOCKSTEP_START_S + k * self.period_s
+                if self.p.duration_s and \
+                        t >= LOCKSTEP_START_S + self.p.duration_s - 0.5 * self.period_s:
+                    self._stop.set()  # duration_s / period cycles were run
+                    if self.on_done is not None:
+                        self.on_done()
+                    return
                 if self.publish_clock is not None:
                     self.publish_clock(t)
                 period = self.period_s
@@ -202,12 +208,6 @@ class RealTimeLoop:
             k += 1
             self.busy.add(time.perf_counter() - start)
             self._maybe_stats(t)
-            if self.p.lockstep and self.p.duration_s and \
-                    t + 0.5 * self.period_s >= LOCKSTEP_START_S + self.p.duration_s:
-                self._stop.set()
-                if self.on_done is not None:
-                    self.on_done()
-                return
             deadline = self._sleep(deadline, wall_period)
 
     def _stage_failed(self, err: Exception) -> None:

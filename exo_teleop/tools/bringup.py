@@ -154,6 +154,10 @@ def plan(args, config: dict) -> list[str]:
         for sensor in ('elbow', 'hand'):
             if f'{sensor}.port' in hw:
                 config.setdefault('ft_sensor', {})[f'{sensor}.port'] = hw[f'{sensor}.port']
+    if args.reference == 'admittance':
+        # enabled once the motors are: integrated before, the reference would drift from
+        # the arm while nothing holds it, and engaging would jerk the arm towards it
+        config.setdefault('admittance', {})['enable_on_start'] = False
     if args.mode:
         config.setdefault('controller', {})['mode'] = args.mode
     if args.scenario:
@@ -190,6 +194,8 @@ def lockstep_schedule(args) -> list:
     schedule = [[t_enable, 'enable']]
     if args.reference == 'trajectory':
         schedule.append([t_enable, 'trajectory_start'])
+    else:
+        schedule.append([t_enable, 'admittance_enable'])
     if args.switch_off is not None:
         if args.reference == 'admittance':
             schedule.append([t_enable + args.switch_off, 'admittance_disable'])
@@ -472,6 +478,9 @@ def supervise(args, supervisor: Supervisor, children: list[Child], stop: StopReq
     if args.reference == 'trajectory':
         ok, message = supervisor.trigger('/trajectory/start')
         say(f'trajectory start: {message}')
+    else:  # the model starts now, at rest at this posture (no reference drifted meanwhile)
+        ok, message = supervisor.trigger('/admittance/enable')
+        say(f'admittance enable: {message}')
     timeline['enabled_unix_s'] = time.time()
     say(f'motors enabled ({message}); {"Ctrl-C to stop" if not args.duration else ""}'
         f'{f"running {args.duration:g} s" if args.duration else ""}')

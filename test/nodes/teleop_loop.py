@@ -19,12 +19,12 @@ from exo_teleop.nodes.common import joint_state
 
 
 class Clock:
-    """Stands in for the `time` module of the two node modules."""
+    """Stands in for the nodes' clock (TopicNode.now_s) of the two node classes."""
 
     def __init__(self):
         self.t = 100.0
 
-    def monotonic(self):
+    def now_s(self, node=None):
         return self.t
 
 
@@ -32,8 +32,8 @@ def run_loop(monkeypatch, passivity: bool, delay_s: float = 0.025, duration_s: f
              release_s: float = 2.5, wall_k: float = 5000.0, k_h: float = 200.0,
              b_h: float = 2.0, push_m: float = 0.06, wall_m: float = 0.03) -> dict:
     clock = Clock()
-    monkeypatch.setattr(remote_module, 'time', clock)
-    monkeypatch.setattr(bridge_module, 'time', clock)
+    monkeypatch.setattr(remote_module.RemoteSim, 'now_s', lambda node: clock.t)
+    monkeypatch.setattr(bridge_module.TeleopBridge, 'now_s', lambda node: clock.t)
     plant = Plant(PlantParams(friction=FrictionParams(coulomb_nm=(0.0,) * 4,
                                                       static_nm=(0.0,) * 4,
                                                       viscous_nm_s_rad=(0.0,) * 4)))

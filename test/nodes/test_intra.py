@@ -154,8 +154,8 @@ def test_an_outside_subscriber_receives_every_message_of_every_topic(composed):
         first = {topic: len(probe.seen[topic]) for topic in CHAIN}
         first_out = {topic: len(received[topic]) for topic in CHAIN}
         serialized0 = {topic: hub.counts()[topic][1] for topic in CHAIN}
-        for k in range(k + 1, k + 41):
-            driver.cycle(k)
+        for cycle in range(k + 1, k + 41):
+            driver.cycle(cycle)
             time.sleep(0.002)
         inside = {topic: probe.seen[topic][first[topic]:] for topic in CHAIN}
         deadline = time.monotonic() + 20.0

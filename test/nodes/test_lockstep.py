@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from reference_model import point
 from rclpy.serialization import deserialize_message
+from reference_model import point
 
 from exo_teleop.bag.reader import read_messages
 from exo_teleop.core.sim import SimConfig, run_scenario
@@ -62,8 +62,9 @@ def test_two_runs_with_one_seed_give_the_same_messages(tmp_path):
         assert len(first[topic]) > 100, (topic, len(first[topic]))
     for topic in first:
         assert first[topic] == second[topic], topic
-    # 2.5 simulated s at 1 kHz: every cycle's joint state and command, nothing lost
-    assert len(first['/exo/joint_states']) == len(first['/exo/command']) == 2500
+    # 2.5 simulated s at 1 kHz = 2500 cycles: a joint state and its command in every cycle
+    # but the first (no reply yet), nothing lost
+    assert len(first['/exo/joint_states']) == len(first['/exo/command']) == 2499
     # and the seed matters: another arm motion gives other states
     assert first['/exo/joint_states'] != other['/exo/joint_states']
 
@@ -94,8 +95,6 @@ def test_pd_mo_tracking_is_within_1_5x_of_the_offline_simulation(tmp_path):
     # (measured: lockstep 3.68 mm, sim 3.34 mm, sim --wire 4.00 mm; the 5 % aim is not met)
     wired = run_scenario('tracking', SimConfig(duration_s=20.0, wire=WireParams(enabled=True)),
                          'pd_mo')[0]['metrics']['task_rms_last5_m']
-    print(f'lockstep {graph_rms_m * 1e3:.3f} mm, sim {sim_rms_m * 1e3:.3f} mm, '
-          f'sim --wire {wired * 1e3:.3f} mm')
     assert abs(graph_rms_m / wired - 1.0) < 0.15, (graph_rms_m, wired)
 
 

@@ -1,8 +1,9 @@
-"""The whole node graph across processes against mock_hardware (exo-teleop bringup).
+"""The whole node graph in real time against mock_hardware in its own process.
 
-config/demo.yaml rates (driver 250 Hz, F/T 250 Hz, plant 1 kHz): seven Python processes
-share 2 cores. Metrics are computed here from the recorded bag with the test's own
-kinematics (reference_model); tolerances allow for 100 ms host stalls.
+Default: `exo-teleop bringup` as a user runs it (config/bringup.yaml: the real-time loop at
+1 kHz, torque mode, the paper's gains). Timing and faults are judged here, with tolerances
+for a loaded 2-core machine; control quality is judged tightly in lockstep
+(test_lockstep.py). Metrics come from the recorded bag and the mock's ground truth.
 """
 
 import math
@@ -18,20 +19,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
-from reference_model import point
 from repo_paths import REPO
 from ros_helpers import Graph, Recorder, call, enable_motors, free_port, wait_for
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
-from exo_teleop.core.sim import SimConfig, override, run_scenario
 from exo_teleop.tools import bringup
 from exo_teleop.tools.report_cmd import load_series
 
+BRINGUP = REPO / 'config' / 'bringup.yaml'
 DEMO = REPO / 'config' / 'demo.yaml'
 ENABLED_TIMEOUT_S = 60.0
+TORQUE_LIMIT_NM = 20.0
 
 
 def port_settings() -> list[str]:
@@ -44,10 +43,11 @@ def port_settings() -> list[str]:
 class Bringup:
     """`exo-teleop bringup` as a child process; its output lines collected in a thread."""
 
-    def __init__(self, tmp_path: Path, *args: str):
+    def __init__(self, tmp_path: Path, *args: str, config: Path = BRINGUP):
         self.bag = tmp_path / 'bag'
-        argv = [sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup', '--config', str(DEMO),
-                '--record', str(self.bag), '--log-dir', str(tmp_path / 'logs'), *args]
+        self.logs = tmp_path / 'logs'
+        argv = [sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup', '--config', str(config),
+                '--record', str(self.bag), '--log-dir', str(self.logs), *args]
         for setting in port_settings():
             argv += ['--set', setting]
         self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -83,83 +83,48 @@ def window(entry, start_s, end_s):
     return (entry['stamp'] >= start_s) & (entry['stamp'] < end_s)
 
 
-def set_mode(node, client, mode: str):
-    request = SetParameters.Request(parameters=[ParameterMsg(
-        name='mode', value=ParameterValue(type=ParameterType.PARAMETER_STRING,
-                                          string_value=mode))])
-    return call(node, SetParameters, '/controller/set_parameters', request, 15.0,
-                client=client)
+def interaction_torque_rms(series: dict, start_s: float, end_s: float) -> float:
+    """RMS of |J_e^T f_e + J_h^T f_h| from the plant's own truth, stamps in [start, end)."""
+    entry = series['/mock/truth/external_torque']
+    tau = entry['values']['effort'][window(entry, start_s, end_s)]
+    assert len(tau) > 300, len(tau)
+    return math.sqrt(np.mean(np.sum(tau ** 2, axis=1)))
 
 
-def test_tracking_close_to_the_simulation_and_a_bumpless_mode_switch(ros, tmp_path):
-    run = Bringup(tmp_path, '--reference', 'trajectory', '--scenario', 'detached',
-                  '--mode', 'pd_mo', '--duration', '14')
-    probe = rclpy.create_node('graph_probe')
-    graph = Graph(probe)
-    try:
-        # the client made now, so DDS has matched it long before the switch
-        client = probe.create_client(SetParameters, '/controller/set_parameters')
-        run.wait_enabled()
-        time.sleep(9.0)  # approach 2 s, radius ramp 1 s, then 6 s on the circle
-        # switch when the friction feed-forward that pd drops is large: a jump would show
-        friction = Recorder(probe, JointState, '/exo/observer/friction', 10)
-        wait_for(lambda: friction.last and max(map(abs, friction.last.effort)) > 1.5, 3.0)
-        friction.close()
-        feedforward_nm = max(map(abs, friction.last.effort))
-        switch_unix_s = time.time()
-        assert set_mode(probe, client, 'pd').results[0].successful
-        switched_unix_s = time.time()  # the new mode is in effect
-        assert run.wait(60) == 0, run.output()
-    finally:
-        graph.close()
-    data = load_series(run.bag)
-    series = data['series']
-    js, ref = series['/exo/joint_states'], series['/exo/reference']
-    # task-space error of the hand 5-9 s after enabling (on the circle), own kinematics, in
-    # 1 s RMS windows
-    q_ref = np.column_stack([np.interp(js['stamp'], ref['stamp'], ref['values']['position'][:, j])
-                             for j in range(4)])
-    err = np.array([np.linalg.norm(point(a, 'hand') - point(b, 'hand'))
-                    for a, b in zip(js['values']['position'], q_ref, strict=True)])
-    start = run.enabled_unix_s + 5.0
-    windows = [err[window(js, t, t + 1.0)] for t in np.arange(start, start + 4.0, 1.0)]
-    window_rms_m = [math.sqrt(np.mean(np.square(w))) for w in windows if len(w)]
-    # the offline simulation with the same gains (PD in the motors: Kp 50, Kd 5)
-    cfg = override(SimConfig(duration_s=8.0), {'pd': {'kd_nm_s_rad': [5.0] * 4}})
-    sim_rms_m = run_scenario('tracking', cfg, 'pd_mo')[0]['metrics']['task_rms_last5_m']
-    # The best 1 s window within 3x of the simulation (2x was the aim; the graph runs at
-    # 100-200 Hz with 10-30 ms delays here; the sim's pd without friction feed-forward is 3x
-    # worse than pd_mo), and the median within 10x: a 100 ms host stall spoils a window, and
-    # under CI load several (one CI run: median 6.7x).
-    assert min(window_rms_m) < 3.0 * sim_rms_m, (window_rms_m, sim_rms_m)
-    assert np.median(window_rms_m) < 10.0 * sim_rms_m, (window_rms_m, sim_rms_m)
-    # the switch pd_mo -> pd drops the friction feed-forward (> 1 N m here): it fades, so
-    # the switch step stays under 1 N m. The switch step: the commands received (log time)
-    # while the parameter was being set and the first one after, each against the one before
-    # (elsewhere the estimate itself jumps after a 100 ms host stall; that is not the switch)
-    assert feedforward_nm > 1.0, feedforward_nm
-    cmd = series['/exo/command']
-    log_unix = cmd['t'] + data['t0_unix_s']
-    during = np.flatnonzero((log_unix >= switch_unix_s) & (log_unix <= switched_unix_s))
-    first_after = int(np.searchsorted(log_unix, switched_unix_s))
-    rows = sorted(set(during.tolist()) | {first_after})
-    rows = [k for k in rows if 0 < k < len(log_unix)]
-    assert rows, (switch_unix_s, switched_unix_s)
-    effort = cmd['values']['effort']
-    steps = max(float(np.abs(effort[k] - effort[k - 1]).max()) for k in rows)
-    # under 1 N m, or at least no larger than the estimate's own jumps in the 0.5 s before
-    # (after a host stall it can jump 1-4 N m in one step); the exact 1 N m per step of the
-    # fade is shown in-process (test_control_nodes.py::test_controller_mode_switch_is_bumpless)
-    before = np.flatnonzero((log_unix >= switch_unix_s - 0.5) & (log_unix < switch_unix_s))
-    natural = max((float(np.abs(effort[k] - effort[k - 1]).max()) for k in before if k > 0),
-                  default=0.0)
-    assert steps < max(1.0, natural), (steps, natural)
-    assert steps < feedforward_nm, (steps, feedforward_nm)  # the feed-forward was faded
+def test_default_session_is_smooth_answers_every_state_and_is_transparent(tmp_path):
+    """The default session (bringup.yaml, loop, 1 kHz, arm attached), recorded: admittance +
+    pd_mo for 10 s, then off and zero torque for 10 s."""
+    run = Bringup(tmp_path, '--duration', '20', '--switch-off', '10')
+    run.wait_enabled()
+    assert run.wait(120) == 0, run.output()
+    series = load_series(run.bag)['series']
+    js, cmd = series['/exo/joint_states'], series['/exo/command']
+    # every joint state the loop published reached the controller and was answered, in order
+    assert len(js['stamp']) > 10000, len(js['stamp'])
+    assert np.array_equal(js['stamp'], cmd['stamp'][-len(js['stamp']):]) or \
+        np.array_equal(js['stamp'], cmd['stamp']), (len(js['stamp']), len(cmd['stamp']))
+    # smooth: no joint at the torque limit in more than 0.5 % of the samples
+    tau = np.abs(js['values']['effort'])
+    at_limit = np.mean(tau >= 0.99 * TORQUE_LIMIT_NM, axis=0)
+    assert at_limit.max() <= 0.005, at_limit
+    # no jolt: the first second after engaging within 1.5x of the steady seconds after it
+    engaged = run.enabled_unix_s
+    first = tau[window(js, engaged, engaged + 1.0)].max()
+    steady = tau[window(js, engaged + 1.0, engaged + 9.0)].max()
+    assert first <= 1.5 * steady, (first, steady)
+    # transparent: the interaction torque with admittance on <= 0.6x that at zero torque
+    switch = engaged + 10.0
+    on = interaction_torque_rms(series, engaged + 2.0, switch)
+    off = interaction_torque_rms(series, switch + 1.0, switch + 9.0)
+    assert on <= 0.6 * off, (on, off)
 
 
-def test_admittance_lowers_the_interaction_force_against_zero_torque(tmp_path):
-    run = Bringup(tmp_path, '--reference', 'admittance', '--scenario', 'sinusoid',
-                  '--mode', 'pd_mo', '--duration', '16', '--switch-off', '8')
+def test_separate_processes_fallback_still_lowers_the_interaction_force(tmp_path):
+    """--topology separate with config/demo.yaml (250 Hz, PD in the motors): the documented
+    fallback for hosts that cannot hold the 1 kHz loop."""
+    run = Bringup(tmp_path, '--topology', 'separate', '--reference', 'admittance',
+                  '--scenario', 'sinusoid', '--mode', 'pd_mo', '--duration', '16',
+                  '--switch-off', '8', config=DEMO)
     run.wait_enabled()
     assert run.wait(90) == 0, run.output()
     series = load_series(run.bag)['series']
@@ -186,36 +151,48 @@ def test_sigterm_disables_the_motors_first_then_stops_everything(tmp_path):
     assert run.wait(60) == 0, run.output()
     text = '\n'.join(run.lines)
     assert text.index('motors disabled') < text.index('all processes stopped'), text
-    logs = tmp_path / 'logs'
-    leftover = subprocess.run(['pgrep', '-f', str(logs)], capture_output=True, text=True)
+    leftover = subprocess.run(['pgrep', '-f', str(run.logs)], capture_output=True, text=True)
     assert leftover.stdout.strip() == '', leftover.stdout
-    driver_log = (logs / 'motor_driver.log').read_text()
-    assert 'disabled' in driver_log
+    loop_log = (run.logs / 'compose.log').read_text()
+    assert '[motor_driver]: disabled' in loop_log, loop_log[-2000:]
 
 
 def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(ros, tmp_path):
-    """Processes started here (no bringup supervising): only the driver's watchdog acts."""
-    config = bringup.load_config(str(DEMO))
+    """The loop runs driver, sensors, observer and admittance; the controller is a process of
+    its own (its commands then come over DDS) and is killed: only the driver's watchdog
+    acts, in the loop thread."""
+    config = bringup.load_config(str(BRINGUP))
     bringup.apply_overrides(config, port_settings())
     args = Namespace(mode='pd_mo', scenario='sinusoid', record=None, compose=False,
-                     executor=None, reference='admittance', teleop=None)
+                     executor=None, reference='admittance', teleop=None, lockstep=False,
+                     topology='loop', recorder='inprocess', at=[])
     names = bringup.plan(args, config)
     params = tmp_path / 'params.yaml'
     bringup.write_params(config, params)
     timeout_s = config['motor_driver']['command_timeout_s']
-    children = bringup.start_children(names, params, False, 'events', tmp_path)
+    ros_args = ['--ros-args', '--params-file', str(params)]
+    py = [sys.executable, '-m']
+    loop_nodes = [n for n in bringup.loop_members(args, names) if n != 'controller']
+    children = [bringup.Child('mock_hardware', py + ['exo_teleop.nodes.mock_hardware']
+                              + ros_args, tmp_path / 'mock.log'),
+                bringup.Child('compose', py + ['exo_teleop.nodes.compose', '--topology', 'loop',
+                                               '--executor', 'events', '--nodes',
+                                               ','.join(loop_nodes)] + ros_args,
+                              tmp_path / 'compose.log'),
+                bringup.Child('controller', py + ['exo_teleop.nodes.controller'] + ros_args,
+                              tmp_path / 'controller.log')]
     probe = rclpy.create_node('watchdog_probe')
     graph = Graph(probe)
     truth = Recorder(probe, JointState, '/mock/truth/joint_states', 1000)
-    commands = Recorder(probe, JointState, '/exo/command', 1000)
     try:
-        assert wait_for(lambda: commands.messages, 60.0), 'no /exo/command'
-        time.sleep(1.0)
+        assert wait_for(lambda: truth.messages, 60.0), 'no truth'
+        time.sleep(3.0)  # the controller's first commands
         assert enable_motors(probe).success
+        assert call(probe, Trigger, '/admittance/enable').success
         # the controller holds the arm against gravity: torque flows
         assert wait_for(lambda: truth.messages and max(
             abs(x) for x in truth.messages[-1].effort) > 0.5, 10.0)
-        controller = next(c for c in children if c.label == 'controller')
+        controller = children[-1]
         controller.proc.send_signal(signal.SIGKILL)
         killed = time.time()
         controller.proc.wait(timeout=10)
@@ -242,22 +219,47 @@ def test_bringup_refuses_bad_options_in_one_line(tmp_path):
     cli = [sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup']
     for extra, words in ((['--config', str(tmp_path / 'none.yaml')], '--config'),
                          (['--set', 'controller_mode=pd'], '--set'),
-                         (['--report', str(tmp_path / 'r')], '--record')):
+                         (['--report', str(tmp_path / 'r')], '--record'),
+                         (['--at', '1:enable'], '--at'),
+                         (['--lockstep', '--teleop'], '--lockstep'),
+                         (['--lockstep', '--at', 'soon:enable'], '--at')):
         result = subprocess.run(cli + extra, capture_output=True, text=True, timeout=60)
         assert result.returncode == 2, result
         assert words in result.stderr and len(result.stderr.strip().splitlines()) == 1, \
             result.stderr
 
 
+def plan_args(**changes) -> Namespace:
+    base = dict(mode=None, scenario=None, record=None, compose=False, executor=None,
+                reference='trajectory', teleop=None, lockstep=False, topology='loop',
+                recorder='inprocess', at=[], switch_off=None, duration=0.0)
+    return Namespace(**{**base, **changes})
+
+
 @pytest.mark.parametrize('interface, mock', [('socketcand', True), ('socketcan', False)])
 def test_plan_starts_the_mock_unless_the_driver_names_real_can(interface, mock):
     config = {'motor_driver': {'can_interface': interface},
               'mock_hardware': {'socketcand_port': 1234, 'elbow.port': 5, 'hand.port': 6}}
-    args = Namespace(mode=None, scenario=None, record=None, compose=False, executor=None,
-                     reference='trajectory', teleop=None)
+    args = plan_args()
     names = bringup.plan(args, config)
     assert ('mock_hardware' in names) == mock
-    assert names[-1] == 'trajectory' and 'admittance' not in names
+    assert 'trajectory' in names and 'admittance' not in names
+    assert 'mock_hardware' not in bringup.loop_members(args, names)
     if mock:
         assert config['motor_driver']['socketcand_port'] == 1234
         assert config['ft_sensor']['hand.port'] == 6
+
+
+def test_plan_for_lockstep_puts_the_mock_in_the_loop_on_in_process_links():
+    config = {'motor_driver': {'can_interface': 'socketcand', 'rate_hz': 500.0}}
+    args = plan_args(lockstep=True, record='bag', reference='admittance')
+    names = bringup.plan(args, config)
+    assert bringup.loop_members(args, names) == names  # one process, recorder included
+    assert names[0] == 'mock_hardware' and names[-1] == 'recorder'
+    assert config['mock_hardware']['lockstep'] is True
+    assert config['motor_driver']['can_interface'] == 'virtual'
+    assert config['ft_sensor']['transport'] == 'inprocess'
+    assert config['rt_loop']['rate_hz'] == 500.0
+    assert config['admittance']['enable_on_start'] is False
+    schedule = bringup.lockstep_schedule(args)
+    assert schedule[:2] == [[0.5, 'enable'], [0.5, 'admittance_enable']]

@@ -47,21 +47,22 @@ def wrench_msg(force, frame='tool', moment=(0.0, 0.0, 0.0)):
 
 
 class Clock:
-    """The bridge's `time` module: link freshness on the samples' clock, not the host's
-    (a 100 ms host stall must not look like a lost link)."""
+    """The nodes' clock (TopicNode.now_s): link freshness on the samples' clock, not the
+    host's (a 100 ms host stall must not look like a lost link)."""
 
     def __init__(self):
         self.t = 100.0
 
-    def monotonic(self):
-        return self.t
+
+CLOCK = Clock()
 
 
 @pytest.fixture(autouse=True)
 def clock(monkeypatch):
-    fake = Clock()
-    monkeypatch.setattr(bridge_module, 'time', fake)
-    return fake
+    CLOCK.t = 100.0
+    monkeypatch.setattr(bridge_module.TeleopBridge, 'now_s', lambda node: CLOCK.t)
+    monkeypatch.setattr(remote_module.RemoteSim, 'now_s', lambda node: CLOCK.t)
+    return CLOCK
 
 
 @pytest.fixture
@@ -75,7 +76,7 @@ def bridge(ros):
 
 def feed(node, k, q=Q, qd=(0.0,) * 4):
     """Joint state sample k (1 ms apart, the clock moves with it)."""
-    bridge_module.time.t = 100.0 + 0.001 * k
+    CLOCK.t = 100.0 + 0.001 * k
     node._on_joint_state(joint_state(stamp(0.001 * k), q, qd, [0.0] * 4))
     return np.array(node.sent['torque'][-1].effort)
 
@@ -187,9 +188,7 @@ def pose_msg(position):
     return msg
 
 
-def test_remote_sim_delays_and_pushes_back_from_the_wall(ros, monkeypatch):
-    clock = Clock()
-    monkeypatch.setattr(remote_module, 'time', clock)
+def test_remote_sim_delays_and_pushes_back_from_the_wall(ros, clock):
     node = make(RemoteSim, delay_s=0.05, wall_point_m=[0.0, 0.0, 0.30],
                 wall_normal=[0.0, 0.0, 1.0], wall_stiffness_n_m=2000.0, rate_hz=500.0)
     sent = []
