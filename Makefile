@@ -5,7 +5,7 @@ VENV ?= .venv
 STAMP := $(VENV)/.exo-installed
 RUN := source ./env.sh &&
 
-.PHONY: demo demo-teleop test bench study urdf clean
+.PHONY: demo demo-teleop demo-lockstep test bench study urdf clean
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -13,18 +13,26 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	$(VENV)/bin/python -m pip install -q --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
+# the real-time loop at 1 kHz (config/bringup.yaml), mock hardware, recorded and reported
 demo: $(STAMP)
 	$(RUN) exo-teleop model --check
 	rm -rf out/demo/session
-	$(RUN) exo-teleop bringup --config config/demo.yaml --duration 20 \
+	$(RUN) exo-teleop bringup --duration 20 \
 		$(if $(TELEOP),--teleop,--switch-off 10) \
 		--record out/demo/session --report out/demo/report --log-dir out/demo/logs
 
 demo-teleop: $(STAMP)
 	rm -rf out/demo_teleop/session
-	$(RUN) exo-teleop bringup --config config/demo.yaml --teleop --duration 20 \
+	$(RUN) exo-teleop bringup --teleop --duration 20 \
 		--record out/demo_teleop/session --report out/demo_teleop/report \
 		--log-dir out/demo_teleop/logs
+
+# the same session in lockstep (simulated time, deterministic, as fast as it goes)
+demo-lockstep: $(STAMP)
+	rm -rf out/demo_lockstep/session
+	$(RUN) exo-teleop bringup --lockstep --rate 0 --duration 20 --switch-off 10 \
+		--record out/demo_lockstep/session --report out/demo_lockstep/report \
+		--log-dir out/demo_lockstep/logs
 
 test: $(STAMP)
 	$(RUN) ruff check exo_teleop test bench
@@ -35,7 +43,6 @@ bench: $(STAMP)
 	$(RUN) python bench/bench_devices.py
 	$(RUN) python bench/bench_record.py
 	$(RUN) python bench/bench_loop.py
-	$(RUN) python bench/bench_loop.py --config config/demo.yaml --out out/bench_loop_demo.json
 	$(RUN) python bench/bench_teleop.py
 
 study: $(STAMP)

@@ -12,6 +12,11 @@ mock_hardware:
     ft_rate_hz: 1000.0
     scenario: sinusoid              # idle | sinusoid | circle | random_smooth | detached
     truth_rate_hz: 100.0
+rt_loop:                            # the real-time loop process (--topology loop, the default)
+  ros__parameters:                  # (rate_hz: the bringup sets it to motor_driver.rate_hz)
+    thread_priority: 0              # SCHED_FIFO 1..99 for the loop thread (root); 0 = normal
+    cpu_affinity: [-1]              # CPUs of the loop thread; [-1] = any
+    freeze_gc: true
 motor_driver:
   ros__parameters:
     can_interface: socketcand       # socketcan (real motors) | virtual | socketcand (mock)

@@ -165,8 +165,8 @@ def plan(args, config: dict) -> list[str]:
     if args.record:
         config.setdefault('recorder', {})['output'] = str(Path(args.record).resolve())
     if args.topology == 'loop':
-        config.setdefault('rt_loop', {}).setdefault('rate_hz', float(driver.get('rate_hz',
-                                                                                1000.0)))
+        # the loop runs at the driver's rate (one read and one write per cycle)
+        config.setdefault('rt_loop', {})['rate_hz'] = float(driver.get('rate_hz', 1000.0))
     elif not args.compose and args.executor:
         for section in config.values():
             section['executor'] = args.executor

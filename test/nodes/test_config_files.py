@@ -17,8 +17,13 @@ HARDWARE_SAFE = {  # overrides so a node can be built here without hardware
 
 
 def declared(name: str, **overrides) -> dict:
-    cls = node_classes()[name]
-    node = cls(parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
+    parameters = [Parameter(k, value=v) for k, v in overrides.items()]
+    if name == 'rt_loop':
+        from exo_teleop.nodes.intra import IntraProcess
+        from exo_teleop.nodes.loop_node import LoopNode
+        node = LoopNode(IntraProcess(), parameter_overrides=parameters)
+    else:
+        node = node_classes()[name](parameter_overrides=parameters)
     try:
         return {n: p.value for n, p in node._parameters.items()}
     finally:
