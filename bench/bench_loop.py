@@ -100,10 +100,13 @@ def session(tmp: Path, label: str, extra: list[str], duration: float, config: st
     cpu0 = {p: cpu_s(p) for p in pids}
     t0 = time.monotonic()
     n_loop0 = len(found.get('loop', []))
+    n_driver0 = len(found.get('driver', []))
     time.sleep(duration)
     cpu = {pids[p]: 100.0 * (cpu_s(p) - cpu0[p]) / (time.monotonic() - t0) for p in pids}
     loop = found.get('loop', [])[n_loop0:]
+    n_driver = len(found.get('driver', []))
     driver = list(found.get('driver', []))
+    steady = driver[n_driver0:n_driver]
     lines += proc.stdout.readlines()
     proc.wait(timeout=60)
     stop.set()
@@ -128,6 +131,9 @@ def session(tmp: Path, label: str, extra: list[str], duration: float, config: st
     if len(latency):
         row.update(latency_p50_ms=float(np.percentile(latency, 50)),
                    latency_p99_ms=float(np.percentile(latency, 99)))
+    if len(steady) >= 2:  # joint states published per second (a state per new reply)
+        row['states_hz'] = (int(steady[-1]['states_published']) -
+                            int(steady[0]['states_published'])) / (0.5 * (len(steady) - 1))
     if driver:
         states = int(driver[-1]['states_published'])
         commands = int(driver[-1]['commands_received'])
@@ -177,37 +183,48 @@ def main() -> int:
     parser.add_argument('--config', default='config/bringup.yaml')
     parser.add_argument('--out', default='out/bench_loop.json')
     parser.add_argument('--quick', action='store_true', help='loop rows only')
+    parser.add_argument('--only', default='', help='rows whose label contains this')
     args = parser.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
-        variants = [('loop single', ['--executor', 'single']),
-                    ('loop events', ['--executor', 'events']),
-                    ('loop single, record inprocess', ['--record', str(tmp / 'bag_in')]),
-                    ('loop events, record inprocess', ['--record', str(tmp / 'bag_ev'),
-                                                       '--executor', 'events']),
-                    ('loop single, record dds', ['--record', str(tmp / 'bag_dds'),
-                                                 '--recorder', 'dds'])]
+        normal = ['--set', 'rt_loop.thread_priority=0']
+        variants = [('loop single, normal', ['--executor', 'single', *normal]),
+                    ('loop events, normal', normal),
+                    ('loop events, SCHED_FIFO 50 (default)', []),
+                    ('loop single, SCHED_FIFO 50', ['--executor', 'single']),
+                    ('default, record inprocess (default)', ['--record', str(tmp / 'bag_in')]),
+                    ('default, record inprocess, normal', ['--record', str(tmp / 'bag_nn'),
+                                                           *normal]),
+                    ('default, record dds', ['--record', str(tmp / 'bag_dds'),
+                                             '--recorder', 'dds'])]
         if not args.quick:
             variants += [('separate events', ['--topology', 'separate', '--executor',
                                               'events'])]
         for label, extra in variants:
+            if args.only not in label:
+                continue
             rows.append(session(tmp, label.replace(' ', '_').replace(',', ''), extra,
                                 args.duration, args.config))
             rows[-1]['label'] = label
-        speeds = [lockstep_speed(tmp, 10.0, record) for record in (False, True)]
+        speeds = [] if args.only else [lockstep_speed(tmp, 10.0, record)
+                                       for record in (False, True)]
     print(f'\n1 kHz graph, {args.config}, {args.duration:g} s steady, mock in its own process\n')
-    print('| topology | rate Hz | busy p50 / p99 ms | state age p50 / p99 ms | on time % | '
-          'overruns | max gap ms | answered % | CPU % per process |')
-    print('|---|---|---|---|---|---|---|---|---|')
-    print(f"| floor (one thread, loop-floor.md) | {FLOOR['rate_hz']} | {FLOOR['busy_p50_ms']} / "
+    print('(loop rows: the executor of the loop process and the loop thread\'s scheduling; '
+          'default = events, SCHED_FIFO 50)\n')
+    print('| topology | rate Hz | states Hz | busy p50 / p99 ms | state age p50 / p99 ms | '
+          'on time % | overruns | max gap ms | answered % | CPU % per process |')
+    print('|---|---|---|---|---|---|---|---|---|---|')
+    print(f"| floor (one thread, loop-floor.md) | {FLOOR['rate_hz']} | - | "
+          f"{FLOOR['busy_p50_ms']} / "
           f"{FLOOR['busy_p99_ms']} | {FLOOR['age_p50_ms']} / {FLOOR['age_p99_ms']} | - | - | - "
           f"| - | loop {FLOOR['cpu_pct']} |")
     for r in rows:
         cpu = ', '.join(f'{k} {v:.0f}' for k, v in sorted(r['cpu_pct'].items()))
         age = (f"{fmt(r, 'age_p50_ms')} / {fmt(r, 'age_p99_ms')}" if 'age_p50_ms' in r else
                f"latency {fmt(r, 'latency_p50_ms')} / {fmt(r, 'latency_p99_ms')}")
-        print(f"| {r['label']} | {fmt(r, 'rate_hz', '.0f')} | {fmt(r, 'busy_p50_ms')} / "
+        print(f"| {r['label']} | {fmt(r, 'rate_hz', '.0f')} | {fmt(r, 'states_hz', '.0f')} | "
+              f"{fmt(r, 'busy_p50_ms')} / "
               f"{fmt(r, 'busy_p99_ms')} | {age} | {fmt(r, 'on_time_pct', '.2f')} | "
               f"{fmt(r, 'overruns', 'd')} | {fmt(r, 'max_gap_ms', '.1f')} | "
               f"{fmt(r, 'answered_pct', '.2f')} | {cpu} |")

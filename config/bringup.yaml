@@ -14,7 +14,8 @@ mock_hardware:
     truth_rate_hz: 100.0
 rt_loop:                            # the real-time loop process (--topology loop, the default)
   ros__parameters:                  # (rate_hz: the bringup sets it to motor_driver.rate_hz)
-    thread_priority: 0              # SCHED_FIFO 1..99 for the loop thread (root); 0 = normal
+    thread_priority: 50             # SCHED_FIFO 1..99 for the loop thread (needs root or
+                                    # CAP_SYS_NICE; else normal, said on /diagnostics); 0 = off
     cpu_affinity: [-1]              # CPUs of the loop thread; [-1] = any
     freeze_gc: true
 motor_driver:

@@ -5,6 +5,7 @@
     bias_on_start: false
     stale_timeout_s: 0.01
     lowpass_hz: 0.0
+    transport: udp                  # udp | inprocess (lockstep: the mock in this process)
     elbow:
       address: 127.0.0.1
       port: 49152

@@ -4,6 +4,8 @@
     rate_hz: 1000.0
     can_interface: socketcand       # virtual (drivers in this process) | socketcand
     can_channel: can0
+    lockstep: false                 # true: stepped by the loop (compose --lockstep), no threads
+    rdt_transport: udp              # udp | inprocess (lockstep)
     socketcand_port: 29536
     motor_ids: [1, 2, 3, 4]
     direction: [1, 1, 1, 1]

@@ -62,6 +62,10 @@ def declare_driver_parameters(node) -> dict:
         'silent_cycles_fault': declare(node, 'silent_cycles_fault', SILENT_CYCLES_FAULT,
                                        'unanswered commands in a row that fault the chain',
                                        read_only=True, min_value=1, max_value=10000),
+        'reply_wait_s': declare(node, 'reply_wait_s', 0.0003,
+                                'each cycle, wait this long at most for the replies to the '
+                                'previous frames still missing (0 = never wait) [s]',
+                                read_only=True, min_value=0.0, max_value=0.01),
         'latency_log': declare(node, 'latency_log', '',
                                'write command latencies [s] (.npy) here at exit (benchmarks)',
                                read_only=True),
@@ -424,12 +428,13 @@ class MotorDriver(TopicNode):
         """Drain the replies and publish the state they give (composed in the loop, that
         publish runs the chain through to this cycle's /exo/command).
 
-        Replies to this cycle's frames are read at the next cycle (no blocking wait here):
-        the published state is at most one period old and its stamp says when it was
-        measured.
+        Replies to this cycle's frames are read at the next cycle, waiting at most
+        reply_wait_s for any still missing (a late reply would otherwise leave this cycle
+        without a new state): the published state is about one period old and its stamp says
+        when it was measured.
         """
         with self._bus_lock:
-            self.chain.poll(0.0)
+            self.chain.poll(self.p['reply_wait_s'])
         self._publish_state()
 
     def write_stage(self, t_s: float = 0.0, period_s: float = 0.0) -> None:

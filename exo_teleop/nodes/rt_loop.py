@@ -150,7 +150,9 @@ class RealTimeLoop:
                 os.sched_setaffinity(0, set(self.p.cpu_affinity))
             except OSError as err:
                 self.errors.append(f'cpu_affinity {list(self.p.cpu_affinity)}: {err}')
-        if self.p.thread_priority:
+        if self.p.thread_priority and self.p.lockstep:
+            self.scheduling = 'normal (lockstep: pacing does not matter)'
+        elif self.p.thread_priority:
             try:
                 os.sched_setscheduler(0, os.SCHED_FIFO,
                                       os.sched_param(self.p.thread_priority))

@@ -19,6 +19,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
 from repo_paths import REPO
 from ros_helpers import Graph, Recorder, call, enable_motors, free_port, wait_for
 from sensor_msgs.msg import JointState
@@ -213,6 +216,39 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
         graph.close()
         for child in reversed(children):
             child.stop()
+
+
+def test_a_silent_motor_faults_the_loop_to_zero_torque(ros, tmp_path):
+    """The default session; one motor stops answering (mock fault): the driver, in the loop
+    thread, faults the chain, every other motor gets zero torque, and the bringup reports
+    the ERROR."""
+    run = Bringup(tmp_path, '--reference', 'admittance', '--duration', '12')
+    probe = rclpy.create_node('fault_probe')
+    graph = Graph(probe)
+    truth = Recorder(probe, JointState, '/mock/truth/joint_states', 1000)
+    try:
+        run.wait_enabled()
+        assert wait_for(lambda: truth.messages and max(
+            abs(x) for x in truth.messages[-1].effort) > 0.5, 10.0)  # gravity is held
+        request = SetParameters.Request(parameters=[ParameterMsg(
+            name='fault_silent_motor', value=ParameterValue(
+                type=ParameterType.PARAMETER_INTEGER, integer_value=2))])
+        result = call(probe, SetParameters, '/mock_hardware/set_parameters', request, 15.0)
+        assert result.results[0].successful
+        silenced = time.time()
+        assert wait_for(lambda: any('ERROR' in line and 'silent' in line
+                                    for line in run.lines), 10.0), run.output()
+        assert wait_for(lambda: truth.messages[-1].header.stamp.sec > silenced + 1.0, 10.0)
+        truth.close()
+        late = [m for m in truth.messages
+                if m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec > silenced + 0.5]
+        assert late
+        for msg in late:  # motor 2 (shoulder_2) cannot hear us; the others are at zero
+            others = [abs(x) for i, x in enumerate(msg.effort) if i != 1]
+            assert max(others) < 0.02, msg.effort
+    finally:
+        graph.close()
+    assert run.wait(60) == 0, run.output()
 
 
 def test_bringup_refuses_bad_options_in_one_line(tmp_path):
