@@ -2,7 +2,8 @@
 
 On every /exo/joint_states sample it computes the torque of `mode` (zero | pd | pd_mo | rbf,
 core/controllers.py), adds /teleop/feedback_torque when fresh, saturates at torque_limit_nm
-and publishes /exo/command, stamped with the joint-state stamp it answers (so the driver can
+and publishes /exo/command (in rbf mode also /exo/controller/rbf: the learnt term W phi, its
+friction estimate), stamped with the joint-state stamp it answers (so the driver can
 measure the loop latency): effort = the torque; position / velocity = q_ref / q_ref' while a
 reference is tracked (empty in `zero` mode and without a reference). A driver with
 damping_nm_s_rad > 0 runs that damping in the motors towards this velocity; then set this
@@ -107,6 +108,8 @@ class ControllerNode(TopicNode):
         self._last_stamp = None
         self._tau = np.zeros(N_JOINTS)
         self.command_pub = self.create_publisher(JointState, '/exo/command', 10)
+        # rbf mode: the learnt term W phi [N m] (its friction estimate, paper Fig. 7)
+        self.rbf_pub = self.create_publisher(JointState, '/exo/controller/rbf', 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(JointState, '/exo/reference', self._on_reference, 10)
         self.create_subscription(JointState, '/exo/observer/friction',
@@ -159,6 +162,9 @@ class ControllerNode(TopicNode):
         tracking = self.active_source not in ('none', 'zero')
         q_ref, qd_ref = self.inputs['reference'].values if tracking else (None, None)
         self.command_pub.publish(joint_state(msg.header.stamp, q_ref, qd_ref, tau))
+        if self.mode == 'rbf' and tracking:
+            self.rbf_pub.publish(joint_state(msg.header.stamp,
+                                             effort=self.controllers['rbf'].tau_rbf))
 
     # -- the control law ------------------------------------------------------------------
     def compute(self, q: np.ndarray, qd: np.ndarray, dt: float, now_s: float) -> np.ndarray:

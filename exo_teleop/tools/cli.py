@@ -3,7 +3,16 @@
 import argparse
 import sys
 
-from . import bringup, model_cmd, play_cmd, record_cmd, report_cmd, sim_cmd, urdf_cmd
+from . import (
+    bringup,
+    experiment_cmd,
+    model_cmd,
+    play_cmd,
+    record_cmd,
+    report_cmd,
+    sim_cmd,
+    urdf_cmd,
+)
 
 SUBCOMMANDS = {
     'model': model_cmd,
@@ -13,6 +22,7 @@ SUBCOMMANDS = {
     'record': record_cmd,
     'play': play_cmd,
     'report': report_cmd,
+    'experiment': experiment_cmd,
 }
 
 

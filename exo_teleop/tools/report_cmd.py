@@ -10,7 +10,8 @@ from ..core.tables import JOINT_NAMES
 
 JOINT_TOPICS = ('/exo/joint_states', '/exo/command', '/exo/reference', '/mock/truth/friction',
                 '/exo/observer/friction', '/mock/truth/external_torque', '/exo/external_torque',
-                '/mock/truth/arm_joint_states', '/teleop/feedback_torque')
+                '/mock/truth/arm_joint_states', '/teleop/feedback_torque',
+                '/exo/controller/rbf', '/mock/truth/joint_states')
 WRENCH_TOPICS = ('/exo/ft/elbow', '/exo/ft/hand', '/mock/truth/wrench/elbow',
                  '/mock/truth/wrench/hand', '/teleop/follower/wrench')
 

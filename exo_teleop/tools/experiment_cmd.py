@@ -1,0 +1,389 @@
+"""`exo-teleop experiment tracking|estimation|transparency`: the paper's protocol (section V)
+on the node graph, one recorded session per controller, one report against the paper and the
+offline simulation.
+
+- tracking (Fig. 8): the simulation study's circle with the arm detached, per controller.
+- estimation (Fig. 7): the circle under rbf with the momentum observer alongside; both
+  friction estimates against the measured motor torque and (mock) the true friction.
+- transparency (Fig. 9): zero torque first, then admittance + each controller, every session
+  over the same arm motion (mock / lockstep: the same scenario and seed; real hardware: the
+  operator repeats it, prompted, with a countdown).
+Each session is `exo-teleop bringup` (the loop topology) recorded to DIR/bags/<label>;
+metrics come from the bags (tools/experiment_metrics.py); DIR/report.md and DIR/*.png.
+"""
+
+import json
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+from ..paths import config_path
+
+EXPERIMENTS = ('tracking', 'estimation', 'transparency')
+HARDWARE = ('mock', 'lockstep', 'real')
+CONTROLLERS = ('pd', 'pd_mo', 'rbf')
+DEFAULT_DURATION_S = {'tracking': 20.0, 'estimation': 20.0, 'transparency': 12.0}
+SETTLE_S = 2.0  # transparency: skip the first seconds after engaging (the sim: none)
+APPROACH_S = 2.0  # tracking: trajectory.approach_s, then the circle (its 1 s ramp included)
+CLAIMS = {
+    'tracking': ('Fig. 8: PD + MO and RBF track the circle better than PD',
+                 'PD task RMS (last 5 s) >= 2x that of PD + MO and of RBF'),
+    'estimation': ('Fig. 7: the momentum observer estimates the friction sooner than the '
+                   'RBF network', 'MO reaches 10 % of the true friction sooner (t10)'),
+    'transparency': ('Fig. 9: admittance + each controller: about 50 % lower interaction '
+                     'than zero torque', 'interaction torque and cuff force <= 0.6x zero'),
+}
+
+
+def add_parser(sub, name: str) -> None:
+    """Register the subcommand."""
+    p = sub.add_parser(name, help="run one of the paper's experiments on the node graph",
+                       description=__doc__.split('\n\n')[0])
+    p.add_argument('experiment', choices=EXPERIMENTS)
+    p.add_argument('--hardware', choices=HARDWARE, default='mock',
+                   help='mock (real time), lockstep (simulated time, as fast as it goes), '
+                        'real (a socketcan config; a checklist first)')
+    p.add_argument('--controllers', default=','.join(CONTROLLERS),
+                   help='comma-separated, of pd, pd_mo, rbf (estimation: rbf)')
+    p.add_argument('--duration', type=float, help='seconds per session (default: tracking and '
+                                                  'estimation 20, transparency 12)')
+    p.add_argument('--seed', type=int, default=0, help='seed of the arm motion and the RBF')
+    p.add_argument('--config', default=str(config_path('bringup.yaml')),
+                   help='bringup parameter file')
+    p.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                   help='passed to every bringup')
+    p.add_argument('--out', required=True, help='output directory (bags, report.md, figures)')
+    p.add_argument('--json', action='store_true', help='only the result JSON on stdout')
+    p.set_defaults(run=run)
+
+
+# -- sessions -------------------------------------------------------------------------------
+def sessions(args) -> list[tuple[str, list[str]]]:
+    """(label, bringup arguments) of every session, in order."""
+    controllers = [c for c in args.controllers.split(',') if c]
+    unknown = sorted(set(controllers) - set(CONTROLLERS))
+    if unknown or not controllers:
+        raise ValueError(f'--controllers: must be some of {CONTROLLERS}, got {controllers}')
+    if args.experiment == 'tracking':
+        return [(c, ['--reference', 'trajectory', '--scenario', 'detached', '--mode', c])
+                for c in controllers]
+    if args.experiment == 'estimation':
+        return [('rbf', ['--reference', 'trajectory', '--scenario', 'detached', '--mode',
+                         'rbf'])]
+    arm = ['--reference', 'admittance', '--scenario', 'sinusoid']
+    return [('zero', arm + ['--mode', 'zero'])] + [(c, arm + ['--mode', c])
+                                                    for c in controllers]
+
+
+def check_hardware(args) -> None:
+    """--hardware real needs a socketcan config; mock / lockstep need a mock one."""
+    from .bringup import load_config
+    config = load_config(args.config)
+    interface = config.get('motor_driver', {}).get('can_interface', 'socketcan')
+    if args.hardware == 'real' and interface != 'socketcan':
+        raise ValueError(f'--hardware real: --config {args.config} has motor_driver.'
+                         f'can_interface {interface!r}; the real motors need socketcan')
+    if args.hardware != 'real' and interface == 'socketcan':
+        raise ValueError(f'--hardware {args.hardware}: --config {args.config} drives the real '
+                         'motors (can_interface socketcan); use --hardware real')
+
+
+def safety_checklist(args, config: dict, label: str, first: bool) -> None:
+    """Real hardware: the checklist and limits once, a prompt and countdown every session."""
+    driver = config.get('motor_driver', {})
+    if first:
+        say(args, 'REAL HARDWARE. Before every session:')
+        say(args, '  - emergency stop within reach of a second person; motor power via it')
+        say(args, '  - ' + ('the arm OUT of the cuffs (the exoskeleton moves on its own)'
+                            if args.experiment != 'transparency'
+                            else 'the operator strapped in, ready to repeat the motion'))
+        say(args, f'  - limits: {driver.get("torque_limit_nm", 20.0)} N m, '
+                  f'{driver.get("velocity_limit_rad_s", 1.0)} rad/s, watchdog '
+                  f'{driver.get("command_timeout_s", 0.02)} s; Ctrl-C disables the motors '
+                  'first')
+    answer = input(f'session {label}: type "yes" to start: ')
+    if answer.strip().lower() != 'yes':
+        raise KeyboardInterrupt
+    for k in (3, 2, 1):
+        say(args, f'  {k}')
+        time.sleep(1.0)
+
+
+def run_session(args, label: str, extra: list[str], out: Path, duration_s: float) -> dict:
+    """One bringup; returns its bag, enable time [s on the bag's clock] and end time."""
+    bag, logs = out / 'bags' / label, out / 'logs' / label
+    argv = [sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup', '--config', args.config,
+            '--duration', f'{duration_s:g}', '--record', str(bag), '--log-dir', str(logs),
+            '--set', f'mock_hardware.seed={args.seed}',
+            '--set', f'controller.rbf.seed={args.seed}', *extra]
+    if args.hardware == 'lockstep':
+        argv += ['--lockstep', '--rate', '0']
+    for item in args.set:
+        argv += ['--set', item]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    found = {'lines': [], 'enabled': None}
+
+    def read():
+        for line in proc.stdout:
+            found['lines'].append(line.rstrip())
+            if 'motors enabled' in line and found['enabled'] is None:
+                found['enabled'] = time.time()
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        code = proc.wait()
+    except KeyboardInterrupt:
+        proc.send_signal(signal.SIGINT)  # the bringup disables the motors first
+        proc.wait(timeout=60)
+        raise
+    reader.join(timeout=5)
+    if code != 0:
+        tail = '\n'.join(found['lines'][-15:])
+        raise RuntimeError(f'session {label}: bringup exited with code {code}:\n{tail}')
+    if args.hardware == 'lockstep':
+        timeline = json.loads((logs / 'timeline.json').read_text())
+        enabled, end = timeline['actions_s']['enable'], timeline['end_s']
+    else:
+        enabled, end = found['enabled'], found['enabled'] + duration_s
+    return {'bag': str(bag), 'enabled_s': enabled, 'end_s': end}
+
+
+# -- metrics --------------------------------------------------------------------------------
+def diagnostics_of(bag: str) -> list[dict]:
+    """The 'rt_loop: loop' key/values of a bag."""
+    from rclpy.serialization import deserialize_message
+
+    from ..bag.reader import read_messages
+    from ..nodes.recorder import message_class
+    out = []
+    for m in read_messages(bag):
+        if m.topic != '/diagnostics':
+            continue
+        msg = deserialize_message(m.data, message_class(m.type))
+        out += [{kv.key: kv.value for kv in s.values} for s in msg.status
+                if s.name == 'rt_loop: loop']
+    return out
+
+
+def session_metrics(experiment: str, session: dict) -> tuple[dict, dict, dict]:
+    """(metrics, loop figures, series) of one recorded session."""
+    from ..core.model import ExoModel
+    from . import experiment_metrics as em
+    from .report_cmd import load_series
+    series = load_series(session['bag'])['series']
+    start, end = session['enabled_s'], session['end_s']
+    if experiment == 'tracking':
+        metrics = em.tracking(series, start + APPROACH_S, end, ExoModel())
+    elif experiment == 'estimation':
+        metrics = em.estimation(series, start, end)
+    else:
+        metrics = em.transparency(series, start + SETTLE_S, end)
+    return metrics, em.loop_stats(diagnostics_of(session['bag'])), series
+
+
+def collect(experiment: str, per_session: dict) -> dict:
+    """DESIGN section 9 keys, one value per controller (and zero)."""
+    if experiment == 'tracking':
+        keys = ('task_rms_m', 'task_rms_last5_m', 'task_max_m', 'joint_rms_rad')
+        return {k: {c: m[k] for c, m in per_session.items()} for k in keys}
+    if experiment == 'estimation':
+        m = per_session['rbf']
+        return {'t10_s': m['t10_s'], 'rms_error_Nm': m['rms_error_Nm']}
+    keys = ('interaction_force_rms_N', 'interaction_torque_rms_Nm',
+            'truth_interaction_force_rms_N', 'truth_interaction_torque_rms_Nm',
+            'interaction_torque_rms_per_joint_Nm')
+    return {k: {c: m.get(k) for c, m in per_session.items()} for k in keys}
+
+
+def simulation(experiment: str, labels: list[str], duration_s: float, seed: int,
+               wire: bool) -> dict:
+    """The offline simulation's numbers for the same protocol (`exo-teleop sim`)."""
+    import numpy as np
+
+    from ..core.sim import SimConfig, interaction_force_rms, override, run_scenario
+    cfg = override(SimConfig(duration_s=duration_s, seed=seed), {'wire': {'enabled': wire}})
+    if experiment == 'tracking':
+        metrics = {c: run_scenario('tracking', cfg, c)[0]['metrics'] for c in labels}
+        return {'task_rms_last5_m': {c: m['task_rms_last5_m'] for c, m in metrics.items()}}
+    if experiment == 'estimation':
+        m = run_scenario('estimation', cfg)[0]['metrics']
+        return {'t10_s': m['t10_s'], 'rms_error_Nm': m['rms_error_Nm']}
+    out = {'interaction_force_rms_N': {}, 'interaction_torque_rms_Nm': {}}
+    from ..core.sim import ClosedLoop
+    for label in labels:
+        loop = ClosedLoop(cfg, label, attach_arm=True, use_admittance=(label != 'zero'))
+        run = loop.run(duration_s)
+        after = run.t_s >= SETTLE_S
+        out['interaction_force_rms_N'][label] = interaction_force_rms(run, after)
+        out['interaction_torque_rms_Nm'][label] = float(np.sqrt(np.mean(np.sum(
+            run.tau_ext[after] ** 2, axis=1))))
+    return out
+
+
+def verdicts(experiment: str, metrics: dict) -> list[tuple[str, str, bool | None]]:
+    """(what, value, holds) per check of the paper's claim."""
+    out = []
+    if experiment == 'tracking':
+        rms = metrics['task_rms_last5_m']
+        for other in ('pd_mo', 'rbf'):
+            if 'pd' in rms and other in rms:
+                ratio = rms['pd'] / rms[other]
+                out.append((f'PD / {other} task RMS (last 5 s)', f'{ratio:.2f}x', ratio >= 2.0))
+    elif experiment == 'estimation':
+        t10 = metrics['t10_s']
+        mo, rbf = t10.get('mo'), t10.get('rbf')
+        holds = None if mo is None else (rbf is None or mo < rbf)
+        out.append(('t10 MO / RBF', f'{_num(mo)} / {_num(rbf)} s', holds))
+    else:
+        for key, name in (('interaction_torque_rms_Nm', 'interaction torque'),
+                          ('interaction_force_rms_N', 'cuff force')):
+            values = metrics[key]
+            for c, v in values.items():
+                if c == 'zero' or v is None or not values.get('zero'):
+                    continue
+                ratio = v / values['zero']
+                out.append((f'{name} {c} / zero', f'{ratio:.2f}x', ratio <= 0.6))
+    return out
+
+
+def _num(value, spec: str = '.3g') -> str:
+    return '-' if value is None else format(value, spec)
+
+
+# -- report -----------------------------------------------------------------------------------
+def figures(experiment: str, per_session: dict, series: dict, sessions_info: dict,
+            out: Path) -> list[str]:
+    """PNG figures in the manner of the paper's Figs. 7, 8 and 9."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    import numpy as np
+    written = []
+    if experiment == 'tracking':
+        fig, ax = plt.subplots(figsize=(5, 5))
+        for label, m in per_session.items():
+            path = np.array(m['path_m'])
+            ax.plot(path[:, 0], path[:, 1], label=label, lw=1)
+        ref = np.array(next(iter(per_session.values()))['path_ref_m'])
+        ax.plot(ref[:, 0], ref[:, 1], 'k--', lw=1, label='reference')
+        ax.set(xlabel='y [m]', ylabel='z [m]', title='hand path, last 5 s (Fig. 8)')
+        ax.axis('equal')
+        ax.legend()
+        name = 'tracking.png'
+    elif experiment == 'estimation':
+        s, info = series['rbf'], sessions_info['rbf']
+        fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+        for j, ax in enumerate(axes):
+            for topic, label, style in (('/exo/joint_states', 'measured motor torque', 'k-'),
+                                        ('/mock/truth/friction', 'true friction', 'g-'),
+                                        ('/exo/observer/friction', 'MO estimate', 'b-'),
+                                        ('/exo/controller/rbf', 'RBF estimate', 'r-')):
+                entry = s.get(topic)
+                if entry is None:
+                    continue
+                mask = entry['stamp'] >= info['enabled_s']
+                ax.plot(entry['stamp'][mask] - info['enabled_s'],
+                        entry['values']['effort'][mask, j], style, lw=0.8, label=label)
+            ax.set_ylabel(f'joint {j + 1} [N m]')
+        axes[0].legend(fontsize=7, ncol=4)
+        axes[-1].set_xlabel('time since enabling [s]')
+        fig.suptitle('friction estimates (Fig. 7)')
+        name = 'estimation.png'
+    else:
+        fig, ax = plt.subplots(figsize=(7, 4))
+        labels = list(per_session)
+        width = 0.8 / len(labels)
+        for k, label in enumerate(labels):
+            values = per_session[label].get('interaction_torque_rms_per_joint_Nm') or [0] * 4
+            ax.bar(np.arange(4) + k * width, values, width, label=label)
+        ax.set_xticks(np.arange(4) + 0.4 - width / 2, ['q1', 'q2', 'q3', 'q4'])
+        ax.set(ylabel='RMS interaction torque [N m]', title='per joint and controller (Fig. 9)')
+        ax.legend()
+        name = 'transparency.png'
+    fig.tight_layout()
+    fig.savefig(out / name, dpi=110)
+    plt.close(fig)
+    written.append(name)
+    return written
+
+
+def markdown(result: dict, sim: dict, sim_wire: dict, checks: list, written: list) -> str:
+    experiment = result['experiment']
+    paper, criterion = CLAIMS[experiment]
+    lines = [f'# Experiment: {experiment} ({result["hardware"]})', '',
+             '| claim (paper) | criterion | check | this run | verdict |',
+             '|---|---|---|---|---|']
+    for what, value, holds in checks:
+        verdict = 'n/a' if holds is None else ('holds' if holds else 'does not hold')
+        lines.append(f'| {paper} | {criterion} | {what} | {value} | {verdict} |')
+    lines += ['', '| metric | controller | this run | offline sim | sim --wire |',
+              '|---|---|---|---|---|']
+    for key, values in result['metrics'].items():
+        if not isinstance(values, dict) or key.endswith('per_joint_Nm'):
+            continue
+        for c, v in values.items():
+            if isinstance(v, list):
+                continue
+            lines.append(f'| {key} | {c} | {_num(v)} | {_num(sim.get(key, {}).get(c))} | '
+                         f'{_num(sim_wire.get(key, {}).get(c))} |')
+    lines += ['', '| session | loop rate [Hz] | state age p50 / p99 [ms] | bag |',
+              '|---|---|---|---|']
+    for c, loop in result['loop'].items():
+        lines.append(f'| {c} | {_num(loop["rate_hz"], ".0f")} | '
+                     f'{_num(loop["state_age_ms_p50"], ".2f")} / '
+                     f'{_num(loop["state_age_ms_p99"], ".2f")} | {result["bags"][c]} |')
+    lines += [''] + [f'![{name}]({name})' for name in written]
+    return '\n'.join(lines) + '\n'
+
+
+def say(args, text: str) -> None:
+    stream = sys.stderr if args.json else sys.stdout
+    stream.write(f'experiment: {text}\n')
+    stream.flush()
+
+
+def run(args) -> int:
+    """Run every session, compute, write the report (see the module docstring)."""
+    check_hardware(args)
+    planned = sessions(args)
+    duration_s = args.duration or DEFAULT_DURATION_S[args.experiment]
+    if duration_s <= (APPROACH_S + 5.0 if args.experiment != 'transparency' else SETTLE_S + 1):
+        raise ValueError(f'--duration: too short for {args.experiment} ({duration_s:g} s)')
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    config = {}
+    if args.hardware == 'real':
+        from .bringup import load_config
+        config = load_config(args.config)
+    info, per_session, series, loops = {}, {}, {}, {}
+    for k, (label, extra) in enumerate(planned):
+        if args.hardware == 'real':
+            safety_checklist(args, config, label, first=k == 0)
+        say(args, f'session {label} ({duration_s:g} s, {args.hardware})')
+        info[label] = run_session(args, label, extra, out, duration_s)
+        per_session[label], loops[label], series[label] = session_metrics(args.experiment,
+                                                                          info[label])
+    labels = list(per_session)
+    sim = simulation(args.experiment, labels, duration_s, args.seed, wire=False)
+    sim_wire = simulation(args.experiment, labels, duration_s, args.seed, wire=True)
+    metrics = collect(args.experiment, per_session)
+    result = {'experiment': args.experiment, 'hardware': args.hardware,
+              'config': {'file': args.config, 'duration_s': duration_s, 'seed': args.seed,
+                         'controllers': labels, 'set': args.set},
+              'metrics': metrics, 'bags': {c: i['bag'] for c, i in info.items()},
+              'loop': loops, 'simulation': sim, 'simulation_wire': sim_wire}
+    checks = verdicts(args.experiment, metrics)
+    result['verdicts'] = [{'check': w, 'value': v, 'holds': h} for w, v, h in checks]
+    written = figures(args.experiment, per_session, series, info, out)
+    (out / 'report.md').write_text(markdown(result, sim, sim_wire, checks, written))
+    (out / 'result.json').write_text(json.dumps(result, indent=1))
+    if args.json:
+        print(json.dumps({k: result[k] for k in ('experiment', 'hardware', 'config', 'metrics',
+                                                 'bags', 'loop')}))
+    else:
+        print((out / 'report.md').read_text().split('\n![')[0])
+        print(f'report: {out / "report.md"}')
+    return 0

@@ -1,0 +1,90 @@
+"""`exo-teleop experiment`: the paper's protocol on the node graph, in lockstep (fast,
+deterministic) and one short real-time transparency pair.
+
+The claims are checked here on the metrics the command computed from its own bags; those
+metric functions are checked against hand-built series in test_experiment_metrics.py.
+"""
+
+import json
+import socket
+import subprocess
+import sys
+
+import pytest
+from ros_helpers import free_port
+
+CLI = [sys.executable, '-m', 'exo_teleop.tools.cli', 'experiment']
+
+
+def experiment(tmp_path, name: str, *args: str, timeout_s: float = 600.0) -> dict:
+    out = tmp_path / name
+    result = subprocess.run([*CLI, *args, '--out', str(out), '--json'], capture_output=True,
+                            text=True, timeout=timeout_s)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-4000:]
+    data = json.loads(result.stdout)
+    assert set(data) == {'experiment', 'hardware', 'config', 'metrics', 'bags', 'loop'}
+    assert (out / 'report.md').exists()
+    return data
+
+
+def test_tracking_in_lockstep_pd_is_at_least_twice_worse_than_pd_mo_and_rbf(tmp_path):
+    data = experiment(tmp_path, 'tracking', 'tracking', '--hardware', 'lockstep')
+    rms = data['metrics']['task_rms_last5_m']
+    assert rms['pd'] >= 2.0 * rms['pd_mo'], rms
+    assert rms['pd'] >= 2.0 * rms['rbf'], rms
+    full = json.loads((tmp_path / 'tracking' / 'result.json').read_text())
+    for c, value in rms.items():  # each within 2x of the offline simulation
+        sim = full['simulation']['task_rms_last5_m'][c]
+        assert 0.5 * sim <= value <= 2.0 * sim, (c, value, sim)
+    assert set(data['bags']) == {'pd', 'pd_mo', 'rbf'}
+    assert (tmp_path / 'tracking' / 'tracking.png').exists()
+
+
+def test_estimation_in_lockstep_the_observer_converges_before_the_rbf(tmp_path):
+    data = experiment(tmp_path, 'estimation', 'estimation', '--hardware', 'lockstep')
+    t10 = data['metrics']['t10_s']
+    assert t10['mo'] is not None, t10
+    assert t10['rbf'] is None or t10['mo'] < t10['rbf'], t10
+
+
+def test_transparency_in_lockstep_every_controller_halves_the_interaction(tmp_path):
+    data = experiment(tmp_path, 'transp', 'transparency', '--hardware', 'lockstep')
+    metrics = data['metrics']
+    for key in ('interaction_torque_rms_Nm', 'interaction_force_rms_N',
+                'truth_interaction_torque_rms_Nm'):
+        zero = metrics[key]['zero']
+        for c in ('pd', 'pd_mo', 'rbf'):
+            assert metrics[key][c] <= 0.6 * zero, (key, c, metrics[key])
+    # the F/T sensors' joint torque and the plant's own agree
+    for c, truth in metrics['truth_interaction_torque_rms_Nm'].items():
+        assert metrics['interaction_torque_rms_Nm'][c] == pytest.approx(truth, rel=0.1)
+
+
+def test_two_lockstep_runs_with_one_seed_give_identical_metrics(tmp_path):
+    args = ('transparency', '--hardware', 'lockstep', '--controllers', 'pd_mo',
+            '--duration', '4', '--seed', '3')
+    first = experiment(tmp_path, 'a', *args)['metrics']
+    second = experiment(tmp_path, 'b', *args)['metrics']
+    assert first == second
+
+
+def test_transparency_in_real_time_pd_mo_against_zero(tmp_path):
+    udp = socket.SOCK_DGRAM
+    ports = [f'mock_hardware.socketcand_port={free_port()}',
+             f'mock_hardware.elbow.port={free_port(udp)}',
+             f'mock_hardware.hand.port={free_port(udp)}']
+    args = ['transparency', '--hardware', 'mock', '--controllers', 'pd_mo', '--duration', '10']
+    for item in ports:
+        args += ['--set', item]
+    data = experiment(tmp_path, 'rt', *args)
+    for key in ('interaction_torque_rms_Nm', 'interaction_force_rms_N'):
+        values = data['metrics'][key]
+        assert values['pd_mo'] <= 0.6 * values['zero'], (key, values)
+    assert data['loop']['pd_mo']['rate_hz'] > 0
+
+
+def test_real_hardware_needs_a_socketcan_config(tmp_path):
+    result = subprocess.run([*CLI, 'tracking', '--hardware', 'real', '--out', str(tmp_path)],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert 'socketcan' in result.stderr and len(result.stderr.strip().splitlines()) == 1
