@@ -5,7 +5,7 @@ VENV ?= .venv
 STAMP := $(VENV)/.exo-installed
 RUN := source ./env.sh &&
 
-.PHONY: demo demo-teleop demo-lockstep test bench study urdf clean
+.PHONY: demo demo-session demo-teleop demo-lockstep test bench study urdf clean
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -13,13 +13,21 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	$(VENV)/bin/python -m pip install -q --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
-# the real-time loop at 1 kHz (config/bringup.yaml), mock hardware, recorded and reported
+# the paper's transparency experiment (Fig. 9) on the 1 kHz loop against the mock: zero
+# torque, then admittance + pd, pd_mo, rbf, 12 s each, recorded; prints the report's table
 demo: $(STAMP)
 	$(RUN) exo-teleop model --check
-	rm -rf out/demo/session
-	$(RUN) exo-teleop bringup --duration 20 \
-		$(if $(TELEOP),--teleop,--switch-off 10) \
-		--record out/demo/session --report out/demo/report --log-dir out/demo/logs
+	rm -rf out/demo
+	$(RUN) $(if $(TELEOP),exo-teleop bringup --teleop --duration 20 \
+		--record out/demo/session --report out/demo/report --log-dir out/demo/logs,\
+		exo-teleop experiment transparency --hardware mock --out out/demo)
+
+# one 20 s session: admittance + pd_mo for 10 s, then off and zero torque
+demo-session: $(STAMP)
+	rm -rf out/demo_session
+	$(RUN) exo-teleop bringup --duration 20 --switch-off 10 \
+		--record out/demo_session/bag --report out/demo_session/report \
+		--log-dir out/demo_session/logs
 
 demo-teleop: $(STAMP)
 	rm -rf out/demo_teleop/session

@@ -12,7 +12,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 from rclpy.serialization import deserialize_message
 from reference_model import point
 
@@ -96,27 +95,6 @@ def test_pd_mo_tracking_is_within_1_5x_of_the_offline_simulation(tmp_path):
     wired = run_scenario('tracking', SimConfig(duration_s=20.0, wire=WireParams(enabled=True)),
                          'pd_mo')[0]['metrics']['task_rms_last5_m']
     assert abs(graph_rms_m / wired - 1.0) < 0.15, (graph_rms_m, wired)
-
-
-def interaction_torque_rms(series: dict, start_s: float, end_s: float) -> float:
-    entry = series['/mock/truth/external_torque']  # the plant's own J^T f of both cuffs
-    mask = (entry['stamp'] >= start_s) & (entry['stamp'] < end_s)
-    tau = entry['values']['effort'][mask]
-    assert len(tau) > 300, len(tau)
-    return math.sqrt(np.mean(np.sum(tau ** 2, axis=1)))
-
-
-@pytest.mark.parametrize('mode', ['pd_mo'])
-def test_admittance_lowers_the_interaction_torque_to_0_6x_of_zero_torque(tmp_path, mode):
-    run = lockstep(tmp_path, 'transp', '--reference', 'admittance', '--scenario', 'sinusoid',
-                   '--mode', mode, '--duration', '16', '--switch-off', '8')
-    series = load_series(run['bag'])['series']
-    enabled = run['timeline']['actions_s']['enable']
-    switch = run['timeline']['actions_s']['mode=zero']
-    assert abs(switch - enabled - 8.0) < 1e-6  # at the exact cycle
-    on = interaction_torque_rms(series, enabled + 2.0, switch)
-    off = interaction_torque_rms(series, switch + 1.0, switch + 8.0)
-    assert on <= 0.6 * off, (on, off)
 
 
 def test_mode_switch_in_lockstep_is_bumpless(tmp_path):

@@ -28,7 +28,8 @@ def experiment(tmp_path, name: str, *args: str, timeout_s: float = 600.0) -> dic
 
 
 def test_tracking_in_lockstep_pd_is_at_least_twice_worse_than_pd_mo_and_rbf(tmp_path):
-    data = experiment(tmp_path, 'tracking', 'tracking', '--hardware', 'lockstep')
+    data = experiment(tmp_path, 'tracking', 'tracking', '--hardware', 'lockstep',
+                      '--duration', '14')  # 2 s approach, 1 s ramp, 11 s on the circle
     rms = data['metrics']['task_rms_last5_m']
     assert rms['pd'] >= 2.0 * rms['pd_mo'], rms
     assert rms['pd'] >= 2.0 * rms['rbf'], rms
@@ -48,7 +49,8 @@ def test_estimation_in_lockstep_the_observer_converges_before_the_rbf(tmp_path):
 
 
 def test_transparency_in_lockstep_every_controller_halves_the_interaction(tmp_path):
-    data = experiment(tmp_path, 'transp', 'transparency', '--hardware', 'lockstep')
+    data = experiment(tmp_path, 'transp', 'transparency', '--hardware', 'lockstep',
+                      '--duration', '10')
     metrics = data['metrics']
     for key in ('interaction_torque_rms_Nm', 'interaction_force_rms_N',
                 'truth_interaction_torque_rms_Nm'):
