@@ -199,12 +199,14 @@ def collect(experiment: str, per_session: dict) -> dict:
 
 
 def simulation(experiment: str, labels: list[str], duration_s: float, seed: int,
-               wire: bool) -> dict:
-    """The offline simulation's numbers for the same protocol (`exo-teleop sim`)."""
+               wire: bool, n_centres: int) -> dict:
+    """The offline simulation's numbers for the same protocol (`exo-teleop sim`), with the
+    graph's RBF size (the paper: 100 centres in simulation, 50 on hardware)."""
     import numpy as np
 
     from ..core.sim import SimConfig, interaction_force_rms, override, run_scenario
-    cfg = override(SimConfig(duration_s=duration_s, seed=seed), {'wire': {'enabled': wire}})
+    cfg = override(SimConfig(duration_s=duration_s, seed=seed),
+                   {'wire': {'enabled': wire}, 'rbf': {'n_centres': n_centres}})
     if experiment == 'tracking':
         metrics = {c: run_scenario('tracking', cfg, c)[0]['metrics'] for c in labels}
         return {'task_rms_last5_m': {c: m['task_rms_last5_m'] for c, m in metrics.items()}}
@@ -221,6 +223,20 @@ def simulation(experiment: str, labels: list[str], duration_s: float, seed: int,
         out['interaction_torque_rms_Nm'][label] = float(np.sqrt(np.mean(np.sum(
             run.tau_ext[after] ** 2, axis=1))))
     return out
+
+
+def graph_rbf_centres(args) -> int:
+    """rbf.n_centres of the controller in the bringup config (after --set), else its
+    default (50, the paper's hardware figure)."""
+    import yaml
+
+    from .bringup import load_config
+    value = load_config(args.config).get('controller', {}).get('rbf.n_centres', 50)
+    for item in args.set:
+        key, _, text = item.partition('=')
+        if key == 'controller.rbf.n_centres':
+            value = yaml.safe_load(text)
+    return int(value)
 
 
 def verdicts(experiment: str, metrics: dict) -> list[tuple[str, str, bool | None]]:
@@ -367,12 +383,13 @@ def run(args) -> int:
         per_session[label], loops[label], series[label] = session_metrics(args.experiment,
                                                                           info[label])
     labels = list(per_session)
-    sim = simulation(args.experiment, labels, duration_s, args.seed, wire=False)
-    sim_wire = simulation(args.experiment, labels, duration_s, args.seed, wire=True)
+    n_centres = graph_rbf_centres(args)
+    sim = simulation(args.experiment, labels, duration_s, args.seed, False, n_centres)
+    sim_wire = simulation(args.experiment, labels, duration_s, args.seed, True, n_centres)
     metrics = collect(args.experiment, per_session)
     result = {'experiment': args.experiment, 'hardware': args.hardware,
               'config': {'file': args.config, 'duration_s': duration_s, 'seed': args.seed,
-                         'controllers': labels, 'set': args.set},
+                         'controllers': labels, 'set': args.set, 'rbf_centres': n_centres},
               'metrics': metrics, 'bags': {c: i['bag'] for c, i in info.items()},
               'loop': loops, 'simulation': sim, 'simulation_wire': sim_wire}
     checks = verdicts(args.experiment, metrics)

@@ -37,6 +37,9 @@ def test_tracking_in_lockstep_pd_is_at_least_twice_worse_than_pd_mo_and_rbf(tmp_
     for c, value in rms.items():  # each within 2x of the offline simulation
         sim = full['simulation']['task_rms_last5_m'][c]
         assert 0.5 * sim <= value <= 2.0 * sim, (c, value, sim)
+        # and within 10 % of the simulation with the wire's effects (delay, quantization)
+        wired = full['simulation_wire']['task_rms_last5_m'][c]
+        assert abs(value / wired - 1.0) < 0.10, (c, value, wired)
     assert set(data['bags']) == {'pd', 'pd_mo', 'rbf'}
     assert (tmp_path / 'tracking' / 'tracking.png').exists()
 
@@ -57,9 +60,12 @@ def test_transparency_in_lockstep_every_controller_halves_the_interaction(tmp_pa
         zero = metrics[key]['zero']
         for c in ('pd', 'pd_mo', 'rbf'):
             assert metrics[key][c] <= 0.6 * zero, (key, c, metrics[key])
-    # the F/T sensors' joint torque and the plant's own agree
+    # the F/T sensors' joint torque and the plant's own agree; and both the simulation's
+    full = json.loads((tmp_path / 'transp' / 'result.json').read_text())
     for c, truth in metrics['truth_interaction_torque_rms_Nm'].items():
         assert metrics['interaction_torque_rms_Nm'][c] == pytest.approx(truth, rel=0.1)
+        wired = full['simulation_wire']['interaction_torque_rms_Nm'][c]
+        assert truth == pytest.approx(wired, rel=0.1), (c, truth, wired)
 
 
 def test_two_lockstep_runs_with_one_seed_give_identical_metrics(tmp_path):
