@@ -21,6 +21,7 @@ A child that dies on its own is a fault: the same shutdown, exit code 1.
 Motors are enabled only once /exo/joint_states arrives. Logs: one file per child in --log-dir.
 """
 
+import argparse
 import json
 import signal
 import subprocess
@@ -48,7 +49,8 @@ ENABLE_ATTEMPTS = 5
 def add_parser(sub, name: str) -> None:
     """Register the subcommand."""
     p = sub.add_parser(name, help='start the node graph (mock hardware by default)',
-                       description=__doc__.split('\n\n', 1)[1])
+                       description=__doc__.split('\n\n', 1)[1],
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--config', default=str(config_path('bringup.yaml')),
                    help='ROS parameter file with one section per node')
     p.add_argument('--topology', choices=TOPOLOGIES, default='loop',
@@ -64,7 +66,8 @@ def add_parser(sub, name: str) -> None:
     p.add_argument('--recorder', choices=('inprocess', 'dds'), default='inprocess',
                    help='loop topology: record in the loop process (default) or over DDS')
     p.add_argument('--compose', action='store_true',
-                   help='separate topology: all nodes in one process on one executor')
+                   help='all nodes in one process on one executor, each device node with its '
+                        'own thread (no loop; implies --topology separate)')
     p.add_argument('--executor', choices=('events', 'single'),
                    help='rclpy executor (loop topology: of the loop process, default events, '
                         'the one with the smaller worst loop gap in bench/bench_loop.py; '
@@ -133,6 +136,10 @@ def plan(args, config: dict) -> list[str]:
     """Node names to start, in order; adjusts config for the choices made."""
     driver = config.setdefault('motor_driver', {})
     mock = driver.get('can_interface', 'socketcan') != 'socketcan'
+    if args.compose:  # one process on one executor: the separate topology, composed
+        if args.lockstep:
+            raise ValueError('--compose: not with --lockstep (lockstep is the loop)')
+        args.topology = 'separate'
     if args.at and not args.lockstep:
         raise ValueError('--at: only with --lockstep (in real time, use the services)')
     if args.lockstep:
