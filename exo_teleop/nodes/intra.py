@@ -89,6 +89,8 @@ class IntraPublisher:
                 else:
                     sub._call(msg)
             except Exception as err:  # noqa: BLE001 - one subscriber must not stop the cycle
+                if not sub.node.context.ok():
+                    raise  # ROS is shutting down: the publisher's caller ends quietly
                 sub.errors += 1
                 self._hub.errors += 1
                 sub.node.get_logger().error(f'{self.topic} callback raised {err!r}',

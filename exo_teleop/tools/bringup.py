@@ -23,6 +23,7 @@ Motors are enabled only once /exo/joint_states arrives. Logs: one file per child
 
 import argparse
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -218,6 +219,30 @@ def lockstep_schedule(args) -> list:
     return sorted(schedule, key=lambda item: item[0])
 
 
+PRIVATE_DOMAINS = (150, 230)  # chosen per bringup (env.sh uses 10-99)
+
+
+def host_local(names: list[str]) -> str:
+    """With mock hardware or lockstep, keep DDS on this host and on a domain of its own unless
+    the user set ROS_AUTOMATIC_DISCOVERY_RANGE / ROS_DOMAIN_ID (a simulated controller must
+    never reach a real robot on the LAN); real hardware keeps ROS's defaults. Returns what is
+    used, to print."""
+    mock = 'mock_hardware' in names
+    chosen = []
+    if mock and 'ROS_AUTOMATIC_DISCOVERY_RANGE' not in os.environ:
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        chosen.append('discovery range')
+    if mock and 'ROS_DOMAIN_ID' not in os.environ:
+        low, high = PRIVATE_DOMAINS
+        os.environ['ROS_DOMAIN_ID'] = str(low + os.getpid() % (high - low))
+        chosen.append('domain')
+    range_ = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET (ROS default)')
+    domain = os.environ.get('ROS_DOMAIN_ID', '0 (ROS default)')
+    who = f'; {" and ".join(chosen)} chosen by the bringup (mock hardware: host-local)' \
+        if chosen else ''
+    return f'DDS discovery {range_}, domain {domain}{who}'
+
+
 def write_params(config: dict, path: Path) -> None:
     """The config back as a ROS parameter file."""
     path.write_text(yaml.safe_dump({node: {'ros__parameters': params}
@@ -225,15 +250,33 @@ def write_params(config: dict, path: Path) -> None:
 
 
 # -- processes ----------------------------------------------------------------------------
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def die_with_parent(parent_pid: int):
+    """preexec_fn: the child gets SIGTERM when the bringup dies, however it dies (a SIGKILL,
+    the OOM killer): it then shuts down as on Ctrl-C (the driver disables its motors)."""
+    def set_death_signal() -> None:
+        try:
+            import ctypes
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM))
+        except (OSError, AttributeError):
+            return  # not Linux: the bringup's own shutdown still applies
+        if os.getppid() != parent_pid:  # the bringup died before prctl took effect
+            os.kill(os.getpid(), signal.SIGTERM)
+    return set_death_signal
+
+
 class Child:
-    """One started process and its log file."""
+    """One started process and its log file; it dies with the bringup."""
 
     def __init__(self, label: str, argv: list[str], log_path: Path):
         self.label = label
         self.log_path = log_path
         self._log = open(log_path, 'w', encoding='utf-8')  # noqa: SIM115 - closed in stop()
         self.proc = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT,
-                                     start_new_session=True)
+                                     start_new_session=True,
+                                     preexec_fn=die_with_parent(os.getpid()))  # noqa: PLW1509
 
     def alive(self) -> bool:
         return self.proc.poll() is None
@@ -407,6 +450,7 @@ def run(args) -> int:
     params = log_dir / 'params.yaml'
     write_params(config, params)
     stop = StopRequest()
+    say(host_local(names))
     executor = args.executor or ('single' if args.compose else 'per node')
     if args.lockstep:
         return run_lockstep(args, names, params, log_dir, stop)
@@ -483,11 +527,11 @@ def supervise(args, supervisor: Supervisor, children: list[Child], stop: StopReq
         say(f'enable failed: {message}')
         return 1
     if args.reference == 'trajectory':
-        ok, message = supervisor.trigger('/trajectory/start')
-        say(f'trajectory start: {message}')
+        _, started = supervisor.trigger('/trajectory/start')
+        say(f'trajectory start: {started}')
     else:  # the model starts now, at rest at this posture (no reference drifted meanwhile)
-        ok, message = supervisor.trigger('/admittance/enable')
-        say(f'admittance enable: {message}')
+        _, started = supervisor.trigger('/admittance/enable')
+        say(f'admittance enable: {started}')
     timeline['enabled_unix_s'] = time.time()
     say(f'motors enabled ({message}); {"Ctrl-C to stop" if not args.duration else ""}'
         f'{f"running {args.duration:g} s" if args.duration else ""}')

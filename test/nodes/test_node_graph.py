@@ -160,6 +160,52 @@ def test_sigterm_disables_the_motors_first_then_stops_everything(tmp_path):
     assert '[motor_driver]: disabled' in loop_log, loop_log[-2000:]
 
 
+def test_sigkill_of_the_bringup_leaves_no_child_and_the_next_one_starts(tmp_path):
+    """A CI timeout or the OOM killer: every child dies with the bringup (PR_SET_PDEATHSIG),
+    within 3 s, and the next bringup gets the ports and enables the motors."""
+    first = Bringup(tmp_path / 'first', '--reference', 'admittance')
+    first.wait_enabled()
+    assert subprocess.run(['pgrep', '-f', str(first.logs)], capture_output=True,
+                          text=True).stdout.strip()
+    first.proc.send_signal(signal.SIGKILL)
+    first.proc.wait(timeout=10)
+    killed = time.monotonic()
+    assert wait_for(lambda: not subprocess.run(['pgrep', '-f', str(first.logs)],
+                                               capture_output=True).stdout.strip(), 3.0), \
+        subprocess.run(['pgrep', '-af', str(first.logs)], capture_output=True, text=True).stdout
+    assert time.monotonic() - killed <= 3.5
+    loop_log = (first.logs / 'compose.log').read_text()
+    assert 'Traceback' not in loop_log, loop_log[-2000:]
+    # the same ports again: nothing holds them any more
+    argv = list(first.proc.args)
+    second = subprocess.Popen([*argv[:argv.index('--record')], '--duration', '2',
+                               *argv[argv.index('--set'):]], stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True)
+    out, _ = second.communicate(timeout=120)
+    assert second.returncode == 0 and 'motors enabled' in out, out[-2000:]
+
+
+def test_a_mock_session_stays_on_this_host_unless_told_otherwise(tmp_path):
+    """With ROS_AUTOMATIC_DISCOVERY_RANGE and ROS_DOMAIN_ID unset (a user who activated the
+    venv instead of sourcing env.sh), a mock session picks LOCALHOST and a domain of its own
+    and says so; the children get the same."""
+    import os
+    env = {k: v for k, v in os.environ.items()
+           if k not in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID')}
+    argv = [sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup', '--lockstep', '--rate',
+            '0', '--duration', '0.5', '--log-dir', str(tmp_path / 'logs')]
+    out = subprocess.run(argv, capture_output=True, text=True, timeout=120, env=env)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    line = next(x for x in out.stdout.splitlines() if 'DDS discovery' in x)
+    assert 'LOCALHOST' in line and 'chosen by the bringup' in line, line
+    domain = int(line.split('domain ')[1].split(';')[0])
+    assert bringup.PRIVATE_DOMAINS[0] <= domain < bringup.PRIVATE_DOMAINS[1], line
+    # set by the user, they are kept
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID='77')
+    out = subprocess.run(argv, capture_output=True, text=True, timeout=120, env=env)
+    assert 'DDS discovery LOCALHOST, domain 77\n' in out.stdout, out.stdout[-2000:]
+
+
 def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(ros, tmp_path):
     """The loop runs driver, sensors, observer and admittance; the controller is a process of
     its own (its commands then come over DDS) and is killed: only the driver's watchdog
