@@ -82,7 +82,7 @@ def composed(seconds: float) -> None:
         Parameter('elbow.port', value=0), Parameter('hand.port', value=0)])
     driver = MotorDriver(parameter_overrides=[Parameter('can_interface', value='virtual'),
                                               Parameter('can_channel', value='bench'),
-                                              Parameter('silent_cycles_fault', value=1000)])
+                                              Parameter('silent_timeout_s', value=10.0)])
     ft = FtSensor(parameter_overrides=[
         Parameter('elbow.port', value=mock.sensors['elbow'].port),
         Parameter('hand.port', value=mock.sensors['hand'].port)])
@@ -119,7 +119,7 @@ def separate(seconds: float) -> None:
     time.sleep(1.5)
     running['driver'] = subprocess.Popen(
         [BIN / 'motor_driver', '--ros-args', '-p', 'can_interface:=socketcand', '-p',
-         f'socketcand_port:={can_port}', '-p', 'silent_cycles_fault:=1000'],
+         f'socketcand_port:={can_port}', '-p', 'silent_timeout_s:=10.0'],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     running['ft'] = subprocess.Popen(
         [BIN / 'ft_sensor', '--ros-args', '-p', f'elbow.port:={elbow}', '-p',

@@ -26,7 +26,7 @@ motor_driver:
     socketcand_port: 29536
     rate_hz: 1000.0
     command_timeout_s: 0.05
-    silent_cycles_fault: 50         # real bus: 3; the mock shares 2 cores with everything
+    silent_timeout_s: 0.1           # real motors: 0.02; the emulated ones share 2 cores
     torque_limit_nm: 20.0
     velocity_limit_rad_s: 1.0
 ft_sensor:

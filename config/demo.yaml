@@ -16,7 +16,7 @@ motor_driver:
     socketcand_port: 29536
     rate_hz: 250.0
     command_timeout_s: 0.1
-    silent_cycles_fault: 50          # 200 ms: a host stall of 100 ms must not latch a fault
+    silent_timeout_s: 0.2            # the emulated motors share 2 cores with 7 processes
     stiffness_nm_rad: [50.0, 50.0, 50.0, 50.0]  # MIT kp in the firmware (Table IV Kp)
     damping_nm_s_rad: [5.0, 5.0, 5.0, 5.0]      # MIT kd: kd_max of an AK10-9 (Table IV: 20)
 ft_sensor:

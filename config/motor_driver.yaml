@@ -10,7 +10,7 @@
     socketcand_port: 29536
     rate_hz: 1000.0
     command_timeout_s: 0.02
-    silent_cycles_fault: 3
+    silent_timeout_s: 0.02
     reply_wait_s: 0.0003            # wait at most this for replies still missing each cycle
     torque_limit_nm: 20.0
     velocity_limit_rad_s: 1.0

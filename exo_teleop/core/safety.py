@@ -116,3 +116,31 @@ class MotorImpedance:
             qd_out.append(qd_i)
             vd_out.append(vd_i)
         return kp_out, kd_out, qd_out, vd_out
+
+
+class SilenceDetector:
+    """How long each motor has owed a reply [s], counted only over time in which the caller
+    ran on schedule: a check later than `on_schedule_periods` periods after the previous one
+    adds only that much (after a host stall the replies that came meanwhile are read before
+    the next check: a driver that did not look has not lost the motor)."""
+
+    def __init__(self, n_motors: int, period_s: float, timeout_s: float,
+                 on_schedule_periods: float = 1.5):
+        if not (period_s > 0 and timeout_s > 0):
+            raise ValueError(f'period_s and timeout_s must be > 0, got {period_s}, {timeout_s}')
+        self.n, self.max_credit_s, self.timeout_s = n_motors, on_schedule_periods * period_s, \
+            timeout_s
+        self.reset()
+
+    def reset(self) -> None:
+        self.silent_s = [0.0] * self.n
+        self._last_s = None
+
+    def update(self, now_s: float, owing: list[bool]) -> list[int]:
+        """Account the time since the last call; returns the motors silent too long."""
+        elapsed = 0.0 if self._last_s is None else max(now_s - self._last_s, 0.0)
+        self._last_s = now_s
+        credit = min(elapsed, self.max_credit_s)
+        self.silent_s = [s + credit if o else 0.0
+                         for s, o in zip(self.silent_s, owing, strict=True)]
+        return [i for i, s in enumerate(self.silent_s) if s > self.timeout_s]

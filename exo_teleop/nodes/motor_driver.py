@@ -6,7 +6,8 @@ torque-mode frame per motor.
 
 Always enforced, whatever arrives on /exo/command: torque limit, speed limit, joint limits
 (core.safety). Watchdog: no fresh command for command_timeout_s -> zero torque and a WARN.
-Fault, while enabled (a motor silent for silent_cycles_fault = 3 cycles, or a reply error
+Fault, while enabled (a motor silent for silent_timeout_s = 20 ms of the driver's own on-schedule
+time, or a reply error
 code) -> zero torque to every motor and ERROR on /diagnostics until `~/enable` is called.
 `~/enable` is refused unless every motor answered within the last 100 ms.
 """
@@ -21,7 +22,7 @@ from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from ..core.safety import MotorImpedance, SafetyParams, TorqueSafety
+from ..core.safety import MotorImpedance, SafetyParams, SilenceDetector, TorqueSafety
 from ..core.tables import JOINT_NAMES, JointLimits, default_limits
 from ..devices import mit
 from ..devices.can_bus import INTERFACES, open_bus
@@ -30,7 +31,8 @@ from ..devices.motors import MitMotorChain, MotorConfig
 from .common import ParameterError, accept, declare, joint_vector, reject, run_node
 from .intra import TopicNode, active_hub
 
-SILENT_CYCLES_FAULT = 3
+SILENT_TIMEOUT_S = 0.02  # about a motor firmware's own CAN timeout
+ON_SCHEDULE_PERIODS = 1.5  # a cycle later than this counts only this much towards silence
 BUS_LOCK_TIMEOUT_S = 1.0  # services give up (and say so) rather than block the executor
 BUS_BUSY = 'CAN bus busy: a send is blocked'
 ENABLE_REPLY_AGE_S = 0.1  # ~/enable needs a reply from every motor this recent
@@ -59,9 +61,10 @@ def declare_driver_parameters(node) -> dict:
                                    'socketcand daemon host', read_only=True),
         'socketcand_port': declare(node, 'socketcand_port', 29536, 'socketcand daemon port',
                                    read_only=True, min_value=1, max_value=65535),
-        'silent_cycles_fault': declare(node, 'silent_cycles_fault', SILENT_CYCLES_FAULT,
-                                       'unanswered commands in a row that fault the chain',
-                                       read_only=True, min_value=1, max_value=10000),
+        'silent_timeout_s': declare(node, 'silent_timeout_s', SILENT_TIMEOUT_S,
+                                    'a motor unanswered this long faults the chain, counted '
+                                    'only over time the driver itself ran on schedule [s]',
+                                    read_only=True, min_value=1e-4, max_value=10.0),
         'reply_wait_s': declare(node, 'reply_wait_s', 0.0003,
                                 'each cycle, wait this long at most for the replies to the '
                                 'previous frames still missing (0 = never wait) [s]',
@@ -191,6 +194,8 @@ class MotorDriver(TopicNode):
         self.commands_received = 0
         self._commands_seen = 0  # commands_received at the previous cycle
         self.cycles_no_new_command = 0  # enabled cycles with no command since the last one
+        self.silence = SilenceDetector(len(self.configs), self.period_s,
+                                       self.p['silent_timeout_s'], ON_SCHEDULE_PERIODS)
         self._last_state_stamp = 0.0
         self._last_cycle_s = self.now_s()
         self.state_age_s = None  # at the last send: now - the newest reply [s]
@@ -333,6 +338,7 @@ class MotorDriver(TopicNode):
             for st in self.chain.states:
                 st.in_flight.clear()
                 st.unanswered = 0
+            self.silence.reset()
             self.chain.send_special(mit.ENTER_MOTOR_MODE)
             self.enabled = True
         response.success, response.message = True, 'motors in motor mode'
@@ -364,11 +370,15 @@ class MotorDriver(TopicNode):
 
     # -- the loop -----------------------------------------------------------------------
     def _check_faults(self) -> None:
+        """Silence judged in time over on-schedule time (core.safety.SilenceDetector), and
+        reply error codes."""
+        owing = [st.unanswered > 0 for st in self.chain.states]
+        for i in self.silence.update(self.now_s(), owing):
+            if not self.fault:
+                cfg = self.configs[i]
+                self._set_fault(f'motor {cfg.motor_id} ({cfg.joint}) silent for '
+                                f'{self.silence.silent_s[i] * 1e3:.0f} ms')
         for cfg, st in zip(self.configs, self.chain.states, strict=True):
-            pending = st.unanswered
-            if pending >= self.p['silent_cycles_fault'] and not self.fault:
-                self._set_fault(f'motor {cfg.motor_id} ({cfg.joint}) silent for {pending} '
-                                'cycles')
             if st.error and not self.fault:
                 self._set_fault(f'motor {cfg.motor_id} ({cfg.joint}) error {st.error}: '
                                 f'{mit.ERROR_CODES.get(st.error, "unknown")}')

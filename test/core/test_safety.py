@@ -57,3 +57,32 @@ def test_motor_impedance_fades_in_and_out_and_respects_the_torque_limit():
     scales = [imp.step(None, None, q, qd, tau, 0.01)[0][1] / 50.0 for _ in range(12)]
     assert np.allclose(np.diff(scales[:10]), -0.1)
     assert scales[-1] == 0.0 and imp.q_des is None
+
+
+def test_silence_counts_only_on_schedule_time():
+    """1 kHz, 20 ms timeout. A 100 ms stall of the caller while a reply is owed adds only
+    1.5 ms; a motor that stays silent while the caller runs on schedule trips after 20 ms
+    plus at most one cycle; a reply resets it."""
+    from exo_teleop.core.safety import SilenceDetector
+    det = SilenceDetector(2, period_s=0.001, timeout_s=0.02)
+    t = 0.0
+    assert det.update(t, [False, False]) == []
+    t += 0.1  # host stall: the caller did not look for 100 ms
+    assert det.update(t, [True, True]) == []
+    assert det.silent_s == pytest.approx([0.0015, 0.0015])
+    assert det.update(t + 0.001, [False, True]) == []  # motor 0's reply came meanwhile
+    t += 0.001
+    tripped_at = None
+    for k in range(1, 40):  # motor 1 stays silent, the caller on schedule
+        t += 0.001
+        if det.update(t, [False, True]) and tripped_at is None:
+            tripped_at = k
+    # 1.5 ms + 1 ms already owed, then 1 ms per cycle: over 20 ms after 18 more cycles
+    assert tripped_at == 18, tripped_at
+    assert det.silent_s[0] == 0.0
+
+
+def test_silence_detector_refuses_bad_periods():
+    from exo_teleop.core.safety import SilenceDetector
+    with pytest.raises(ValueError, match='timeout_s'):
+        SilenceDetector(4, period_s=0.001, timeout_s=0.0)

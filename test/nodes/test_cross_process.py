@@ -46,7 +46,7 @@ def processes(ros):
     time.sleep(1.5)  # the socketcand server must listen before the driver connects
     # the emulated firmware shares a 2-core VM with 100 ms stalls: allow 50 ms of silence
     driver = start('motor_driver', 'can_interface:=socketcand', f'socketcand_port:={can_port}',
-                   'silent_cycles_fault:=50', 'rate_hz:=250.0', 'command_timeout_s:=0.1')
+                   'silent_timeout_s:=0.2', 'rate_hz:=250.0', 'command_timeout_s:=0.1')
     ft = start('ft_sensor', f'elbow.port:={elbow}', f'hand.port:={hand}')
     probe = rclpy.create_node('xproc_probe')
     graph = Graph(probe)

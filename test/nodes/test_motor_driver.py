@@ -34,14 +34,14 @@ def driver_params(channel, **extra):
 @pytest.fixture
 def rig(ros, request):
     """Mock + driver on a fresh virtual channel. The emulated firmware shares this process's
-    GIL, so replies can be late by tens of ms under load: tests tolerate 50 silent cycles
-    unless they ask for the default 3 (indirect parameter: driver parameter overrides)."""
+    GIL, so replies can be late by tens of ms under load: tests tolerate 0.2 s of silence
+    unless they ask for the default 20 ms (indirect parameter: driver parameter overrides)."""
     channel = f'test_{next(_channels)}'
     mock = MockHardware(parameter_overrides=[
         Parameter('can_interface', value='virtual'), Parameter('can_channel', value=channel),
         Parameter('sensors', value=['elbow']), Parameter('elbow.port', value=0),
         Parameter('rate_hz', value=500.0)])
-    extra = {'silent_cycles_fault': 50, **getattr(request, 'param', {})}
+    extra = {'silent_timeout_s': 0.2, **getattr(request, 'param', {})}
     driver = MotorDriver(parameter_overrides=driver_params(channel, **extra))
     probe = rclpy.create_node('probe')
     graph = Graph(mock, driver, probe)
@@ -154,10 +154,12 @@ def test_bad_commands_are_counted_and_never_forwarded(rig):
                           expected=[0.1, 0.2, 0.3, 0.4])
 
 
-@pytest.mark.parametrize('rig', [{'silent_cycles_fault': 3, 'rate_hz': 100.0}], indirect=True)
-def test_silent_motor_faults_every_motor_to_zero_within_3_cycles(rig):
-    """With the default 3-cycle threshold. The emulated firmware shares this process's GIL:
-    a stall can fault the chain before motor 2 goes silent; such an attempt is repeated."""
+@pytest.mark.parametrize('rig', [{'silent_timeout_s': 0.02, 'rate_hz': 100.0}], indirect=True)
+def test_silent_motor_faults_every_motor_to_zero_within_the_timeout_and_a_cycle(rig):
+    """With the default 20 ms at 100 Hz: faulted within 20 ms + one 10 ms cycle, so at most 3
+    non-zero commands after the silence. The emulated firmware shares this process's GIL:
+    a slow reply can fault the chain before motor 2 goes silent; such an attempt is
+    repeated."""
     for _attempt in range(3):
         rig.mock.set_parameters([Parameter('fault_silent_motor', value=0)])
         assert enable_motors(rig.probe).success
@@ -174,6 +176,7 @@ def test_silent_motor_faults_every_motor_to_zero_within_3_cycles(rig):
     # the silent motor cannot hear us (it keeps its last command); every other one is at zero
     assert is_zero(np.delete(applied(rig), 1))
     # count the non-zero commands motor 1 got after motor 2 went silent: at most 3 cycles
+    # (the 20 ms of silence are two 10 ms cycles, then the one that sees it)
     history = list(rig.mock.bank.motors[1].received)
     after = [t for stamp, t in history if stamp > t_silent]
     nonzero = list(itertools.takewhile(lambda t: abs(t) > TORQUE_QUANTUM, after))
