@@ -171,6 +171,9 @@ class MotorDriver(TopicNode):
         super().__init__(self.NAME, **kwargs)
         self.p = declare_driver_parameters(self)
         self.configs, limits = check_driver_parameters(self.p)
+        # run-time changes may lower these, never raise them above their value at start
+        self.start_limits = {name: self.p[name]
+                             for name in ('torque_limit_nm', 'velocity_limit_rad_s')}
         self._set_safety(limits)
         channels = sorted({c.channel for c in self.configs})
         try:
@@ -293,6 +296,11 @@ class MotorDriver(TopicNode):
         for name, value in changes.items():
             if name in RUNTIME_PARAMETERS and not (isinstance(value, float) and value > 0.0):
                 return reject(f'{name}: must be a float > 0, got {value!r}')
+            start = self.start_limits.get(name)
+            if start is not None and value > start:
+                return reject(f'{name}: {value:g} is above its value at start ({start:g}); '
+                              'limits can only be tightened at run time (a higher limit '
+                              'needs a restart with a new parameter file)')
         try:
             check_gains(candidate)
         except ParameterError as err:

@@ -52,7 +52,9 @@ def run(args) -> int:
         while time.monotonic() < deadline and not all(
                 p.get_subscription_count() for p in publishers.values()):
             time.sleep(0.05)
-        time.sleep(0.2)
+        # matched on this side is not yet matched on the reader's (a loaded host: 0.2 s lost
+        # the first messages once in CI)
+        time.sleep(1.0)
         while not stop:
             start = time.monotonic()
             for m, t in zip(messages, due, strict=True):

@@ -226,6 +226,16 @@ def test_runtime_limit_change_is_validated(rig):
     assert rig.driver.set_parameters([Parameter('torque_limit_nm', value=5.0)])[0].successful
     result = rig.driver.set_parameters([Parameter('rate_hz', value=10.0)])[0]
     assert not result.successful  # read-only
+    # limits are only tightened at run time: back up to the start value yes, above it no
+    start = rig.driver.start_limits['torque_limit_nm']
+    assert rig.driver.set_parameters([Parameter('torque_limit_nm', value=start)])[0].successful
+    result = rig.driver.set_parameters([Parameter('torque_limit_nm', value=3.0 * start)])[0]
+    assert not result.successful and 'above its value at start' in result.reason
+    assert rig.driver.get_parameter('torque_limit_nm').value == start
+    result = rig.driver.set_parameters([Parameter('velocity_limit_rad_s', value=60.0)])[0]
+    assert not result.successful and 'velocity_limit_rad_s' in result.reason
+    # a torque over the limit still arrives clipped at the (unchanged) limit
+    assert rig.driver.safety.params.limits.torque_limit_nm == start
 
 
 @pytest.mark.parametrize('extra,name', [
