@@ -49,6 +49,12 @@ def test_estimation_in_lockstep_the_observer_converges_before_the_rbf(tmp_path):
     t10 = data['metrics']['t10_s']
     assert t10['mo'] is not None, t10
     assert t10['rbf'] is None or t10['mo'] < t10['rbf'], t10
+    # within 10 % of the simulation with the wire's effects (and the graph's 50 centres)
+    full = json.loads((tmp_path / 'estimation' / 'result.json').read_text())
+    for key in ('t10_s', 'rms_error_Nm'):
+        for name, value in data['metrics'][key].items():
+            wired = full['simulation_wire'][key][name]
+            assert value == pytest.approx(wired, rel=0.1), (key, name, value, wired)
 
 
 def test_transparency_in_lockstep_every_controller_halves_the_interaction(tmp_path):
