@@ -19,7 +19,6 @@ other subscribers carry on.
 """
 
 import inspect
-import threading
 import time
 
 from rclpy.node import Node
@@ -116,7 +115,6 @@ class IntraProcess:
         self._pending = []  # subscriptions made before finalize()
         self.finalized = False
         self.errors = 0
-        self.lock = threading.Lock()
         self.loop = None  # the RealTimeLoop that owns the devices, if any
 
     def __enter__(self):

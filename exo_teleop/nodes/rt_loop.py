@@ -107,7 +107,6 @@ class RealTimeLoop:
         self.late_cycles = 0  # cycles that started more than half a period late
         self.busy = Ring()
         self.lateness = Ring()
-        self.gap = Ring()  # wall time between the starts of two cycles
         self.ages = Ring()
         self.max_gap_s = 0.0
         self.scheduling = 'normal'
@@ -177,9 +176,7 @@ class RealTimeLoop:
         while not self._stop.is_set():
             start = time.perf_counter()
             if last_start is not None:
-                gap = start - last_start
-                self.gap.add(gap)
-                self.max_gap_s = max(self.max_gap_s, gap)
+                self.max_gap_s = max(self.max_gap_s, start - last_start)
             last_start = start
             lateness = start - deadline
             self.lateness.add(lateness)
@@ -273,6 +270,5 @@ class RealTimeLoop:
                            ('state_age', self.ages)):
             for key, value in percentiles(ring.take(), 1e3).items():
                 stats[f'{name}_{key}_ms'] = value
-        self.gap.take()
         self._stats_t, self._wall_t, self._stats_cycles = t, wall, self.cycles
         self.on_stats(stats)
