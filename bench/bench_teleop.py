@@ -4,8 +4,10 @@ separate processes; this process plays the exoskeleton (publishes /exo/joint_sta
 again every 0.1 s. The follower weighs 10 g, so its own motion adds about 1 ms.
 
 Round trip = first /teleop/feedback_torque with contact torque - the joint state that moved
-the hand into the floor: exo -> bridge -> (pose) -> remote_sim -> (wrench) -> bridge ->
-(torque) -> exo, four DDS hops plus one remote_sim tick and one bridge sample. Also the
+the hand into the floor: exo -> bridge -> (pose, 127.0.0.1 datagram) -> teleop_link ->
+(DDS, the follower's domain) -> remote_sim -> (wrench) -> teleop_link -> bridge -> (torque)
+-> exo: four DDS hops and two datagrams, plus one remote_sim tick and one bridge sample (the
+bridge reads the link at each joint state). Also the
 rates achieved: feedback torques and follower wrenches received per second. Asserts
 nothing.
 
@@ -14,6 +16,7 @@ Run: `python bench/bench_teleop.py [--duration 30]` with env.sh sourced (or `mak
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
@@ -51,7 +54,11 @@ def main() -> int:
     from sensor_msgs.msg import JointState
 
     from exo_teleop.nodes.common import joint_state
+    from exo_teleop.tools.bringup import REMOTE_SIM_DOMAIN_OFFSET, remote_sim_env
     q_out, q_in, floor_z = postures()
+    # the follower on the next domain, reached through the bridge's teleop_link (as bringup
+    # --teleop sim does): the path a remote robot's data takes
+    remote_domain = (int(os.environ.get('ROS_DOMAIN_ID', '0')) + REMOTE_SIM_DOMAIN_OFFSET) % 233
     py = [sys.executable, '-m']
     procs = [
         subprocess.Popen(py + ['exo_teleop.nodes.remote_sim', '--ros-args', '-p',
@@ -59,9 +66,12 @@ def main() -> int:
                                'wall_normal:=[0.0, 0.0, -1.0]', '-p', 'rate_hz:=1000.0',
                                # a 10 g follower (316 rad/s): its motion adds ~1 ms, not 30
                                '-p', 'mass_kg:=0.01', '-p', 'damping_n_s_m:=6.0'],
+                         env=remote_sim_env(),
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
         subprocess.Popen(py + ['exo_teleop.nodes.teleop_bridge', '--ros-args', '-p',
-                               'passivity:=false', '-p', 'fade_up_s:=0.001'],
+                               'passivity:=false', '-p', 'fade_up_s:=0.001', '-p',
+                               f'remote_domain_id:={remote_domain}', '-p',
+                               'remote_discovery_range:=LOCALHOST'],
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     rclpy.init()
     node = rclpy.create_node('bench_teleop')

@@ -1,6 +1,8 @@
 """Shared node helpers: parameter declaration with descriptors, JointState conversion, main()."""
 
 import math
+import os
+import signal
 import sys
 
 import numpy as np
@@ -168,6 +170,37 @@ def spin(executor) -> None:
         executor.spin_once(timeout_sec=0.1)
 
 
+def start_host_local(who: str):
+    """dds_scope.apply_host_local for process `who`: its one-line summary, or None (and the
+    reason on stderr) when it cannot be host-local. An opted-out graph is warned about."""
+    from .dds_scope import apply_host_local, graph_on_network
+    try:
+        summary = apply_host_local()
+    except RuntimeError as err:
+        sys.stderr.write(f'{who}: error: {err}\n')
+        return None
+    if graph_on_network():
+        sys.stderr.write(f'{who}: WARNING: {summary}\n')
+    return summary
+
+
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def die_with_parent(parent_pid: int):
+    """preexec_fn: the child gets SIGTERM when its parent dies, however it dies (a SIGKILL,
+    the OOM killer): it then shuts down as on Ctrl-C (the driver disables its motors)."""
+    def set_death_signal() -> None:
+        try:
+            import ctypes
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM))
+        except (OSError, AttributeError):
+            return  # not Linux: the parent's own shutdown still applies
+        if os.getppid() != parent_pid:  # the parent died before prctl took effect
+            os.kill(os.getpid(), signal.SIGTERM)
+    return set_death_signal
+
+
 GIL_SWITCH_INTERVAL_S = 5e-4  # device threads must answer within a 1 ms cycle (default 5 ms)
 
 
@@ -175,9 +208,14 @@ def run_node(node_class, args=None) -> int:
     """Standard rclpy main: init, construct, spin, shutdown; bad parameters exit 2.
 
     The read-only parameter `executor` (events | single, default the class's EXECUTOR)
-    picks the executor.
+    picks the executor. The process is host-local (dds_scope) unless the class says it
+    stands for the remote side (DDS_SCOPE = 'remote': remote_sim, the simulated follower).
     """
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+    if getattr(node_class, 'DDS_SCOPE', 'host') == 'host':
+        scope = start_host_local(node_class.NAME)
+        if scope is None:
+            return 2
     rclpy.init(args=args)
     node = None
     try:

@@ -27,7 +27,13 @@ import time
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
-from .common import EXECUTORS, GIL_SWITCH_INTERVAL_S, ParameterError, make_executor
+from .common import (
+    EXECUTORS,
+    GIL_SWITCH_INTERVAL_S,
+    ParameterError,
+    make_executor,
+    start_host_local,
+)
 
 TOPOLOGIES = ('executor', 'loop')
 
@@ -141,6 +147,8 @@ def main(argv=None) -> int:
         sys.stderr.write(f'compose: error: --schedule: {err}\n')
         return 2
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+    if start_host_local('compose') is None:
+        return 2
     rclpy.init(args=['compose', *ros_args])
     nodes, timeline = {}, {}
     hub = None

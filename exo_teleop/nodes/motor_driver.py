@@ -94,9 +94,9 @@ def declare_driver_parameters(node) -> dict:
                                     'firmware gains fade in / out over this [s]',
                                     read_only=True, min_value=0.0, max_value=10.0),
         'q_min_rad': declare(node, 'q_min_rad', limits.q_min_rad.tolist(),
-                             'lower joint limits [rad]', read_only=True),
+                             'lower joint limits; only raised at run time [rad]'),
         'q_max_rad': declare(node, 'q_max_rad', limits.q_max_rad.tolist(),
-                             'upper joint limits [rad]', read_only=True),
+                             'upper joint limits; only lowered at run time [rad]'),
     }
     defaults = mit.MotorRanges()
     for name, default, text in (
@@ -169,11 +169,14 @@ class MotorDriver(TopicNode):
 
     def __init__(self, **kwargs):
         super().__init__(self.NAME, **kwargs)
+        self._bus_lock = threading.Lock()  # one frame exchange, or a limit change, at a time
         self.p = declare_driver_parameters(self)
         self.configs, limits = check_driver_parameters(self.p)
         # run-time changes may lower these, never raise them above their value at start
         self.start_limits = {name: self.p[name]
                              for name in ('torque_limit_nm', 'velocity_limit_rad_s')}
+        self.start_joint_limits = {'q_min_rad': list(self.p['q_min_rad']),
+                                   'q_max_rad': list(self.p['q_max_rad'])}
         self._set_safety(limits)
         channels = sorted({c.channel for c in self.configs})
         try:
@@ -224,7 +227,6 @@ class MotorDriver(TopicNode):
         # same cores). Composed under a real-time loop, that loop calls read_stage and
         # write_stage instead. Services stay in the executor; the bus lock orders their frames
         # against the loop's.
-        self._bus_lock = threading.Lock()
         self._stop = threading.Event()
         self._loop_thread = None
         hub = active_hub()
@@ -301,6 +303,9 @@ class MotorDriver(TopicNode):
                 return reject(f'{name}: {value:g} is above its value at start ({start:g}); '
                               'limits can only be tightened at run time (a higher limit '
                               'needs a restart with a new parameter file)')
+            if name in self.start_joint_limits and (reason := self._joint_limit_refusal(
+                    name, value)):
+                return reject(reason)
         try:
             check_gains(candidate)
         except ParameterError as err:
@@ -313,9 +318,25 @@ class MotorDriver(TopicNode):
                                  torque_limit_nm=candidate['torque_limit_nm'])
         except ValueError as err:
             return reject(str(err))
-        self.p = candidate
-        self._set_safety(limits)
+        with self._bus_lock:  # the next frame sent uses the new limits
+            self.p = candidate
+            self._set_safety(limits)
         return accept()
+
+    def _joint_limit_refusal(self, name: str, value) -> str:
+        """'' if `value` tightens (or keeps) the joint range at start, else why not."""
+        start = self.start_joint_limits[name]
+        if not (isinstance(value, (list, tuple)) or hasattr(value, 'tolist')) or \
+                len(value) != len(start):
+            return f'{name}: needs {len(start)} values, got {value!r}'
+        lower = name == 'q_min_rad'
+        wider = [i for i, (v, s) in enumerate(zip(value, start, strict=True))
+                 if (v < s if lower else v > s)]
+        if wider:
+            return (f'{name}: joint {wider[0] + 1} {value[wider[0]]:g} rad widens its range '
+                    f'at start ({start[wider[0]]:g} rad); joint limits can only be tightened '
+                    'at run time (a wider range needs a restart with a new parameter file)')
+        return ''
 
     # -- services -----------------------------------------------------------------------
     @contextlib.contextmanager

@@ -29,6 +29,7 @@ class RemoteSim(TopicNode):
     """The simulated follower (see module docstring)."""
 
     NAME = 'remote_sim'
+    DDS_SCOPE = 'remote'  # it stands for the remote robot: the ROS variables say where it is
 
     def __init__(self, **kwargs):
         super().__init__(self.NAME, **kwargs)

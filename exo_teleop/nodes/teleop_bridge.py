@@ -16,14 +16,25 @@ damping alpha v is added. /teleop/passivity (Float64MultiArray) carries
 Link loss: no valid /teleop/follower/wrench for link_timeout_s -> the feedback fades to zero
 within fade_down_s (50 ms) and a WARN; it fades back in over fade_up_s. A wrench with a
 non-finite value or another frame_id than follower_frame_id is rejected and counted.
+
+The remote side (`remote`, read-only):
+- `link` (default): the bridge starts `teleop_link` (nodes/teleop_link.py), the one process
+  of the exoskeleton on the network, configured by remote_domain_id, remote_discovery_range,
+  remote_static_peers and remote_interface. /teleop/leader/* go to it over 127.0.0.1 (and
+  are published on this host's graph for the recorder); the follower's wrench comes back from
+  it and is republished here on /teleop/follower/wrench once validated. The remote side sees
+  those three topics and nothing else: no /exo topic, no service, no parameter.
+- `graph`: the follower is a node of this host's graph (tests that run both in one process).
 """
 
 import math
+import os
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
@@ -38,11 +49,13 @@ from ..core.teleop import (
     quaternion_xyzw,
     rpy_matrix,
 )
+from . import teleop_link
 from .common import (
     ParameterError,
     accept,
     declare,
     diag_status,
+    die_with_parent,
     float_list,
     joint_state,
     publish_diagnostics,
@@ -50,10 +63,13 @@ from .common import (
     run_node,
     stamp_s,
 )
+from .dds_scope import remote_env
 from .intra import TopicNode
 
 MAX_DT_S = 0.05
 PASSIVITY_EVERY = 10  # samples between /teleop/passivity messages
+REMOTES = ('link', 'graph')
+LINK_SILENT_S = 2.0  # no hello from the link process this long: it is reported gone
 
 
 class TeleopBridge(TopicNode):
@@ -116,17 +132,80 @@ class TeleopBridge(TopicNode):
             'torque': self.create_publisher(JointState, '/teleop/feedback_torque', 10),
             'passivity': self.create_publisher(Float64MultiArray, '/teleop/passivity', 10),
             'diag': self.create_publisher(DiagnosticArray, '/diagnostics', 10)}
-        # best effort: matches a remote publishing reliable or best effort (a reliable
-        # subscription would not hear a best-effort publisher); only the newest matters
-        self.create_subscription(WrenchStamped, '/teleop/follower/wrench', self._on_wrench,
-                                 qos_profile_sensor_data)
+        self.link = self._start_link()
+        if self.link is None:
+            # best effort: matches a remote publishing reliable or best effort (a reliable
+            # subscription would not hear a best-effort publisher); only the newest matters
+            self.create_subscription(WrenchStamped, '/teleop/follower/wrench',
+                                     self._on_wrench, qos_profile_sensor_data)
+        else:
+            self.pubs['wrench'] = self.create_publisher(WrenchStamped,
+                                                        '/teleop/follower/wrench', 10)
+            self.create_timer(teleop_link.HELLO_EVERY_S / 2, self._drain_link)
         self.create_subscription(JointState, '/exo/joint_states', self._on_joint_state, 10)
         self.create_service(SetBool, '~/clutch', self._on_clutch)
         self.add_on_set_parameters_callback(self._on_parameters)
         self.create_timer(1.0, self._publish_diagnostics)
 
+    # -- the remote side ---------------------------------------------------------------------
+    def _start_link(self):
+        """The teleop_link process for `remote` = link (module docstring), else None."""
+        remote = declare(self, 'remote', 'link', f'remote side: {" | ".join(REMOTES)}',
+                         read_only=True)
+        if remote not in REMOTES:
+            raise ParameterError(f'remote: must be one of {REMOTES}, got {remote!r}')
+        settings = [
+            declare(self, 'remote_domain_id', 0, 'ROS domain of the remote robot',
+                    read_only=True, min_value=0, max_value=232),
+            declare(self, 'remote_discovery_range', 'SUBNET',
+                    'SUBNET (another host) | LOCALHOST (a follower simulated here)',
+                    read_only=True),
+            declare(self, 'remote_static_peers', '',
+                    'remote hosts to discover by unicast, ";"-separated IPv4', read_only=True),
+            declare(self, 'remote_interface', '',
+                    'IPv4 address of the interface the link uses ("" = every one)',
+                    read_only=True)]
+        if remote == 'graph':
+            return None
+        try:
+            env = remote_env(os.environ, *settings)
+        except ValueError as err:
+            raise ParameterError(str(err)) from err
+        link = teleop_link.LinkEnd()
+        link.spawn(env, preexec_fn=die_with_parent(os.getpid()))
+        self.counts.update(link_gone=0)
+        self._link_alive = True
+        self.get_logger().info(
+            f'teleop link (pid {link.child.pid}): remote domain {settings[0]}, discovery '
+            f'{settings[1]}, peers {settings[2] or "-"}, interface {settings[3] or "all"}')
+        return link
+
+    def _drain_link(self) -> None:
+        """Take the follower's wrenches from the link; notice a link process that is gone."""
+        now = self.now_s()
+        for tag, payload in self.link.drain(now):
+            if tag == teleop_link.FOLLOWER_WRENCH:
+                try:
+                    msg = deserialize_message(payload, WrenchStamped)
+                except Exception:  # noqa: BLE001 - any undecodable payload is dropped
+                    self.link.counts['malformed'] += 1
+                    continue
+                if self._on_wrench(msg):
+                    self.pubs['wrench'].publish(msg)
+        alive = self.link.child.poll() is None and now - self.link.last_heard_s <= LINK_SILENT_S
+        if self._link_alive and not alive and self.link.last_heard_s > -math.inf:
+            self.counts['link_gone'] += 1
+            self.get_logger().error(
+                f'teleop link process gone (exit code {self.link.child.poll()}): no follower '
+                'data; feedback fades to zero')
+        self._link_alive = alive or self.link.last_heard_s == -math.inf
+
+    def _send_link(self, *messages) -> None:
+        for tag, msg in messages:
+            self.link.send(tag, serialize_message(msg))
+
     # -- inputs ---------------------------------------------------------------------------
-    def _on_wrench(self, msg: WrenchStamped) -> None:
+    def _on_wrench(self, msg: WrenchStamped) -> bool:
         f, m = msg.wrench.force, msg.wrench.torque
         values = [f.x, f.y, f.z, m.x, m.y, m.z]
         if msg.header.frame_id != self.follower_frame or not all(map(math.isfinite, values)):
@@ -135,9 +214,10 @@ class TeleopBridge(TopicNode):
                 f'/teleop/follower/wrench rejected: frame_id {msg.header.frame_id!r} '
                 f'(expected {self.follower_frame!r}), values {values}',
                 throttle_duration_sec=1.0)
-            return
+            return False
         self.wrench = np.concatenate([self.R_map @ values[:3], self.R_map @ values[3:]])
         self.wrench_time = self.now_s()
+        return True
 
     def _on_clutch(self, request, response):
         if request.data:
@@ -165,9 +245,15 @@ class TeleopBridge(TopicNode):
             self.workspace.engage(pose[:3, 3])
         target = self.workspace.step(pose[:3, 3])
         q_remote, qd_remote = self.joint_map.apply(q, qd)
-        self.pubs['joints'].publish(joint_state(msg.header.stamp, q_remote, qd_remote,
-                                                joints=self.joint_map.names))
-        self.pubs['pose'].publish(self._pose(msg.header.stamp, target, pose[:3, :3]))
+        leader_joints = joint_state(msg.header.stamp, q_remote, qd_remote,
+                                    joints=self.joint_map.names)
+        leader_pose = self._pose(msg.header.stamp, target, pose[:3, :3])
+        self.pubs['joints'].publish(leader_joints)
+        self.pubs['pose'].publish(leader_pose)
+        if self.link is not None:
+            self._send_link((teleop_link.LEADER_JOINTS, leader_joints),
+                            (teleop_link.LEADER_POSE, leader_pose))
+            self._drain_link()
         tau = self._feedback(st.frame_jacobian('hand'), qd, dt)
         self.pubs['torque'].publish(joint_state(msg.header.stamp, effort=tau))
         self.counts['samples'] += 1
@@ -223,13 +309,19 @@ class TeleopBridge(TopicNode):
         e = self.pc.energy
         values = dict(self.counts, feedback_gain=self.fade.gain, e_in_j=e.e_in,
                       e_out_j=e.e_out, e_diss_j=e.e_diss)
+        if self.link is not None:
+            values.update({f'link_{k}': v for k, v in self.link.counts.items()})
+            if not self._link_alive:
+                level = DiagnosticStatus.ERROR
         publish_diagnostics(self, self.pubs['diag'], diag_status(
             f'{self.NAME}: link', level,
             'follower wrench fresh' if self.link_up else 'no follower wrench: feedback off',
             values))
 
     def close(self) -> None:
-        """Nothing to release."""
+        """Stop the link process."""
+        if self.link is not None:
+            self.link.close()
 
 
 def main(args=None):

@@ -34,12 +34,14 @@ from pathlib import Path
 
 import yaml
 
+from ..nodes.common import die_with_parent
+from ..nodes.dds_scope import OPT_IN_VAR, apply_host_local, remote_env
 from ..paths import config_path
 
 STOP_GRACE_S = 5.0
 JOINT_STATE_TIMEOUT_S = 30.0
 REFERENCES = ('admittance', 'trajectory')
-SEPARATE = ('recorder', 'mock_hardware')  # never composed on one executor
+SEPARATE = ('recorder', 'mock_hardware', 'remote_sim')  # never composed on one executor
 TOPOLOGIES = ('loop', 'separate')
 LOOP_EXECUTOR = 'events'  # bench_loop: smaller worst gap and more cycles on time than single
 LOCKSTEP_SETTLE_S = 0.5  # simulated time from start to enable
@@ -88,6 +90,10 @@ def add_parser(sub, name: str) -> None:
     p.add_argument('--teleop', nargs='?', const='sim', choices=('sim', 'bridge'),
                    help='also teleop_bridge, and with "sim" (the default) remote_sim, the '
                         'simulated follower; "bridge" for a follower running elsewhere')
+    p.add_argument('--graph-on-network', action='store_true',
+                   help='put every node of the exoskeleton on the network that the ROS '
+                        'variables describe (default: host-local; only the teleop link is '
+                        'on the network). Any host there can then command the motors.')
     p.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
                    help='override one parameter (YAML value), repeatable')
     p.add_argument('--log-dir', help='child logs (default: a new temporary directory)')
@@ -220,27 +226,41 @@ def lockstep_schedule(args) -> list:
 
 
 PRIVATE_DOMAINS = (150, 230)  # chosen per bringup (env.sh uses 10-99)
+REMOTE_SIM_DOMAIN_OFFSET = 1  # --teleop sim: the simulated follower's domain (local + 1)
 
 
-def host_local(names: list[str]) -> str:
-    """With mock hardware or lockstep, keep DDS on this host and on a domain of its own unless
-    the user set ROS_AUTOMATIC_DISCOVERY_RANGE / ROS_DOMAIN_ID (a simulated controller must
-    never reach a real robot on the LAN); real hardware keeps ROS's defaults. Returns what is
-    used, to print."""
-    mock = 'mock_hardware' in names
-    chosen = []
-    if mock and 'ROS_AUTOMATIC_DISCOVERY_RANGE' not in os.environ:
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        chosen.append('discovery range')
-    if mock and 'ROS_DOMAIN_ID' not in os.environ:
+def dds_scope(args, names: list[str]) -> str:
+    """The graph is host-local (nodes/dds_scope.py) unless --graph-on-network; with mock
+    hardware or lockstep it also gets a domain of its own when ROS_DOMAIN_ID is unset, so
+    that two simulated sessions on one host stay apart. Returns what is used, to print."""
+    if args.graph_on_network:
+        os.environ[OPT_IN_VAR] = '1'
+    else:
+        os.environ.pop(OPT_IN_VAR, None)
+    chosen = ''
+    if 'mock_hardware' in names and 'ROS_DOMAIN_ID' not in os.environ:
         low, high = PRIVATE_DOMAINS
         os.environ['ROS_DOMAIN_ID'] = str(low + os.getpid() % (high - low))
-        chosen.append('domain')
-    range_ = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET (ROS default)')
-    domain = os.environ.get('ROS_DOMAIN_ID', '0 (ROS default)')
-    who = f'; {" and ".join(chosen)} chosen by the bringup (mock hardware: host-local)' \
-        if chosen else ''
-    return f'DDS discovery {range_}, domain {domain}{who}'
+        chosen = ' (chosen by the bringup: mock hardware)'
+    return apply_host_local() + chosen
+
+
+def configure_teleop(args, config: dict) -> None:
+    """--teleop sim: the bridge's link talks to remote_sim on this host, on the next domain,
+    exactly as it would to a remote robot; --teleop bridge: its teleop_bridge.remote_*
+    parameters say where the robot is."""
+    if args.teleop != 'sim':
+        return
+    domain = (int(os.environ.get('ROS_DOMAIN_ID', '0')) + REMOTE_SIM_DOMAIN_OFFSET) % 233
+    config.setdefault('teleop_bridge', {}).update(
+        remote='link', remote_domain_id=domain, remote_discovery_range='LOCALHOST',
+        remote_static_peers='', remote_interface='')
+
+
+def remote_sim_env() -> dict:
+    """remote_sim stands for the remote robot: its own host-local domain (see above)."""
+    domain = (int(os.environ.get('ROS_DOMAIN_ID', '0')) + REMOTE_SIM_DOMAIN_OFFSET) % 233
+    return remote_env(os.environ, domain, 'LOCALHOST', '', '')
 
 
 def write_params(config: dict, path: Path) -> None:
@@ -250,32 +270,15 @@ def write_params(config: dict, path: Path) -> None:
 
 
 # -- processes ----------------------------------------------------------------------------
-PR_SET_PDEATHSIG = 1  # linux/prctl.h
-
-
-def die_with_parent(parent_pid: int):
-    """preexec_fn: the child gets SIGTERM when the bringup dies, however it dies (a SIGKILL,
-    the OOM killer): it then shuts down as on Ctrl-C (the driver disables its motors)."""
-    def set_death_signal() -> None:
-        try:
-            import ctypes
-            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM))
-        except (OSError, AttributeError):
-            return  # not Linux: the bringup's own shutdown still applies
-        if os.getppid() != parent_pid:  # the bringup died before prctl took effect
-            os.kill(os.getpid(), signal.SIGTERM)
-    return set_death_signal
-
-
 class Child:
     """One started process and its log file; it dies with the bringup."""
 
-    def __init__(self, label: str, argv: list[str], log_path: Path):
+    def __init__(self, label: str, argv: list[str], log_path: Path, env: dict | None = None):
         self.label = label
         self.log_path = log_path
         self._log = open(log_path, 'w', encoding='utf-8')  # noqa: SIM115 - closed in stop()
         self.proc = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT,
-                                     start_new_session=True,
+                                     start_new_session=True, env=env,
                                      preexec_fn=die_with_parent(os.getpid()))  # noqa: PLW1509
 
     def alive(self) -> bool:
@@ -320,7 +323,9 @@ def start_children(args, names: list[str], params: Path, executor: str,
     else:
         members, own = [], names
     children = [Child(name, py + [f'exo_teleop.nodes.{name}'] + ros_args,
-                      log_dir / f'{name}.log') for name in own]
+                      log_dir / f'{name}.log',
+                      env=remote_sim_env() if name == 'remote_sim' else None)
+                for name in own]
     if members:
         children.append(Child('compose', py + ['exo_teleop.nodes.compose', '--nodes',
                                                ','.join(members), *compose] + ros_args,
@@ -445,12 +450,18 @@ def run(args) -> int:
     config = load_config(args.config)
     apply_overrides(config, args.set)
     names = plan(args, config)
+    scope = dds_scope(args, names)  # before anything reads ROS_DOMAIN_ID
+    configure_teleop(args, config)
     log_dir = Path(args.log_dir or tempfile.mkdtemp(prefix='exo_bringup_'))
     log_dir.mkdir(parents=True, exist_ok=True)
     params = log_dir / 'params.yaml'
     write_params(config, params)
     stop = StopRequest()
-    say(host_local(names))
+    say(scope)
+    if args.graph_on_network:
+        say('WARNING: --graph-on-network: every node of the exoskeleton is on the network '
+            'of the ROS variables; any host there can publish /exo/command and call the '
+            "driver's services")
     executor = args.executor or ('single' if args.compose else 'per node')
     if args.lockstep:
         return run_lockstep(args, names, params, log_dir, stop)

@@ -33,7 +33,10 @@ def run(args) -> int:
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+    from ..nodes.common import start_host_local
     from ..nodes.recorder import message_class
+    if start_host_local('play') is None:
+        return 2
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     stop = []
     for sig in (signal.SIGINT, signal.SIGTERM):

@@ -25,9 +25,10 @@ def run(args) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from ..nodes.common import ParameterError
+    from ..nodes.common import ParameterError, start_host_local
     from ..nodes.recorder import Recorder
-
+    if start_host_local('record') is None:
+        return 2
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     stop = []
     for sig in (signal.SIGINT, signal.SIGTERM):

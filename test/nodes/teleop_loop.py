@@ -44,7 +44,7 @@ def run_loop(monkeypatch, passivity: bool, delay_s: float = 0.025, duration_s: f
     bridge = bridge_module.TeleopBridge(parameter_overrides=[
         Parameter('passivity', value=passivity), Parameter('force_scale', value=1.0),
         Parameter('feedback_torque_limit_nm', value=20.0),
-        Parameter('fade_up_s', value=0.01)])
+        Parameter('fade_up_s', value=0.01), Parameter('remote', value='graph')])
     remote = remote_module.RemoteSim(parameter_overrides=[
         Parameter('delay_s', value=delay_s), Parameter('rate_hz', value=1000.0),
         Parameter('wall_point_m', value=wall_point.tolist()),

@@ -56,6 +56,7 @@ def rig(ros, request):
         msg = JointState(name=list(names), effort=[float(t) for t in torques])
         command_pub.publish(msg)
     rig.command = command
+    rig.channel = channel
     assert wait_for(lambda: len(states.messages) > 5), 'no joint states from the driver'
     yield rig
     graph.close()
@@ -236,6 +237,57 @@ def test_runtime_limit_change_is_validated(rig):
     assert not result.successful and 'velocity_limit_rad_s' in result.reason
     # a torque over the limit still arrives clipped at the (unchanged) limit
     assert rig.driver.safety.params.limits.torque_limit_nm == start
+
+
+def frame_torque_nm(data: bytes) -> float:
+    """The t_ff field of an MIT command frame, decoded by hand (12 bits over +-65 N m)."""
+    return ((data[6] & 0x0F) << 8 | data[7]) * 130.0 / 4095 - 65.0
+
+
+@pytest.mark.parametrize('rig', [{'velocity_limit_rad_s': 50.0}], indirect=True)
+def test_a_lowered_torque_limit_applies_to_the_next_frame(rig):
+    import can
+    assert enable_motors(rig.probe).success
+    with can.Bus(interface='virtual', channel=rig.channel) as bus:
+        def next_frame_to_motor_1():
+            end = time.monotonic() + 2.0
+            while time.monotonic() < end:
+                msg = bus.recv(timeout=0.1)
+                if msg is not None and msg.arbitration_id == 1 and len(msg.data) == 8 \
+                        and bytes(msg.data[:7]) != b'\xff' * 7:
+                    return frame_torque_nm(bytes(msg.data))
+            raise AssertionError('no frame to motor 1')
+        end = time.monotonic() + 2.0  # until the command is on the bus
+        before = 0.0
+        while abs(before) < 9.0 and time.monotonic() < end:
+            rig.command([10.0, 0.0, 0.0, 0.0])
+            before = next_frame_to_motor_1()
+        assert rig.driver.set_parameters([Parameter('torque_limit_nm', value=2.0)])[0].successful
+        while bus.recv(timeout=0.0) is not None:  # frames sent before the change returned
+            pass
+        after = next_frame_to_motor_1()
+    assert abs(before) == pytest.approx(10.0, abs=TORQUE_QUANTUM)
+    assert abs(after) == pytest.approx(2.0, abs=TORQUE_QUANTUM)
+
+
+def test_joint_limits_can_only_be_tightened_at_run_time(rig):
+    start_min = list(rig.driver.get_parameter('q_min_rad').value)
+    start_max = list(rig.driver.get_parameter('q_max_rad').value)
+    wider = [start_min[0] - 0.1, *start_min[1:]]
+    result = rig.driver.set_parameters([Parameter('q_min_rad', value=wider)])[0]
+    assert not result.successful and 'q_min_rad: joint 1' in result.reason
+    assert 'only be tightened' in result.reason
+    result = rig.driver.set_parameters([Parameter('q_max_rad', value=[v + 0.1
+                                                                      for v in start_max])])[0]
+    assert not result.successful and 'q_max_rad' in result.reason
+    tighter = [v - 0.1 for v in start_max]
+    assert rig.driver.set_parameters([Parameter('q_max_rad', value=tighter)])[0].successful
+    np.testing.assert_allclose(rig.driver.safety.params.limits.q_max_rad, tighter)
+    # back to the start value is allowed; the lower limit above the upper one is not
+    assert rig.driver.set_parameters([Parameter('q_max_rad', value=start_max)])[0].successful
+    result = rig.driver.set_parameters([Parameter('q_min_rad', value=[v + 0.01
+                                                                      for v in start_max])])[0]
+    assert not result.successful
 
 
 @pytest.mark.parametrize('extra,name', [

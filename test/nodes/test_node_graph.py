@@ -200,10 +200,11 @@ def test_sigkill_of_the_bringup_leaves_no_child_and_the_next_one_starts(tmp_path
     assert second.returncode == 0 and 'motors enabled' in out, out[-2000:]
 
 
-def test_a_mock_session_stays_on_this_host_unless_told_otherwise(tmp_path):
+def test_a_mock_session_stays_on_this_host_whatever_the_variables_say(tmp_path):
     """With ROS_AUTOMATIC_DISCOVERY_RANGE and ROS_DOMAIN_ID unset (a user who activated the
-    venv instead of sourcing env.sh), a mock session picks LOCALHOST and a domain of its own
-    and says so; the children get the same."""
+    venv instead of sourcing env.sh), a mock session is host-local, picks a domain of its own
+    and says so. With the network settings of a two-host deployment it is still host-local
+    (only the teleop link may reach the network) and keeps the user's domain."""
     import os
     env = {k: v for k, v in os.environ.items()
            if k not in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID')}
@@ -211,14 +212,15 @@ def test_a_mock_session_stays_on_this_host_unless_told_otherwise(tmp_path):
             '0', '--duration', '0.5', '--log-dir', str(tmp_path / 'logs')]
     out = subprocess.run(argv, capture_output=True, text=True, timeout=120, env=env)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
-    line = next(x for x in out.stdout.splitlines() if 'DDS discovery' in x)
-    assert 'LOCALHOST' in line and 'chosen by the bringup' in line, line
-    domain = int(line.split('domain ')[1].split(';')[0])
+    line = next(x for x in out.stdout.splitlines() if 'DDS:' in x)
+    assert 'host-local' in line and 'chosen by the bringup' in line, line
+    domain = int(line.split('domain ')[1].split()[0])
     assert bringup.PRIVATE_DOMAINS[0] <= domain < bringup.PRIVATE_DOMAINS[1], line
-    # set by the user, they are kept
-    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID='77')
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET', ROS_STATIC_PEERS='10.1.2.3',
+               ROS_DOMAIN_ID='77')
     out = subprocess.run(argv, capture_output=True, text=True, timeout=120, env=env)
-    assert 'DDS discovery LOCALHOST, domain 77\n' in out.stdout, out.stdout[-2000:]
+    assert 'DDS: host-local (127.0.0.1 and shared memory only), domain 77\n' in out.stdout, \
+        out.stdout[-2000:]
 
 
 def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(ros, tmp_path):

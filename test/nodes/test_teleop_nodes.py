@@ -26,6 +26,8 @@ def stamp(t_s: float) -> Time:
 
 
 def make(cls, **params):
+    if cls is TeleopBridge:  # the follower is on this graph (no teleop_link process)
+        params.setdefault('remote', 'graph')
     return cls(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
 
 

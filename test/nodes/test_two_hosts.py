@@ -1,18 +1,24 @@
-"""Leader and follower on two "hosts": network namespaces joined by a veth pair.
+"""The leader on one "host", the follower or a third party on another: network namespaces
+joined by a veth pair.
 
 ns A (leader): the whole leader graph, `exo-teleop bringup --teleop bridge` (mock hardware,
-drivers, observer, controller, admittance, teleop_bridge), recorded; ns B (follower):
-remote_sim, its wall pushing on the follower from the start. The bag of A must show the
-follower's wrench (it came over the link) and the feedback torque made from it.
-DDS runs over the veth only: UDPv4 transport (no shared memory), discovery range SUBNET
-plus the peer's address as a static peer, inside the namespaces and only there. Root only;
-skipped with the reason otherwise. Everything created here is deleted at the end.
+drivers, observer, controller, admittance, teleop_bridge and its teleop_link), recorded; ns B:
+remote_sim, or a plain rclpy client that is not the follower. Both namespaces get the old
+two-host settings in the environment (domain 42, discovery SUBNET, the other host as a static
+peer): the leader's graph must ignore them and stay host-local, and only the link, configured
+by the bridge's remote_* parameters, is on the veth. The other host uses UDPv4 only, as a
+separate machine would (network namespaces share /dev/shm, so Fast DDS's shared memory would
+otherwise join them without any network). Root only; skipped with the reason otherwise.
+Everything created here is deleted at the end.
 """
 
+import json
 import os
 import shutil
 import subprocess
 import sys
+import textwrap
+import time
 import uuid
 
 import pytest
@@ -64,12 +70,24 @@ def two_hosts():
             subprocess.run(['ip', 'netns', 'del', ns], capture_output=True)
 
 
+DOMAIN = 42
+
+
 def env_for(side: str) -> dict:
-    """The DDS settings of one host (a real deployment sets the same)."""
+    """The DDS settings of one host as the README once gave them for both hosts."""
     peer = ADDR['follower' if side == 'leader' else 'leader']
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET', ROS_STATIC_PEERS=peer,
-               FASTDDS_BUILTIN_TRANSPORTS='UDPv4', ROS_DOMAIN_ID='42')
+               FASTDDS_BUILTIN_TRANSPORTS='UDPv4', ROS_DOMAIN_ID=str(DOMAIN))
     return env
+
+
+def leader_argv(bag, logs, duration_s: float, *extra: str) -> list[str]:
+    """The leader bringup; the link is configured by the bridge's parameters only."""
+    return [sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup', '--teleop', 'bridge',
+            '--duration', str(duration_s), '--record', str(bag), '--log-dir', str(logs),
+            '--set', f'teleop_bridge.remote_domain_id={DOMAIN}',
+            '--set', f'teleop_bridge.remote_static_peers={ADDR["follower"]}',
+            '--set', f'teleop_bridge.remote_interface={ADDR["leader"]}', *extra]
 
 
 def in_ns(side: str, argv: list[str], **kwargs) -> subprocess.Popen:
@@ -88,10 +106,8 @@ def test_leader_graph_and_follower_talk_over_the_veth_only(two_hosts, tmp_path):
                                   '-p', 'wall_normal:=[0.0, 0.0, -1.0]',
                                   '-p', 'wall_stiffness_n_m:=10.0'])
     bag = tmp_path / 'bag'
-    leader = in_ns('leader', [sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup',
-                              '--config', str(REPO / 'config' / 'demo.yaml'),
-                              '--teleop', 'bridge', '--duration', '10', '--record', str(bag),
-                              '--log-dir', str(tmp_path / 'logs')])
+    leader = in_ns('leader', leader_argv(bag, tmp_path / 'logs', 10.0, '--config',
+                                         str(REPO / 'config' / 'demo.yaml')))
     try:
         out, _ = leader.communicate(timeout=120)
     finally:
@@ -108,3 +124,108 @@ def test_leader_graph_and_follower_talk_over_the_veth_only(two_hosts, tmp_path):
     assert wrench is not None and len(wrench['t']) > 100, out  # from the other namespace
     torque = series['/teleop/feedback_torque']['values']['effort']
     assert np.abs(torque).max() > 0.1  # and turned into feedback for the exoskeleton
+
+
+THIRD_PARTY = textwrap.dedent("""
+    import json, sys, time
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.parameter_client import AsyncParameterClient
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import Trigger
+    FORGED = [3.3, -3.3, 3.3, -3.3]
+    rclpy.init()
+    node = rclpy.create_node('third_party')
+    command = node.create_publisher(JointState, '/exo/command', 10)
+    wrench = node.create_publisher(WrenchStamped, '/teleop/follower/wrench', 10)
+
+    def run(seconds, big_wrench):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            msg = JointState(name=['shoulder_1', 'shoulder_2', 'shoulder_3', 'elbow'],
+                             effort=FORGED)
+            msg.header.stamp = node.get_clock().now().to_msg()
+            command.publish(msg)
+            if big_wrench:
+                w = WrenchStamped()
+                w.header.stamp, w.header.frame_id = msg.header.stamp, 'tool'
+                w.wrench.force.x = w.wrench.force.y = w.wrench.force.z = 1e4
+                wrench.publish(w)
+            rclpy.spin_once(node, timeout_sec=0.005)
+
+    def others(endpoints):
+        return [e for e in endpoints if e.node_name != 'third_party']
+
+    run(5.0, False)  # discovery, and forged commands only
+    seen = {t: types for t, types in node.get_topic_names_and_types()
+            if others(node.get_publishers_info_by_topic(t))
+            or others(node.get_subscriptions_info_by_topic(t))}
+    services = [s for s, _ in node.get_service_names_and_types()
+                if not s.startswith('/third_party')]
+    params = AsyncParameterClient(node, 'motor_driver').wait_for_services(timeout_sec=2.0)
+    disable = node.create_client(Trigger, '/motor_driver/disable').wait_for_service(
+        timeout_sec=1.0)
+    forged_end = time.time()
+    run(4.0, True)  # and a 10 kN follower wrench
+    print(json.dumps({'topics': sorted(seen), 'services': services,
+                      'nodes': node.get_node_names(), 'motor_driver_parameters': params,
+                      'motor_driver_disable': disable, 'forged_end_unix_s': forged_end,
+                      'wrench_end_unix_s': time.time()}))
+""")
+
+
+def wait_for_line(proc, text: str, timeout_s: float) -> list[str]:
+    """Lines of proc's output up to the one containing text (or fails)."""
+    lines, end = [], time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if text in line:
+            return lines
+    raise AssertionError(f'no {text!r} in:\n' + ''.join(lines))
+
+
+def test_a_third_party_on_the_network_reaches_only_the_teleop_topics(two_hosts, tmp_path):
+    import numpy as np
+
+    from exo_teleop.tools.report_cmd import load_series
+    bag = tmp_path / 'bag'
+    limit_nm = 5.0
+    leader = in_ns('leader', leader_argv(bag, tmp_path / 'logs', 14.0, '--mode', 'zero',
+                                         '--set', f'teleop_bridge.feedback_torque_limit_nm='
+                                         f'{limit_nm}'))
+    client = None
+    try:
+        lines = wait_for_line(leader, 'motors enabled', 90.0)
+        client = in_ns('follower', [sys.executable, '-c', THIRD_PARTY])
+        seen, _ = client.communicate(timeout=60)
+        out, _ = leader.communicate(timeout=60)
+    finally:
+        for proc in (leader, client):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+    assert leader.returncode == 0, ''.join(lines) + out
+    report = json.loads(seen.strip().splitlines()[-1])
+    # the remote side: the link's three topics, nothing of /exo, no driver service/parameter
+    assert '/teleop/leader/pose' in report['topics'], report
+    assert not [t for t in report['topics'] if t.startswith('/exo')], report
+    assert set(report['topics']) <= {'/teleop/leader/joint_states', '/teleop/leader/pose',
+                                     '/teleop/follower/wrench', '/parameter_events'}, report
+    assert report['nodes'] == ['teleop_link'] or set(report['nodes']) == {
+        'teleop_link', 'third_party'}, report
+    assert not report['services'], report
+    assert not report['motor_driver_parameters'] and not report['motor_driver_disable']
+    series = load_series(bag)['series']
+    truth = series['/mock/truth/joint_states']
+    t_unix = np.array(truth['stamp'])
+    applied = np.array(truth['values']['effort'])
+    # mode zero: no command of the graph makes torque, and the forged one never arrived
+    forged = (t_unix > report['forged_end_unix_s'] - 4.0) & (t_unix < report['forged_end_unix_s'])
+    assert forged.sum() > 50 and np.abs(applied[forged]).max() < 0.5
+    # the forged 10 kN wrench: at most feedback_torque_limit_nm on each joint
+    feedback = np.array(series['/teleop/feedback_torque']['values']['effort'])
+    assert np.abs(feedback).max() <= limit_nm + 1e-9
+    assert np.abs(feedback).max() > 0.9 * limit_nm  # it did arrive, through the link
+    assert np.abs(applied).max() <= limit_nm + 0.2  # +0.2: MIT torque quantization

@@ -1,0 +1,190 @@
+"""`teleop_link`: the only participant of the exoskeleton that is on the network.
+
+teleop_bridge starts it as a child process (`LinkEnd.spawn`), with an environment built from
+the bridge's `remote_*` parameters (nodes/dds_scope.remote_env), never from the variables the
+graph inherited. It carries exactly three topics, as serialized CDR bytes it never decodes:
+- /teleop/leader/joint_states and /teleop/leader/pose: received from the bridge over
+  127.0.0.1, published to the remote side;
+- /teleop/follower/wrench: subscribed on the remote side (best effort, matches both kinds of
+  publisher), sent to the bridge over 127.0.0.1. The bridge validates it.
+The node has no parameter services, no /rosout and no type-description service, so the remote
+side reaches no service or parameter. It exits when the bridge dies (PR_SET_PDEATHSIG) or
+stops answering.
+
+Datagrams between bridge and link: MAGIC (4 bytes) + a topic tag (1 byte) + the CDR bytes.
+Anything else, or from another address than the peer's, is dropped and counted.
+"""
+
+import argparse
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+MAGIC = b'EXL1'
+HELLO, LEADER_JOINTS, LEADER_POSE, FOLLOWER_WRENCH = 0, 1, 2, 3
+TOPICS = {LEADER_JOINTS: '/teleop/leader/joint_states', LEADER_POSE: '/teleop/leader/pose',
+          FOLLOWER_WRENCH: '/teleop/follower/wrench'}
+MAX_DATAGRAM = 65507
+HELLO_EVERY_S = 0.5  # the link says hello this often; the bridge notices when it stops
+BRIDGE_SILENT_EXIT_S = 5.0  # the link exits when the bridge has been silent this long
+
+
+class LinkError(ValueError):
+    """A datagram that is not a link message."""
+
+
+def encode(tag: int, payload: bytes) -> bytes:
+    """One link datagram."""
+    if tag not in (HELLO, *TOPICS):
+        raise LinkError(f'unknown tag {tag}')
+    if len(payload) + 5 > MAX_DATAGRAM:
+        raise LinkError(f'payload of {len(payload)} bytes does not fit a datagram')
+    return MAGIC + bytes([tag]) + payload
+
+
+def decode(datagram: bytes) -> tuple[int, bytes]:
+    """(tag, payload) of a link datagram; LinkError otherwise."""
+    if len(datagram) < 5 or datagram[:4] != MAGIC:
+        raise LinkError('not a link datagram (magic)')
+    tag = datagram[4]
+    if tag not in (HELLO, *TOPICS):
+        raise LinkError(f'unknown tag {tag}')
+    return tag, bytes(datagram[5:])
+
+
+class LinkEnd:
+    """One end of the 127.0.0.1 link: a UDP socket, the peer's address once known, counts."""
+
+    def __init__(self, peer_port: int | None = None):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(('127.0.0.1', 0))
+        self.port = self.sock.getsockname()[1]
+        self.peer = ('127.0.0.1', peer_port) if peer_port else None
+        self.last_heard_s = -float('inf')
+        self.counts = {'sent': 0, 'received': 0, 'malformed': 0, 'foreign': 0}
+        self.child = None
+
+    def send(self, tag: int, payload: bytes) -> None:
+        if self.peer is not None:
+            try:
+                self.sock.sendto(encode(tag, payload), self.peer)
+                self.counts['sent'] += 1
+            except OSError:
+                self.counts['malformed'] += 1  # the peer is gone: nothing to deliver to
+
+    def accept(self, datagram: bytes, addr, now_s: float):
+        """(tag, payload) of a datagram from the peer, or None (dropped and counted). The
+        first hello names the peer (the bridge learns the link's port this way)."""
+        try:
+            tag, payload = decode(datagram)
+        except LinkError:
+            self.counts['malformed'] += 1
+            return None
+        if self.peer is None and tag == HELLO:
+            self.peer = addr
+        if addr != self.peer:
+            self.counts['foreign'] += 1
+            return None
+        self.last_heard_s = now_s
+        self.counts['received'] += 1
+        return tag, payload
+
+    def drain(self, now_s: float) -> list[tuple[int, bytes]]:
+        """Every datagram waiting (non-blocking), accepted ones only; a hello is answered
+        (the link exits when its bridge stops answering)."""
+        out = []
+        while True:
+            try:
+                datagram, addr = self.sock.recvfrom(MAX_DATAGRAM, socket.MSG_DONTWAIT)
+            except (BlockingIOError, InterruptedError):
+                return out
+            item = self.accept(datagram, addr, now_s)
+            if item is not None and item[0] == HELLO:
+                self.send(HELLO, b'')
+            elif item is not None:
+                out.append(item)
+
+    def spawn(self, env: dict, preexec_fn=None) -> None:
+        """Start the link process that talks to this end (the bridge's)."""
+        self.child = subprocess.Popen(  # noqa: PLW1509 - prctl only, no locks taken
+            [sys.executable, '-m', 'exo_teleop.nodes.teleop_link',
+             '--bridge-port', str(self.port)], env=env, preexec_fn=preexec_fn)
+
+    def close(self) -> None:
+        if self.child is not None and self.child.poll() is None:
+            self.child.terminate()
+            try:
+                self.child.wait(timeout=3.0)
+            except subprocess.TimeoutExpired:
+                self.child.kill()
+                self.child.wait()
+        self.sock.close()
+
+
+# -- the link process ------------------------------------------------------------------------
+def _relay_to_remote(end: LinkEnd, publishers: dict, stop: threading.Event) -> None:
+    """Bridge -> remote: publish what the bridge sends; exit when it has gone silent."""
+    end.sock.settimeout(HELLO_EVERY_S)
+    hello_s = -float('inf')
+    while not stop.is_set():
+        if time.monotonic() - hello_s >= HELLO_EVERY_S:
+            end.send(HELLO, b'')
+            hello_s = time.monotonic()
+        try:
+            datagram, addr = end.sock.recvfrom(MAX_DATAGRAM)
+        except TimeoutError:
+            datagram = None
+        now = time.monotonic()
+        if datagram is not None:
+            item = end.accept(datagram, addr, now)
+            if item is not None and item[0] in publishers:
+                publishers[item[0]].publish(item[1])  # serialized bytes, as received
+        if now - end.last_heard_s > BRIDGE_SILENT_EXIT_S:
+            stop.set()
+
+
+def main(argv=None) -> int:
+    import rclpy
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+
+    p = argparse.ArgumentParser(prog='teleop_link', description=__doc__.split('\n')[0])
+    p.add_argument('--bridge-port', type=int, required=True)
+    args = p.parse_args(sys.argv[1:] if argv is None else argv)
+    end = LinkEnd(peer_port=args.bridge_port)
+    end.last_heard_s = time.monotonic()
+    rclpy.init(args=['teleop_link'])
+    node = rclpy.create_node(
+        'teleop_link', start_parameter_services=False, enable_rosout=False,
+        parameter_overrides=[Parameter('start_type_description_service', value=False)])
+    publishers = {LEADER_JOINTS: node.create_publisher(JointState, TOPICS[LEADER_JOINTS], 10),
+                  LEADER_POSE: node.create_publisher(PoseStamped, TOPICS[LEADER_POSE], 10)}
+    node.create_subscription(WrenchStamped, TOPICS[FOLLOWER_WRENCH],
+                             lambda raw: end.send(FOLLOWER_WRENCH, raw),
+                             qos_profile_sensor_data, raw=True)
+    stop = threading.Event()
+    relay = threading.Thread(target=_relay_to_remote, args=(end, publishers, stop),
+                             daemon=True)
+    relay.start()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not stop.is_set():
+            executor.spin_once(timeout_sec=0.2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        stop.set()
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
