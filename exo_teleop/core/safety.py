@@ -118,29 +118,81 @@ class MotorImpedance:
         return kp_out, kd_out, qd_out, vd_out
 
 
+# event-driven judges (a node that checks an input at each joint state) credit at most this
+# fraction of the input's timeout per check: a stall of their host alone never trips them
+ON_SCHEDULE_FRACTION = 0.25
+
+
+class OnScheduleAge:
+    """Age [s] of the newest sample of one input, counted only over time in which its judge
+    ran on schedule: every event (`heard`, `check`) adds the time since the previous one, but
+    at most `max_step_s`. A judge stalled by its host has not lost its input, it has not
+    looked: what arrived meanwhile is read before its next check. A truly silent input is
+    judged stale within its timeout plus one check, provided checks come less than max_step_s
+    apart. Never heard: the age is infinite."""
+
+    def __init__(self, max_step_s: float):
+        if not max_step_s > 0:
+            raise ValueError(f'max_step_s must be > 0, got {max_step_s}')
+        self.max_step_s = max_step_s
+        self.reset()
+
+    def reset(self) -> None:
+        self.age_s = math.inf
+        self._last_s = None
+
+    def _advance(self, now_s: float) -> None:
+        if self._last_s is not None:
+            self.age_s += min(max(now_s - self._last_s, 0.0), self.max_step_s)
+        self._last_s = now_s if self._last_s is None else max(now_s, self._last_s)
+
+    def heard(self, now_s: float) -> None:
+        """A valid sample arrived."""
+        self._advance(now_s)
+        self.age_s = 0.0
+
+    def check(self, now_s: float) -> float:
+        """The age now (on-schedule time since the newest sample)."""
+        self._advance(now_s)
+        return self.age_s
+
+    def fresh(self, now_s: float, timeout_s: float) -> bool:
+        return self.check(now_s) <= timeout_s
+
+    @property
+    def last_event_s(self) -> float:
+        """When the judge last looked (-inf: never)."""
+        return -math.inf if self._last_s is None else self._last_s
+
+
 class SilenceDetector:
     """How long each motor has owed a reply [s], counted only over time in which the caller
-    ran on schedule: a check later than `on_schedule_periods` periods after the previous one
-    adds only that much (after a host stall the replies that came meanwhile are read before
-    the next check: a driver that did not look has not lost the motor)."""
+    ran on schedule (OnScheduleAge per motor, at most `on_schedule_periods` periods per
+    check): after a host stall the replies that came meanwhile are read before the next
+    check, so a driver that did not look has not lost the motor."""
 
     def __init__(self, n_motors: int, period_s: float, timeout_s: float,
                  on_schedule_periods: float = 1.5):
         if not (period_s > 0 and timeout_s > 0):
             raise ValueError(f'period_s and timeout_s must be > 0, got {period_s}, {timeout_s}')
-        self.n, self.max_credit_s, self.timeout_s = n_motors, on_schedule_periods * period_s, \
-            timeout_s
+        self.timeout_s = timeout_s
+        self.ages = [OnScheduleAge(on_schedule_periods * period_s) for _ in range(n_motors)]
         self.reset()
 
     def reset(self) -> None:
-        self.silent_s = [0.0] * self.n
-        self._last_s = None
+        for age in self.ages:
+            age.reset()
+            age.age_s = 0.0  # owed from the first update on
+
+    @property
+    def silent_s(self) -> list[float]:
+        return [a.age_s for a in self.ages]
 
     def update(self, now_s: float, owing: list[bool]) -> list[int]:
         """Account the time since the last call; returns the motors silent too long."""
-        elapsed = 0.0 if self._last_s is None else max(now_s - self._last_s, 0.0)
-        self._last_s = now_s
-        credit = min(elapsed, self.max_credit_s)
-        self.silent_s = [s + credit if o else 0.0
-                         for s, o in zip(self.silent_s, owing, strict=True)]
+        for age, owes in zip(self.ages, owing, strict=True):
+            if owes:
+                age.check(now_s)
+            else:
+                age.heard(now_s)
         return [i for i, s in enumerate(self.silent_s) if s > self.timeout_s]

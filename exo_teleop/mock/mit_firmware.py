@@ -4,6 +4,8 @@ Motor-side state comes from the plant (joint side) through the same direction / 
 as the driver uses: p = d n (q - q0), v = d n q', and the reported position wraps at +-p_max.
 In motor mode the motor applies kp (p_des - p) + kd (v_des - v) + t_ff (clipped to t_max);
 outside motor mode it applies nothing but still answers (so states can be read before enable).
+CAN timeout (`can_timeout_s`, as real firmware can be configured; 0 = off, a "deaf" motor that
+keeps its last command forever): no command frame for that long -> no torque until the next.
 """
 
 import collections
@@ -20,8 +22,11 @@ REPLY_ARBITRATION_ID = 0x000  # AK firmware answers to the master id
 class EmulatedMotor:
     """One motor's firmware state."""
 
-    def __init__(self, cfg: MotorConfig):
+    def __init__(self, cfg: MotorConfig, clock=time.monotonic, can_timeout_s: float = 0.0):
         self.cfg = cfg
+        self.clock = clock  # [s]: the mock's plant time (lockstep: simulated)
+        self.can_timeout_s = can_timeout_s
+        self.last_command_s = -float('inf')
         self.enabled = False
         self.command = mit.MitCommand(0.0, 0.0, 0.0, 0.0, 0.0)
         self.p_rad = 0.0  # motor side, multi-turn, before the firmware zero
@@ -40,11 +45,16 @@ class EmulatedMotor:
 
     def motor_torque(self) -> float:
         """Motor-side torque [N m] applied now."""
-        if not self.enabled or self.error:
+        if not self.enabled or self.error or self.timed_out():
             return 0.0
         c, t_max = self.command, self.cfg.ranges.t_max
         t = c.kp * (c.p - self._reported_p()) + c.kd * (c.v - self.v_rad_s) + c.t_ff
         return min(max(t, -t_max), t_max)
+
+    def timed_out(self) -> bool:
+        """The firmware's CAN timeout has expired (no command frame for can_timeout_s)."""
+        return self.can_timeout_s > 0.0 and \
+            self.clock() - self.last_command_s > self.can_timeout_s
 
     def joint_torque(self) -> float:
         """The applied torque seen at the joint [N m]."""
@@ -73,6 +83,7 @@ class EmulatedMotor:
                 self.command = mit.decode_command(data, self.cfg.ranges)
             except MalformedFrameError:
                 return None
+            self.last_command_s = self.clock()
             self.received.append((time.monotonic(), self.command.t_ff))
         return mit.encode_reply(self.cfg.motor_id, self._reported_p(), self.v_rad_s,
                                 self.motor_torque(), self.temperature_c, self.error,
@@ -82,8 +93,9 @@ class EmulatedMotor:
 class MotorBank:
     """All emulated motors of one bus, thread-safe (CAN threads vs the plant tick)."""
 
-    def __init__(self, configs: list[MotorConfig]):
-        self.motors = {c.motor_id: EmulatedMotor(c) for c in configs}
+    def __init__(self, configs: list[MotorConfig], clock=time.monotonic,
+                 can_timeout_s: float = 0.0):
+        self.motors = {c.motor_id: EmulatedMotor(c, clock, can_timeout_s) for c in configs}
         self.lock = threading.Lock()
         self.frames_handled = 0
         self.frames_ignored = 0

@@ -19,7 +19,6 @@ Switching `mode` at run time, or losing / regaining the reference, is bumpless: 
 output fades into the new one over blend_s (core/blend.py).
 """
 
-import math
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -28,6 +27,7 @@ from sensor_msgs.msg import JointState
 from ..core.blend import TorqueBlend
 from ..core.controllers import MODES, PDParams, RBFController, RBFParams, make_controller
 from ..core.model import ExoModel, ModelParams
+from ..core.safety import ON_SCHEDULE_FRACTION, OnScheduleAge
 from ..core.tables import N_JOINTS
 from .common import (
     ParameterError,
@@ -49,16 +49,23 @@ MAX_DT_S = 0.05  # a longer gap between samples is integrated as this (RBF adapt
 
 
 class Latest:
-    """The newest valid vector(s) of one input topic, with its receipt time [s, ROS clock]."""
+    """The newest valid vector(s) of one input topic and its age in the controller's
+    on-schedule time (core.safety.OnScheduleAge; a stall of the controller's own host adds
+    at most timeout x ON_SCHEDULE_FRACTION per sample, so it does not fade out the torque)."""
 
     def __init__(self):
         self.values = None
-        self.time_s = -math.inf
+        self.age = OnScheduleAge(max_step_s=1.0)
         self.rejected = 0
 
+    def heard(self, values, now_s: float) -> None:
+        self.values = values
+        self.age.heard(now_s)
+
     def fresh(self, now_s: float, timeout_s: float) -> bool:
-        """True if a valid message arrived within timeout_s."""
-        return self.values is not None and now_s - self.time_s <= timeout_s
+        """True if a valid message arrived within timeout_s of on-schedule time."""
+        self.age.max_step_s = ON_SCHEDULE_FRACTION * timeout_s
+        return self.values is not None and self.age.fresh(now_s, timeout_s)
 
 
 class ControllerNode(TopicNode):
@@ -138,7 +145,7 @@ class ControllerNode(TopicNode):
         if read is None:
             slot.rejected += 1
             return
-        slot.values, slot.time_s = read, self.now_s()
+        slot.heard(read, self.now_s())
 
     def _on_effort(self, name: str, msg: JointState) -> None:
         slot = self.inputs[name]
@@ -146,7 +153,7 @@ class ControllerNode(TopicNode):
         if read is None:
             slot.rejected += 1
             return
-        slot.values, slot.time_s = read[0], self.now_s()
+        slot.heard(read[0], self.now_s())
 
     def _on_joint_state(self, msg: JointState) -> None:
         read = read_joint_state(self, msg, '/exo/joint_states', 'position', 'velocity')

@@ -17,6 +17,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from std_srvs.srv import Trigger
 
+from ..core.safety import ON_SCHEDULE_FRACTION, OnScheduleAge
 from ..devices import rdt
 from ..devices.datagram import TRANSPORTS, open_endpoint
 from ..devices.errors import MalformedFrameError
@@ -24,6 +25,7 @@ from .common import ParameterError, accept, declare, reject, run_node
 from .intra import TopicNode, active_hub
 
 RETRY_START_S = 0.5  # resend the start request while nothing arrives
+READER_IDLE_S = 1.0  # the reader (thread or loop stage) has not looked for this long
 
 
 class RdtClient:
@@ -35,7 +37,7 @@ class RdtClient:
     """
 
     def __init__(self, name: str, endpoint, target: tuple, cpf: float, cpt: float,
-                 on_record, clock=time.monotonic):
+                 on_record, clock=time.monotonic, stale_timeout_s: float = 0.01):
         self.name = name
         self.endpoint = endpoint
         self.target = target
@@ -48,6 +50,9 @@ class RdtClient:
         self.malformed = 0
         self.last_status = 0
         self.last_receipt = 0.0  # clock() of the newest record, 0 = none yet
+        # the newest record's age in the reader's on-schedule time (core.safety.OnScheduleAge):
+        # a reader stalled by its host has not lost the sensor
+        self.age = OnScheduleAge(ON_SCHEDULE_FRACTION * stale_timeout_s)
         self._last_start = -math.inf
         self._sequence = None
         self._stop = threading.Event()
@@ -70,10 +75,11 @@ class RdtClient:
     def _run(self) -> None:
         while not self._stop.is_set():
             self._request_start(self.clock())
-            try:
-                packet = self.endpoint.recv(0.05)
+            try:  # wakes at least every max_step_s: a silent sensor is judged in time
+                packet = self.endpoint.recv(min(0.05, self.age.max_step_s))
             except OSError:
                 continue
+            self.age.check(self.clock())
             if packet is not None:
                 record = self._accept(packet[0])
                 if record is not None:
@@ -91,6 +97,7 @@ class RdtClient:
             if packet is None:
                 break
             newest = self._accept(packet[0]) or newest
+        self.age.check(self.clock())
         if newest is not None:
             self._deliver(newest)
 
@@ -110,6 +117,7 @@ class RdtClient:
         self.received += 1
         self.last_status = record.status
         self.last_receipt = self.clock()
+        self.age.heard(self.last_receipt)
         return record
 
     def _deliver(self, record) -> None:
@@ -189,7 +197,8 @@ class FtSensor(TopicNode):
         self.rdt_clients = {
             name: RdtClient(name, open_endpoint(self.transport), (cfg['address'], cfg['port']),
                             cfg['counts_per_force'], cfg['counts_per_torque'],
-                            self._receiver(name), clock=self.now_s)
+                            self._receiver(name), clock=self.now_s,
+                            stale_timeout_s=self.stale_timeout_s)
             for name, cfg in self.sensors.items()}
         hub = active_hub()
         if hub is not None and hub.loop is not None:  # the loop thread reads the sockets
@@ -216,6 +225,9 @@ class FtSensor(TopicNode):
         for param in params:
             if param.name in ('stale_timeout_s', 'lowpass_hz', 'bias_on_start'):
                 setattr(self, param.name, param.value)
+            if param.name == 'stale_timeout_s':
+                for client in self.rdt_clients.values():
+                    client.age.max_step_s = ON_SCHEDULE_FRACTION * param.value
         return accept()
 
     def _receiver(self, name: str):
@@ -267,13 +279,16 @@ class FtSensor(TopicNode):
         for name, client in self.rdt_clients.items():
             status = DiagnosticStatus(name=f'ft_sensor: {name}',
                                       hardware_id=f'{client.target[0]}:{client.target[1]}')
-            age = now - client.last_receipt if client.last_receipt else float('inf')
+            age = client.age.age_s  # as the reader judged it (on-schedule time)
+            idle_s = now - client.age.last_event_s
             if client.last_status & rdt.STATUS_SATURATION:
                 status.level, status.message = DiagnosticStatus.ERROR, 'saturation'
             elif client.last_status & rdt.STATUS_ERROR:
                 status.level, status.message = DiagnosticStatus.ERROR, 'sensor error status'
             elif age > self.stale_timeout_s:
                 status.level, status.message = DiagnosticStatus.ERROR, 'stale: no data'
+            elif idle_s > READER_IDLE_S:
+                status.level, status.message = DiagnosticStatus.ERROR, 'stale: reader not running'
             else:
                 status.level, status.message = DiagnosticStatus.OK, 'streaming'
             status.values = [KeyValue(key=k, value=str(v)) for k, v in (

@@ -65,7 +65,9 @@ class MockHardware(TopicNode):
                                             p['zero_offset_rad'], p['transmission_ratio'],
                                             strict=True)]
         self.motor_ids = [c.motor_id for c in configs]
-        self.bank = MotorBank(configs)
+        self.t_sim = 0.0  # [s] plant time: the emulated firmware's clock too
+        self.bank = MotorBank(configs, clock=lambda: self.t_sim,
+                              can_timeout_s=p['motor_can_timeout_s'])
         self.bank.set_joint_states(self.motor_ids, self.plant.q, self.plant.qd)
         hub = active_hub()
         self.lockstep = p['lockstep']
@@ -90,7 +92,6 @@ class MockHardware(TopicNode):
                 name, p[f'{name}.port'], self._wrench_source(name), p['ft_rate_hz'],
                 p['counts_per_force'], p['counts_per_torque'], transport=p['rdt_transport'],
                 threaded=False)  # stepped by the plant (thread or loop): one GIL owner less
-        self.t_sim = 0.0
         self.steps = 0
         self.dropped_steps = 0
         self.applied_torque = np.zeros(N_JOINTS)
@@ -162,6 +163,10 @@ class MockHardware(TopicNode):
             'truth_rate_hz': declare(self, 'truth_rate_hz', 100.0,
                                      'ground-truth publish rate [Hz]', read_only=True,
                                      min_value=1.0, max_value=1000.0),
+            'motor_can_timeout_s': declare(
+                self, 'motor_can_timeout_s', 0.1, 'emulated firmware CAN timeout: no command '
+                'frame this long -> no torque (0 = off: a deaf motor) [s]', read_only=True,
+                min_value=0.0, max_value=10.0),
             'fault_silent_motor': declare(self, 'fault_silent_motor', 0,
                                           'CAN id of a motor that stops answering (0 none)'),
             'fault_error_motor': declare(self, 'fault_error_motor', 0,

@@ -23,6 +23,7 @@ from sensor_msgs.msg import JointState
 
 from ..core.model import ExoModel, ModelParams
 from ..core.observer import MomentumObserver, ObserverParams
+from ..core.safety import ON_SCHEDULE_FRACTION, OnScheduleAge
 from ..core.tables import SENSOR_FRAME_OF as SENSOR_FRAMES
 from .common import (
     accept,
@@ -73,7 +74,11 @@ class MomentumObserverNode(TopicNode):
         self.state = exo.state()
         self.observer = MomentumObserver(ObserverParams(gain_per_s=tuple(gain)))
         self.wrench = {name: [0.0] * 6 for name in SENSOR_FRAMES}
-        self.wrench_time = {name: -math.inf for name in SENSOR_FRAMES}
+        # each wrench's age in this node's on-schedule time (core.safety.OnScheduleAge): a stall
+        # of this node's host alone does not make the sensors stale
+        self.wrench_age = {name: OnScheduleAge(ON_SCHEDULE_FRACTION * self.wrench_timeout_s)
+                           for name in SENSOR_FRAMES}
+        self.stale = list(SENSOR_FRAMES)  # as judged at the newest joint state
         self.counts = {'samples': 0, 'rejected_joint_states': 0, 'not_newer': 0, 'restarts': 0,
                        'rejected_wrenches': 0, 'stale_samples': 0}
         self._last_stamp = None
@@ -94,6 +99,9 @@ class MomentumObserverNode(TopicNode):
         for p in params:
             if p.name in ('wrench_timeout_s', 'max_gap_s'):
                 setattr(self, p.name, p.value)
+            if p.name == 'wrench_timeout_s':
+                for age in self.wrench_age.values():
+                    age.max_step_s = ON_SCHEDULE_FRACTION * p.value
         return accept()
 
     def _on_wrench(self, name: str, msg: WrenchStamped) -> None:
@@ -103,7 +111,7 @@ class MomentumObserverNode(TopicNode):
             self.counts['rejected_wrenches'] += 1
             self.get_logger().warn(f'/exo/ft/{name} rejected: {err}', throttle_duration_sec=1.0)
             return
-        self.wrench_time[name] = self.now_s()
+        self.wrench_age[name].heard(self.now_s())
 
     def _on_joint_state(self, msg: JointState) -> None:
         read = read_joint_state(self, msg, '/exo/joint_states', 'position', 'velocity',
@@ -123,7 +131,9 @@ class MomentumObserverNode(TopicNode):
         self._last_stamp = t
         st = self.state.update(q, qd, self.coriolis)
         now = self.now_s()
-        fresh = all(now - self.wrench_time[n] <= self.wrench_timeout_s for n in SENSOR_FRAMES)
+        self.stale = [n for n in SENSOR_FRAMES
+                      if not self.wrench_age[n].fresh(now, self.wrench_timeout_s)]
+        fresh = not self.stale
         tau_ext = (st.sensor_torque(self.wrench['elbow'], self.wrench['hand']) if fresh
                    else np.zeros(4))
         # the torque applied since the previous sample is the one measured at that sample
@@ -139,8 +149,7 @@ class MomentumObserverNode(TopicNode):
             self.counts['stale_samples'] += 1
 
     def _publish_diagnostics(self) -> None:
-        now = self.now_s()
-        stale = [n for n in SENSOR_FRAMES if now - self.wrench_time[n] > self.wrench_timeout_s]
+        stale = self.stale
         level = DiagnosticStatus.WARN if stale or self.counts['samples'] == 0 else \
             DiagnosticStatus.OK
         message = (f'wrench stale: {", ".join(stale)} (no external torque, no friction)'

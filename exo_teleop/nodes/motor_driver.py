@@ -5,7 +5,8 @@ velocity, effort = measured joint torque; stamp = reply time), decide the torque
 torque-mode frame per motor.
 
 Always enforced, whatever arrives on /exo/command: torque limit, speed limit, joint limits
-(core.safety). Watchdog: no fresh command for command_timeout_s -> zero torque and a WARN.
+(core.safety). Watchdog: no fresh command for command_timeout_s -> zero torque and a WARN;
+a command stamped more than command_timeout_s from now is rejected (commands_stale).
 Fault, while enabled (a motor silent for silent_timeout_s = 20 ms of the driver's own on-schedule
 time, or a reply error
 code) -> zero torque to every motor and ERROR on /diagnostics until `~/enable` is called.
@@ -197,6 +198,7 @@ class MotorDriver(TopicNode):
         self.command_velocity = None  # v_des of the firmware gains [rad/s]
         self.command_time = 0.0
         self.commands_rejected = 0
+        self.commands_stale = 0  # stamped with a joint state older than command_timeout_s
         self.commands_received = 0
         self._commands_seen = 0  # commands_received at the previous cycle
         self.cycles_no_new_command = 0  # enabled cycles with no command since the last one
@@ -282,12 +284,23 @@ class MotorDriver(TopicNode):
             self.commands_rejected += 1
             self.get_logger().warn(f'/exo/command rejected: {err}', throttle_duration_sec=1.0)
             return
+        now = self.now_s()
+        stamp_s = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        latency = now - stamp_s
+        if stamp_s > 0.0 and abs(latency) > self.p['command_timeout_s']:
+            # it answers a state older than the watchdog allows (a backlog delivered late,
+            # a stalled controller) or its clock is not ours: never applied, however late
+            self.commands_stale += 1
+            self.get_logger().warn(
+                f'/exo/command rejected: its stamp is {latency * 1e3:.0f} ms from now '
+                f'(command_timeout_s {self.p["command_timeout_s"] * 1e3:.0f} ms)',
+                throttle_duration_sec=1.0)
+            return
         self.command = command
         self.command_position, self.command_velocity = position, velocity
-        self.command_time = now = self.now_s()
+        self.command_time = now
         self.commands_received += 1
-        latency = now - (msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
-        if latency < 10.0:  # stamped with a joint-state stamp (not 0)
+        if stamp_s > 0.0:  # stamped with a joint-state stamp (0 = unstamped, by hand)
             self.command_latency_s.append(latency)
             if self.latency_log is not None:
                 self.latency_log.append(latency)
@@ -597,6 +610,7 @@ class MotorDriver(TopicNode):
                              KeyValue(key='unknown_id_frames',
                                       value=str(self.chain.unknown_id_frames)),
                              KeyValue(key='commands_rejected', value=str(self.commands_rejected)),
+                             KeyValue(key='commands_stale', value=str(self.commands_stale)),
                              KeyValue(key='stale_cycles', value=str(self.stale_cycles))]
             array.status.append(status)
         self.diag_pub.publish(array)

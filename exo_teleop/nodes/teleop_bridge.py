@@ -41,6 +41,7 @@ from std_srvs.srv import SetBool
 
 from ..core.model import ExoModel
 from ..core.passivity import LeaderPassivity, PassivityParams
+from ..core.safety import ON_SCHEDULE_FRACTION, OnScheduleAge
 from ..core.teleop import (
     JointMap,
     LinkFade,
@@ -119,7 +120,9 @@ class TeleopBridge(TopicNode):
             min_value=1e-3)))
         self.state = ExoModel().state()
         self.wrench = np.zeros(6)
-        self.wrench_time = -math.inf
+        # the follower wrench's age in this node's on-schedule time (core.safety.OnScheduleAge):
+        # a stall of this host alone does not cut the link
+        self.wrench_age = OnScheduleAge(ON_SCHEDULE_FRACTION * self.link_timeout_s)
         self.link_up = False
         self.counts = {'samples': 0, 'rejected_joint_states': 0, 'rejected_wrenches': 0,
                        'link_losses': 0}
@@ -216,7 +219,7 @@ class TeleopBridge(TopicNode):
                 throttle_duration_sec=1.0)
             return False
         self.wrench = np.concatenate([self.R_map @ values[:3], self.R_map @ values[3:]])
-        self.wrench_time = self.now_s()
+        self.wrench_age.heard(self.now_s())
         return True
 
     def _on_clutch(self, request, response):
@@ -265,7 +268,7 @@ class TeleopBridge(TopicNode):
     # -- the feedback -------------------------------------------------------------------
     def _feedback(self, J_hand: np.ndarray, qd: np.ndarray, dt: float) -> np.ndarray:
         """tau [N m]: faded on link loss, passive, limited (module docstring)."""
-        fresh = self.now_s() - self.wrench_time <= self.link_timeout_s and \
+        fresh = self.wrench_age.fresh(self.now_s(), self.link_timeout_s) and \
             self.workspace.engaged
         if fresh != self.link_up:
             self.link_up = fresh
@@ -302,6 +305,8 @@ class TeleopBridge(TopicNode):
         for p in params:
             if p.name in names:
                 setattr(self, names[p.name], p.value)
+            if p.name == 'link_timeout_s':
+                self.wrench_age.max_step_s = ON_SCHEDULE_FRACTION * p.value
         return accept()
 
     def _publish_diagnostics(self) -> None:

@@ -37,6 +37,7 @@ import yaml
 from ..nodes.common import die_with_parent
 from ..nodes.dds_scope import OPT_IN_VAR, apply_host_local, remote_env
 from ..paths import config_path
+from .ports import check_free
 
 STOP_GRACE_S = 5.0
 JOINT_STATE_TIMEOUT_S = 30.0
@@ -245,6 +246,21 @@ def dds_scope(args, names: list[str]) -> str:
     return apply_host_local() + chosen
 
 
+def mock_ports(args, config: dict, names: list[str]) -> list[tuple[str, int, str]]:
+    """(proto, port, what) the mock will listen on in real time (lockstep uses none)."""
+    if 'mock_hardware' not in names or args.lockstep:
+        return []
+    hw = config.get('mock_hardware', {})
+    ports = []
+    if hw.get('can_interface', 'socketcand') == 'socketcand':
+        ports.append(('tcp', int(hw.get('socketcand_port', 29536)), 'mock socketcand server'))
+    if hw.get('rdt_transport', 'udp') == 'udp':
+        for i, sensor in enumerate(hw.get('sensors', ['elbow', 'hand'])):
+            ports.append(('udp', int(hw.get(f'{sensor}.port', 49152 + i)),
+                          f'mock F/T sensor {sensor}'))
+    return ports
+
+
 def configure_teleop(args, config: dict) -> None:
     """--teleop sim: the bridge's link talks to remote_sim on this host, on the next domain,
     exactly as it would to a remote robot; --teleop bridge: its teleop_bridge.remote_*
@@ -450,6 +466,7 @@ def run(args) -> int:
     config = load_config(args.config)
     apply_overrides(config, args.set)
     names = plan(args, config)
+    check_free(mock_ports(args, config, names))  # names whoever holds them
     scope = dds_scope(args, names)  # before anything reads ROS_DOMAIN_ID
     configure_teleop(args, config)
     log_dir = Path(args.log_dir or tempfile.mkdtemp(prefix='exo_bringup_'))

@@ -102,11 +102,32 @@ def test_controller_without_reference_fades_to_zero(controller):
     assert set_param(controller, 'reference_timeout_s', 0.05).successful
     controller._on_reference(joint_state(stamp(0.0), Q + 0.1, QD))
     assert np.abs(feed(controller, 1)).max() > 1.0
-    controller.inputs['reference'].time_s -= 1.0  # as if it stopped a second ago
+    controller.inputs['reference'].age.age_s = 1.0  # as if it stopped a second ago
     assert set_param(controller, 'blend_s', 0.1).successful
     outputs = [feed(controller, k) for k in range(2, 200)]
     assert np.abs(np.diff(outputs, axis=0)).max() < 1.0
     np.testing.assert_allclose(outputs[-1], 0.0, atol=1e-12)
+
+
+def test_a_stall_of_the_controller_alone_does_not_age_its_reference(controller, monkeypatch):
+    """Freshness in on-schedule time (core.safety.OnScheduleAge): a 200 ms stall of the
+    controller's host adds 1/4 of the 50 ms timeout; a reference that really stopped is
+    dropped after 50 ms of on-schedule time: 12.5 ms + 38 samples of 1 ms."""
+    clock = {'t': 100.0}
+    monkeypatch.setattr(type(controller), 'now_s', lambda node: clock['t'])
+    assert set_param(controller, 'reference_timeout_s', 0.05).successful
+    controller._on_reference(joint_state(stamp(0.0), Q + 0.1, QD))
+    clock['t'] += 0.2
+    feed(controller, 1)
+    assert controller.active_source == 'pd'
+    dropped_at = None
+    for k in range(2, 100):
+        clock['t'] += 0.001
+        feed(controller, k)
+        if controller.active_source == 'none':
+            dropped_at = k
+            break
+    assert dropped_at == 39
 
 
 def test_controller_zero_mode_adds_only_feedback(controller):
@@ -215,7 +236,7 @@ def test_observer_external_torque_from_sensor_frames(ros):
     node._on_wrench('hand', wrench('exo_base', w_h))
     node._on_wrench('elbow', wrench('elbow_ft', [math.nan] * 6))
     assert node.counts['rejected_wrenches'] == 2
-    node.wrench_time['hand'] -= 10.0
+    node.wrench_age['hand'].age_s = 10.0  # as if it stopped 10 s ago
     node._on_joint_state(joint_state(stamp(0.001), Q, QD, [0.0] * 4))
     assert len(ext) == 1 and node.counts['stale_samples'] == 1
     node.destroy_node()

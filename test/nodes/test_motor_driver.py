@@ -239,6 +239,37 @@ def test_runtime_limit_change_is_validated(rig):
     assert rig.driver.safety.params.limits.torque_limit_nm == start
 
 
+def test_a_command_answering_an_old_joint_state_is_never_applied(rig):
+    """The watchdog judges the stamp (the joint state a command answers), not the arrival:
+    a backlog delivered late must not bring old torques back."""
+    from builtin_interfaces.msg import Time
+    assert enable_motors(rig.probe).success
+    timeout_s = rig.driver.get_parameter('command_timeout_s').value
+
+    def stamped(torques, age_s):
+        t = time.time() - age_s
+        msg = JointState(name=list(JOINT_NAMES), effort=[float(x) for x in torques])
+        msg.header.stamp = Time(sec=int(t), nanosec=int((t % 1.0) * 1e9))
+        return msg
+    publisher = rig.probe.create_publisher(JointState, '/exo/command', 10)
+    seen = []
+    end = time.monotonic() + 0.5
+    while time.monotonic() < end:  # 3 x the timeout old: rejected every time
+        publisher.publish(stamped([1.0, 0.0, 0.0, 0.0], 3.0 * timeout_s))
+        time.sleep(0.01)
+        seen.append(applied(rig))
+    assert is_zero(np.array(seen)), np.abs(seen).max()
+    assert rig.driver.commands_stale > 10
+    stale = rig.driver.commands_stale
+    end = time.monotonic() + 2.0  # fresh stamps: applied
+    while time.monotonic() < end and not np.allclose(applied(rig), [1.0, 0, 0, 0],
+                                                    atol=TORQUE_QUANTUM):
+        publisher.publish(stamped([1.0, 0.0, 0.0, 0.0], 0.0))
+        time.sleep(0.01)
+    np.testing.assert_allclose(applied(rig), [1.0, 0.0, 0.0, 0.0], atol=TORQUE_QUANTUM)
+    assert rig.driver.commands_stale == stale
+
+
 def frame_torque_nm(data: bytes) -> float:
     """The t_ff field of an MIT command frame, decoded by hand (12 bits over +-65 N m)."""
     return ((data[6] & 0x0F) << 8 | data[7]) * 130.0 / 4095 - 65.0

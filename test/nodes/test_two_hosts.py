@@ -14,61 +14,14 @@ Everything created here is deleted at the end.
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 import textwrap
 import time
-import uuid
+from pathlib import Path
 
-import pytest
+from netns import ADDR, NS, VETH, ip
 from repo_paths import REPO
-
-TAG = uuid.uuid4().hex[:6]
-NS = {'leader': f'exo_l_{TAG}', 'follower': f'exo_f_{TAG}'}
-VETH = (f'exl{TAG}', f'exf{TAG}')
-ADDR = {'leader': '10.231.7.1', 'follower': '10.231.7.2'}
-
-
-def ip(*args):
-    subprocess.run(['ip', *args], check=True, capture_output=True, text=True)
-
-
-def can_make_namespaces() -> str:
-    """'' if this test can run, else why not."""
-    if os.geteuid() != 0:
-        return 'needs root (ip netns, veth)'
-    if shutil.which('ip') is None:
-        return 'needs the ip tool (iproute2)'
-    probe = f'exo_probe_{TAG}'
-    try:
-        ip('netns', 'add', probe)
-        ip('netns', 'del', probe)
-    except (subprocess.CalledProcessError, OSError) as err:
-        return f'cannot create a network namespace: {err}'
-    return ''
-
-
-@pytest.fixture
-def two_hosts():
-    reason = can_make_namespaces()
-    if reason:
-        pytest.skip(reason)
-    try:
-        for ns in NS.values():
-            ip('netns', 'add', ns)
-        ip('link', 'add', VETH[0], 'type', 'veth', 'peer', 'name', VETH[1])
-        for (side, ns), dev in zip(NS.items(), VETH, strict=True):
-            ip('link', 'set', dev, 'netns', ns)
-            ip('-n', ns, 'addr', 'add', f'{ADDR[side]}/30', 'dev', dev)
-            ip('-n', ns, 'link', 'set', dev, 'up')
-            ip('-n', ns, 'link', 'set', 'lo', 'up')
-            ip('-n', ns, 'route', 'add', '224.0.0.0/4', 'dev', dev)
-        yield
-    finally:
-        for ns in NS.values():
-            subprocess.run(['ip', 'netns', 'del', ns], capture_output=True)
-
 
 DOMAIN = 42
 
@@ -229,3 +182,30 @@ def test_a_third_party_on_the_network_reaches_only_the_teleop_topics(two_hosts, 
     assert np.abs(feedback).max() <= limit_nm + 1e-9
     assert np.abs(feedback).max() > 0.9 * limit_nm  # it did arrive, through the link
     assert np.abs(applied).max() <= limit_nm + 0.2  # +0.2: MIT torque quantization
+
+
+def test_a_mock_session_sends_nothing_on_the_network_with_the_variables_unset(two_hosts,
+                                                                               tmp_path):
+    """A user who activated the venv instead of sourcing env.sh (no ROS_AUTOMATIC_DISCOVERY_
+    RANGE, no ROS_DOMAIN_ID) runs a mock bringup on a host whose non-loopback interface is
+    the veth (with a default route and the multicast route on it): every frame leaving on
+    that interface is captured; none may be DDS (RTPS). The capture's own probe datagrams,
+    sent to the other namespace, prove that it sees what leaves."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID', 'ROS_STATIC_PEERS')}
+    ip('-n', NS['leader'], 'route', 'add', 'default', 'dev', VETH[0])
+    capture = subprocess.Popen(['ip', 'netns', 'exec', NS['leader'], sys.executable,
+                                str(Path(__file__).parent / 'capture_rtps.py'), '12',
+                                ADDR['follower']], stdout=subprocess.PIPE, text=True, env=env)
+    time.sleep(0.5)
+    leader = subprocess.run(['ip', 'netns', 'exec', NS['leader'], sys.executable, '-m',
+                             'exo_teleop.tools.cli', 'bringup', '--duration', '4',
+                             '--log-dir', str(tmp_path / 'logs')],
+                            capture_output=True, text=True, env=env, timeout=120)
+    out, _ = capture.communicate(timeout=60)
+    assert leader.returncode == 0, leader.stdout[-2000:] + leader.stderr[-2000:]
+    assert 'motors enabled' in leader.stdout
+    counts = json.loads(out)
+    assert counts['interfaces'] == [VETH[0]], counts
+    assert counts['probes'] == 2, counts  # the capture works
+    assert counts['rtps_out'] == 0, counts
