@@ -25,6 +25,7 @@ motor_driver:
     socketcand_host: 127.0.0.1
     socketcand_port: 29536
     rate_hz: 1000.0
+    thread_priority: 50             # its own loop thread (--topology separate), as rt_loop's
     command_timeout_s: 0.05
     silent_timeout_s: 0.1           # real motors: 0.02; the emulated ones share 2 cores
     torque_limit_nm: 20.0

@@ -20,6 +20,7 @@
     scenario: idle                  # idle | sinusoid | circle | random_smooth
     seed: 0
     truth_rate_hz: 100.0
+    thread_priority: 60
     motor_can_timeout_s: 0.1
     fault_silent_motor: 0
     fault_error_motor: 0

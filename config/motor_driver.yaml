@@ -11,6 +11,7 @@
     rate_hz: 1000.0
     command_timeout_s: 0.02
     silent_timeout_s: 0.02
+    thread_priority: 0              # SCHED_FIFO of its own loop thread when alone (0 = normal)
     reply_wait_s: 0.0003            # wait at most this for replies still missing each cycle
     torque_limit_nm: 20.0
     velocity_limit_rad_s: 1.0

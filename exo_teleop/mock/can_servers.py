@@ -13,6 +13,7 @@ import time
 
 import can
 
+from ..realtime import try_promote_thread
 from .mit_firmware import MotorBank
 
 SEND_QUEUE_FRAMES = 4096  # per client; beyond this a client that does not read loses frames
@@ -22,8 +23,11 @@ class VirtualCanServer:
     """Answers frames on a python-can virtual channel: from a background thread, or (lockstep,
     `threaded=False`) whenever the caller calls `poll()`."""
 
-    def __init__(self, bank: MotorBank, channel: str, threaded: bool = True):
+    def __init__(self, bank: MotorBank, channel: str, threaded: bool = True,
+                 thread_priority: int = 0):
         self.bank = bank
+        self.thread_priority = thread_priority
+        self.scheduling_errors = []
         self.bus = can.Bus(interface='virtual', channel=channel, receive_own_messages=False)
         self._stop = threading.Event()
         self._thread = None
@@ -33,6 +37,7 @@ class VirtualCanServer:
             self._thread.start()
 
     def _run(self) -> None:
+        try_promote_thread(self.thread_priority, self.scheduling_errors)
         while not self._stop.is_set():
             msg = self.bus.recv(0.05)
             if msg is not None:
@@ -84,9 +89,12 @@ def parse_send(command: str) -> tuple[int, bytes] | None:
 class SocketcandServer:
     """A socketcand rawmode server for one bus on 127.0.0.1:port (one thread per client)."""
 
-    def __init__(self, bank: MotorBank, channel: str, port: int, host: str = '127.0.0.1'):
+    def __init__(self, bank: MotorBank, channel: str, port: int, host: str = '127.0.0.1',
+                 thread_priority: int = 0):
         self.bank = bank
         self.channel = channel
+        self.thread_priority = thread_priority  # of the threads that answer (like firmware)
+        self.scheduling_errors = []
         self._listener = socket.create_server((host, port), reuse_port=False)
         self._listener.settimeout(0.2)
         self.port = self._listener.getsockname()[1]
@@ -100,6 +108,9 @@ class SocketcandServer:
         self._thread.start()
 
     def _accept(self) -> None:
+        # every thread of the emulator is real-time: a normal one holding the GIL while a
+        # CPU hog preempts it would stall the others (priority inversion)
+        try_promote_thread(self.thread_priority, self.scheduling_errors)
         while not self._stop.is_set():
             try:
                 conn, _ = self._listener.accept()
@@ -111,6 +122,7 @@ class SocketcandServer:
 
     def _sender(self, conn: socket.socket, out: queue.Queue) -> None:
         """Send queued frames to one client; a blocked client only loses its own frames."""
+        try_promote_thread(self.thread_priority, self.scheduling_errors)
         while not self._stop.is_set():
             try:
                 packet = out.get(timeout=0.2)
@@ -125,6 +137,7 @@ class SocketcandServer:
                 self.frames_dropped += 1
 
     def _serve(self, conn: socket.socket) -> None:
+        try_promote_thread(self.thread_priority, self.scheduling_errors)
         buffer = ''
         rawmode = False
         try:

@@ -224,6 +224,8 @@ def run_node(node_class, args=None) -> int:
                        f'rclpy executor: {" | ".join(EXECUTORS)}', read_only=True)
         executor = make_executor(kind)
         executor.add_node(node)
+        if hasattr(node, 'before_spin'):  # e.g. the mock: its executor thread real-time too
+            node.before_spin()
         spin(executor)
     except ParameterError as err:
         sys.stderr.write(f'{node_class.NAME}: error: {err}\n')

@@ -23,6 +23,7 @@ import threading
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
@@ -38,7 +39,17 @@ from ..devices.motors import MotorConfig
 from ..mock.can_servers import SocketcandServer, VirtualCanServer
 from ..mock.mit_firmware import MotorBank
 from ..mock.rdt_sensor import RdtSensorServer
-from .common import ParameterError, accept, declare, joint_state, reject, run_node
+from ..realtime import try_promote_thread
+from .common import (
+    ParameterError,
+    accept,
+    declare,
+    diag_status,
+    joint_state,
+    publish_diagnostics,
+    reject,
+    run_node,
+)
 from .intra import TopicNode, active_hub
 
 SCENARIOS = ('idle', 'sinusoid', 'circle', 'random_smooth', 'detached')
@@ -71,6 +82,10 @@ class MockHardware(TopicNode):
         self.bank.set_joint_states(self.motor_ids, self.plant.q, self.plant.qd)
         hub = active_hub()
         self.lockstep = p['lockstep']
+        # the emulated devices model hardware, which the host's load does not preempt:
+        # their threads (plant, CAN replies) run SCHED_FIFO when allowed (lockstep: unused)
+        self.thread_priority = 0 if self.lockstep else p['thread_priority']
+        self.scheduling_errors = []
         if self.lockstep and (hub is None or hub.loop is None):
             raise ParameterError('lockstep: needs the real-time loop (compose --lockstep)')
         if self.lockstep and p['can_interface'] != 'virtual':
@@ -78,9 +93,11 @@ class MockHardware(TopicNode):
         try:
             if p['can_interface'] == 'virtual':
                 self.can = VirtualCanServer(self.bank, p['can_channel'],
-                                            threaded=not self.lockstep)
+                                            threaded=not self.lockstep,
+                                            thread_priority=self.thread_priority)
             else:
-                self.can = SocketcandServer(self.bank, p['can_channel'], p['socketcand_port'])
+                self.can = SocketcandServer(self.bank, p['can_channel'], p['socketcand_port'],
+                                            thread_priority=self.thread_priority)
         except OSError as err:
             raise ParameterError(f'socketcand_port: cannot listen on 127.0.0.1:'
                                  f'{p["socketcand_port"]} ({err})') from err
@@ -94,6 +111,8 @@ class MockHardware(TopicNode):
                 threaded=False)  # stepped by the plant (thread or loop): one GIL owner less
         self.steps = 0
         self.dropped_steps = 0
+        self.plant_max_gap_s = 0.0  # the longest time between two plant steps (real time)
+        self.plant_window_gap_s = 0.0  # the same since the last diagnostics
         self.applied_torque = np.zeros(N_JOINTS)
         self._plant_lock = threading.Lock()
         self._stop = threading.Event()
@@ -115,6 +134,9 @@ class MockHardware(TopicNode):
             self._plant_thread = threading.Thread(target=self._run_plant, name='mock-plant',
                                                   daemon=True)
             self._plant_thread.start()
+        self._scheduling_timer = self.create_timer(2.0, self._report_scheduling)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
             f'plant at {p["rate_hz"]:g} Hz, scenario {p["scenario"]}, motors {self.motor_ids} '
             f'on {p["can_interface"]} {p["can_channel"]}'
@@ -163,6 +185,10 @@ class MockHardware(TopicNode):
             'truth_rate_hz': declare(self, 'truth_rate_hz', 100.0,
                                      'ground-truth publish rate [Hz]', read_only=True,
                                      min_value=1.0, max_value=1000.0),
+            'thread_priority': declare(
+                self, 'thread_priority', 60, 'SCHED_FIFO priority of the emulated devices\' '
+                'threads (plant, CAN replies), as hardware is not preempted by the host; '
+                '0 = normal scheduling', read_only=True, min_value=0, max_value=99),
             'motor_can_timeout_s': declare(
                 self, 'motor_can_timeout_s', 0.1, 'emulated firmware CAN timeout: no command '
                 'frame this long -> no torque (0 = off: a deaf motor) [s]', read_only=True,
@@ -273,14 +299,47 @@ class MockHardware(TopicNode):
         self.can.send(0x000, mit.encode_reply(0x7E, 0.0, 0.0, 0.0, 30, 0, mit.MotorRanges()))
 
     # -- the plant ------------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        """The emulated devices' own timing (real time; the benchmarks read it)."""
+        errors = self.scheduling_errors + self.can.scheduling_errors
+        window_gap_s, self.plant_window_gap_s = self.plant_window_gap_s, 0.0
+        values = {'steps': self.steps, 'dropped_steps': self.dropped_steps,
+                  'plant_max_gap_ms': f'{self.plant_max_gap_s * 1e3:.2f}',
+                  'plant_window_max_gap_ms': f'{window_gap_s * 1e3:.2f}',
+                  'scheduling': 'normal' if errors or not self.thread_priority
+                  else f'SCHED_FIFO {self.thread_priority}'}
+        publish_diagnostics(self, self.diag_pub, diag_status(
+            'mock_hardware: plant', DiagnosticStatus.OK, 'emulating', values))
+
+    def before_spin(self) -> None:
+        """Alone in its process (run_node): the executor thread too runs SCHED_FIFO, one below
+        the device threads. They share its GIL: at normal priority a CPU hog could preempt it
+        while it holds the GIL and so stall the devices anyway (priority inversion; measured:
+        plant gaps of 45-90 ms beside two busy processes)."""
+        if self.thread_priority > 1:
+            try_promote_thread(self.thread_priority - 1, self.scheduling_errors)
+
+    def _report_scheduling(self) -> None:
+        """Once, a WARN if the device threads could not get their real-time priority."""
+        self._scheduling_timer.cancel()
+        errors = sorted(set(self.scheduling_errors + self.can.scheduling_errors))
+        if errors:
+            self.get_logger().warn('emulated devices at normal scheduling (a CPU hog can make '
+                                   f'them late like a failing motor): {errors[0]}')
+
     def _run_plant(self) -> None:
         """Real-time plant loop in its own thread (like hardware: independent of the executor).
 
         Sleeps to each 1/rate_hz deadline; after a stall it catches up at most
         MAX_CATCH_UP_STEPS steps and drops the rest (plant time then lags wall time).
         """
-        next_deadline = time.monotonic()
+        try_promote_thread(self.thread_priority, self.scheduling_errors)
+        next_deadline = last = time.monotonic()
         while not self._stop.is_set():
+            start = time.monotonic()
+            gap, last = start - last, start
+            self.plant_max_gap_s = max(self.plant_max_gap_s, gap)
+            self.plant_window_gap_s = max(self.plant_window_gap_s, gap)
             self._step_plant()
             self._send_records(time.monotonic())
             next_deadline += self.dt

@@ -29,6 +29,7 @@ from ..devices import mit
 from ..devices.can_bus import INTERFACES, open_bus
 from ..devices.errors import DeviceConfigError
 from ..devices.motors import MitMotorChain, MotorConfig
+from ..realtime import try_promote_thread
 from .common import ParameterError, accept, declare, joint_vector, reject, run_node
 from .intra import TopicNode, active_hub
 
@@ -91,6 +92,10 @@ def declare_driver_parameters(node) -> dict:
         'damping_nm_s_rad': declare(node, 'damping_nm_s_rad', [0.0] * n,
                                     'per joint: damping run in the motor firmware (MIT kd) '
                                     'towards the command velocity; 0 = none [N m s/rad]'),
+        'thread_priority': declare(node, 'thread_priority', 0,
+                                   'SCHED_FIFO priority of its own loop thread (alone, not in '
+                                   'the real-time loop); 0 = normal scheduling', read_only=True,
+                                   min_value=0, max_value=99),
         'impedance_ramp_s': declare(node, 'impedance_ramp_s', 0.2,
                                     'firmware gains fade in / out over this [s]',
                                     read_only=True, min_value=0.0, max_value=10.0),
@@ -199,6 +204,9 @@ class MotorDriver(TopicNode):
         self.command_time = 0.0
         self.commands_rejected = 0
         self.commands_stale = 0  # stamped with a joint state older than command_timeout_s
+        self.max_gap_s = 0.0  # the longest time between two cycles of its own thread
+        self.window_gap_s = 0.0  # the same since the last diagnostics
+        self.scheduling, self.scheduling_errors = 'normal', []
         self.commands_received = 0
         self._commands_seen = 0  # commands_received at the previous cycle
         self.cycles_no_new_command = 0  # enabled cycles with no command since the last one
@@ -455,10 +463,21 @@ class MotorDriver(TopicNode):
         return self.safety.apply([s.q_rad for s in states], [s.qd_rad_s for s in states],
                                  self.command)
 
+    def before_spin(self) -> None:
+        """Alone in its process (run_node): the executor thread real-time too, one below the
+        loop thread (they share the GIL; see mock_hardware.before_spin)."""
+        if self.p['thread_priority'] > 1 and self._loop_thread is not None:
+            try_promote_thread(self.p['thread_priority'] - 1, self.scheduling_errors)
+
     def _run_loop(self) -> None:
         """Alone: read + write every period until close(); after a stall, skip missed cycles."""
-        deadline = time.monotonic()
+        self.scheduling = try_promote_thread(self.p['thread_priority'], self.scheduling_errors)
+        deadline = last = time.monotonic()
         while not self._stop.is_set():
+            start = time.monotonic()
+            gap, last = start - last, start
+            self.max_gap_s = max(self.max_gap_s, gap)
+            self.window_gap_s = max(self.window_gap_s, gap)
             try:
                 self._tick()
             except Exception:  # noqa: BLE001
@@ -574,6 +593,7 @@ class MotorDriver(TopicNode):
         now = time.monotonic()
         rate_hz = (self.cycles - self._diag_cycles) / max(now - self._diag_t0, 1e-6)
         self._diag_cycles, self._diag_t0 = self.cycles, now
+        window_gap_s, self.window_gap_s = self.window_gap_s, 0.0
         latencies = sorted(self.chain.latency_samples)
         self.chain.latency_samples.clear()
         command_latencies = sorted(self.command_latency_s)
@@ -589,6 +609,12 @@ class MotorDriver(TopicNode):
         loop.values = [KeyValue(key='loop_rate_hz', value=f'{rate_hz:.1f}'),
                        KeyValue(key='reply_latency_p50_ms', value=percentile_ms(0.5)),
                        KeyValue(key='reply_latency_p99_ms', value=percentile_ms(0.99)),
+                       KeyValue(key='reply_latency_max_ms', value=percentile_ms(1.0)),
+                       KeyValue(key='thread_max_gap_ms', value=f'{self.max_gap_s * 1e3:.2f}'),
+                       KeyValue(key='scheduling', value=self.scheduling if not
+                                self.scheduling_errors else self.scheduling_errors[0]),
+                       KeyValue(key='thread_window_max_gap_ms',
+                                value=f'{window_gap_s * 1e3:.2f}'),
                        KeyValue(key='command_latency_p50_ms',
                                 value=percentile_ms(0.5, command_latencies)),
                        KeyValue(key='command_latency_p99_ms',

@@ -33,6 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..realtime import try_promote_thread
+
 LOCKSTEP_START_S = 1.0  # simulated time of the first lockstep cycle [s]
 WINDOW = 4096  # cycles kept for the percentiles of one diagnostics period (>= 1 s at 1 kHz)
 
@@ -109,6 +111,7 @@ class RealTimeLoop:
         self.lateness = Ring()
         self.ages = Ring()
         self.max_gap_s = 0.0
+        self.window_gap_s = 0.0  # since the last statistics
         self.scheduling = 'normal'
         self.t_s = 0.0
         self.errors = []
@@ -152,13 +155,7 @@ class RealTimeLoop:
         if self.p.thread_priority and self.p.lockstep:
             self.scheduling = 'normal (lockstep: pacing does not matter)'
         elif self.p.thread_priority:
-            try:
-                os.sched_setscheduler(0, os.SCHED_FIFO,
-                                      os.sched_param(self.p.thread_priority))
-                self.scheduling = f'SCHED_FIFO {self.p.thread_priority}'
-            except (OSError, AttributeError) as err:
-                self.errors.append(f'thread_priority {self.p.thread_priority}: {err} '
-                                   '(normal scheduling)')
+            self.scheduling = try_promote_thread(self.p.thread_priority, self.errors)
         if self.p.freeze_gc:
             gc.collect()
             gc.freeze()
@@ -177,6 +174,7 @@ class RealTimeLoop:
             start = time.perf_counter()
             if last_start is not None:
                 self.max_gap_s = max(self.max_gap_s, start - last_start)
+                self.window_gap_s = max(self.window_gap_s, start - last_start)
             last_start = start
             lateness = start - deadline
             self.lateness.add(lateness)
@@ -265,10 +263,12 @@ class RealTimeLoop:
                  'sim_rate_hz': cycles / max(t - self._stats_t, 1e-9),
                  'cycles': self.cycles, 'overruns': self.overruns,
                  'late_cycles': self.late_cycles, 'max_gap_ms': self.max_gap_s * 1e3,
+                 'window_max_gap_ms': self.window_gap_s * 1e3,
                  'scheduling': self.scheduling}
         for name, ring in (('busy', self.busy), ('lateness', self.lateness),
                            ('state_age', self.ages)):
             for key, value in percentiles(ring.take(), 1e3).items():
                 stats[f'{name}_{key}_ms'] = value
         self._stats_t, self._wall_t, self._stats_cycles = t, wall, self.cycles
+        self.window_gap_s = 0.0
         self.on_stats(stats)

@@ -1,0 +1,138 @@
+"""Worst gap of every real-time thread, per executor, under load (the faults issue: "no
+real-time thread may depend on an executor that can hold the GIL").
+
+Each row is one `exo-teleop bringup` of the default session (mock hardware, 1 kHz), with a
+busy process on each core beside it, run for --duration seconds, the executor of every node
+set to one kind. The threads, read from /diagnostics (each thread measures itself: the
+longest time between two of its own cycles in each diagnostics window, wall clock; the
+first WARM_UP_S of the run are left out):
+- the real-time loop (loop topology: rt_loop `window_max_gap_ms`),
+- motor_driver's own loop thread (separate topology: `thread_window_max_gap_ms`),
+- the mock's plant thread (`plant_window_max_gap_ms`),
+- the mock's CAN server threads, seen as the worst reply latency the driver measured
+  (`reply_latency_max_ms`: frame sent -> reply read).
+Asserts nothing. Run: `python bench/bench_gaps.py [--duration 600] [--only loop-events]`
+with env.sh sourced. Prints a Markdown table; JSON to --out.
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+
+WARM_UP_S = 10.0  # diagnostics of the first seconds after the first one are ignored
+ROWS = {  # name: (topology, executor)
+    'loop-events': ('loop', 'events'),
+    'loop-single': ('loop', 'single'),
+    'separate-events': ('separate', 'events'),
+    'separate-single': ('separate', 'single'),
+}
+
+
+class Worst:
+    """The largest value of each diagnostics key of interest, over the run."""
+
+    KEYS = {'rt_loop: loop': ('window_max_gap_ms', 'rate_hz'),
+            'motor_driver: loop': ('thread_window_max_gap_ms', 'reply_latency_max_ms',
+                                   'loop_rate_hz'),
+            'mock_hardware: plant': ('plant_window_max_gap_ms',)}
+
+    def __init__(self, warm_up_s: float):
+        self.values, self.rates, self.lock = {}, {}, threading.Lock()
+        self.warm_up_s, self.first = warm_up_s, None
+
+    def on_diagnostics(self, msg) -> None:
+        now = time.monotonic()
+        self.first = self.first or now
+        if now - self.first < self.warm_up_s:  # start-up (imports, discovery) is not the run
+            return
+        for status in msg.status:
+            keys = self.KEYS.get(status.name)
+            if keys is None:
+                continue
+            kv = {v.key: v.value for v in status.values}
+            with self.lock:
+                for key in keys:
+                    try:
+                        value = float(kv[key])
+                    except (KeyError, ValueError):
+                        continue
+                    if key.endswith('rate_hz'):
+                        self.rates.setdefault(key, []).append(value)
+                    elif value == value:  # not NaN
+                        self.values[key] = max(self.values.get(key, 0.0), value)
+
+
+def run_row(name: str, duration_s: float, hogs: int) -> dict:
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    topology, executor = ROWS[name]
+    argv = [sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup', '--duration',
+            str(duration_s), '--topology', topology, '--set',
+            f'mock_hardware.executor={executor}']
+    argv += ['--executor', executor]
+    worst = Worst(WARM_UP_S)
+    node = rclpy.create_node(f'bench_gaps_{name.replace("-", "_")}')
+    node.create_subscription(DiagnosticArray, '/diagnostics', worst.on_diagnostics, 100)
+    busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(hogs)]
+    bringup = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        while bringup.poll() is None:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        out = bringup.stdout.read()
+    finally:
+        for p in busy:
+            p.kill()
+            p.wait()
+        if bringup.poll() is None:
+            bringup.kill()
+        node.destroy_node()
+    rates = {k: sorted(v)[len(v) // 2] for k, v in worst.rates.items() if v}
+    return {'row': name, 'topology': topology, 'executor': executor, 'duration_s': duration_s,
+            'hogs': hogs, 'exit_code': bringup.returncode, **worst.values,
+            **{f'median_{k}': v for k, v in rates.items()},
+            'bringup_tail': out.splitlines()[-3:]}
+
+
+def fmt(row: dict, key: str) -> str:
+    value = row.get(key)
+    return '-' if value is None or value == 0.0 else f'{value:.1f}'
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--duration', type=float, default=600.0)
+    parser.add_argument('--hogs', type=int, default=os.cpu_count() or 2)
+    parser.add_argument('--only', default='', help='comma-separated rows: ' + ', '.join(ROWS))
+    parser.add_argument('--out', default='out/bench_gaps.json')
+    args = parser.parse_args()
+    import rclpy
+    rclpy.init()
+    names = [n for n in args.only.split(',') if n] or list(ROWS)
+    results = []
+    for name in names:
+        results.append(run_row(name, args.duration, args.hogs))
+        sys.stderr.write(json.dumps(results[-1]) + '\n')
+    rclpy.shutdown()
+    os.makedirs(os.path.dirname(args.out) or '.', exist_ok=True)
+    with open(args.out, 'w') as f:
+        json.dump(results, f, indent=1)
+    sys.stdout.write(f'\nworst gaps, {args.duration:g} s per row, {args.hogs} busy processes '
+                     'beside the session\n\n| row | exit | rt loop gap ms | driver thread gap ms '
+                     '| plant thread gap ms | reply latency max ms | loop Hz (median) |\n'
+                     '|---|---|---|---|---|---|---|\n')
+    for r in results:
+        rate = r.get('median_rate_hz') or r.get('median_loop_rate_hz')
+        sys.stdout.write(f'| {r["row"]} | {r["exit_code"]} | {fmt(r, "window_max_gap_ms")} | '
+                         f'{fmt(r, "thread_window_max_gap_ms")} | '
+                         f'{fmt(r, "plant_window_max_gap_ms")} | '
+                         f'{fmt(r, "reply_latency_max_ms")} | '
+                         f'{"-" if rate is None else f"{rate:.0f}"} |\n')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

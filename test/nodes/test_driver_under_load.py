@@ -1,0 +1,94 @@
+"""motor_driver at its defaults (1 kHz, silent_timeout_s 20 ms), across processes, against four
+MIT motors emulated over socketcand on 127.0.0.1, with a busy process on each core: 60 s of
+torque commands without a fault; then a motor silenced faults within silent_timeout_s plus
+one cycle of the driver's on-schedule time (the figure the fault message gives)."""
+
+import re
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from ros_helpers import Graph, Recorder, call, enable_motors, free_port, stop_process, wait_for
+from sensor_msgs.msg import JointState
+
+BIN = Path(sys.executable).parent
+CONFIG = Path(__file__).resolve().parents[2] / 'config'
+RUN_S = 60.0
+SILENT_TIMEOUT_S = 0.02  # config/motor_driver.yaml
+PERIOD_S = 0.001
+
+
+def start(exe, *params):
+    args = [str(BIN / exe), '--ros-args', '--params-file', str(CONFIG / f'{exe}.yaml')]
+    for p in params:
+        args += ['-p', p]
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def hog() -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+
+
+def faults(diagnostics: Recorder) -> list[str]:
+    return [s.message for m in diagnostics.messages for s in m.status
+            if s.level == DiagnosticStatus.ERROR and s.name.startswith('motor_driver')]
+
+
+def test_no_false_fault_under_load_and_a_silent_motor_faults_in_time(ros):
+    port, elbow, hand = free_port(), free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM)
+    mock = start('mock_hardware', 'can_interface:=socketcand', f'socketcand_port:={port}',
+                 f'elbow.port:={elbow}', f'hand.port:={hand}', 'scenario:=idle')
+    time.sleep(1.5)  # the socketcand server listens before the driver connects
+    driver = start('motor_driver', 'can_interface:=socketcand', f'socketcand_port:={port}')
+    probe = rclpy.create_node('load_probe')
+    graph = Graph(probe)
+    diagnostics = Recorder(probe, DiagnosticArray, '/diagnostics', 100)
+    hogs, stop = [], threading.Event()
+    try:
+        assert wait_for(lambda: diagnostics.messages, 20.0), 'no diagnostics'
+        assert enable_motors(probe).success
+        pub = probe.create_publisher(JointState, '/exo/command', 10)
+        assert wait_for(lambda: pub.get_subscription_count() > 0, 15.0)
+
+        def command_at_1khz():
+            msg = JointState(name=['shoulder_1', 'shoulder_2', 'shoulder_3', 'elbow'],
+                             effort=[0.2, 0.2, -0.2, 0.1])
+            deadline = time.monotonic()
+            while not stop.is_set():
+                pub.publish(msg)
+                deadline += PERIOD_S
+                time.sleep(max(deadline - time.monotonic(), 0.0))
+        sender = threading.Thread(target=command_at_1khz, daemon=True)
+        sender.start()
+        hogs = [hog(), hog()]  # a busy process on each core
+        time.sleep(RUN_S)
+        assert not faults(diagnostics), faults(diagnostics)
+        # now a motor really goes silent
+        msg = ParameterMsg(name='fault_silent_motor', value=ParameterValue(
+            type=ParameterType.PARAMETER_INTEGER, integer_value=2))
+        result = call(probe, SetParameters, '/mock_hardware/set_parameters',
+                      SetParameters.Request(parameters=[msg]), timeout_s=15.0).results[0]
+        assert result.successful
+        assert wait_for(lambda: faults(diagnostics), 10.0), 'the silent motor was not faulted'
+    finally:
+        stop.set()
+        for p in hogs:
+            p.kill()
+            p.wait()
+        graph.close()
+        logs = {name: stop_process(p) for name, p in (('driver', driver), ('mock', mock))}
+    message = faults(diagnostics)[0]
+    found = re.search(r'motor 2 \(shoulder_2\) silent for (\d+) ms', message)
+    assert found, (message, logs['driver'][-2000:])
+    # on-schedule silence at the trip: the timeout plus at most one cycle (ms, rounded)
+    assert int(found.group(1)) <= round((SILENT_TIMEOUT_S + PERIOD_S) * 1e3) + 1, message
+    for name, log in logs.items():
+        assert 'Traceback' not in log, f'{name}:\n{log}'
