@@ -23,6 +23,7 @@ import sys
 import threading
 import time
 
+GAP_LIMIT_MS = 20.0  # a 1 s window whose worst gap is above this is counted
 WARM_UP_S = 10.0  # diagnostics of the first seconds after the first one are ignored
 ROWS = {  # name: (topology, executor)
     'loop-events': ('loop', 'events'),
@@ -43,6 +44,7 @@ class Worst:
     def __init__(self, warm_up_s: float):
         self.values, self.rates, self.lock = {}, {}, threading.Lock()
         self.warm_up_s, self.first = warm_up_s, None
+        self.windows = {}  # gap key -> every window's value (how often, not only how bad)
 
     def on_diagnostics(self, msg) -> None:
         now = time.monotonic()
@@ -62,6 +64,9 @@ class Worst:
                         continue
                     if key.endswith('rate_hz'):
                         self.rates.setdefault(key, []).append(value)
+                        continue
+                    if key.endswith('gap_ms') and value == value:
+                        self.windows.setdefault(key, []).append(value)
                     elif value == value:  # not NaN
                         self.values[key] = max(self.values.get(key, 0.0), value)
 
@@ -77,12 +82,18 @@ def run_row(name: str, duration_s: float, hogs: int) -> dict:
     worst = Worst(WARM_UP_S)
     node = rclpy.create_node(f'bench_gaps_{name.replace("-", "_")}')
     node.create_subscription(DiagnosticArray, '/diagnostics', worst.on_diagnostics, 100)
-    busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(hogs)]
+    from exo_teleop.nodes.common import die_with_parent
+    busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass'],  # noqa: PLW1509
+                             preexec_fn=die_with_parent(os.getpid())) for _ in range(hogs)]
     bringup = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []  # read as it comes: a full pipe would block the bringup
+    reader = threading.Thread(target=lambda: lines.extend(bringup.stdout), daemon=True)
+    reader.start()
     try:
         while bringup.poll() is None:
             rclpy.spin_once(node, timeout_sec=0.1)
-        out = bringup.stdout.read()
+        reader.join(timeout=5.0)
+        out = ''.join(lines)
     finally:
         for p in busy:
             p.kill()
@@ -91,9 +102,14 @@ def run_row(name: str, duration_s: float, hogs: int) -> dict:
             bringup.kill()
         node.destroy_node()
     rates = {k: sorted(v)[len(v) // 2] for k, v in worst.rates.items() if v}
+    worst.values.update({k: max(v) for k, v in worst.windows.items() if v})
+    over = {f'windows_over_{GAP_LIMIT_MS:g}ms_{k}': sum(x > GAP_LIMIT_MS for x in v)
+            for k, v in worst.windows.items()}
+    over.update({f'windows_{k}': len(v) for k, v in worst.windows.items()})
     return {'row': name, 'topology': topology, 'executor': executor, 'duration_s': duration_s,
             'hogs': hogs, 'exit_code': bringup.returncode, **worst.values,
-            **{f'median_{k}': v for k, v in rates.items()},
+            **{f'median_{k}': v for k, v in rates.items()}, **over,
+            'errors_reported': sum('ERROR' in line for line in lines),
             'bringup_tail': out.splitlines()[-3:]}
 
 

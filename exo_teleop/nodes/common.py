@@ -164,10 +164,30 @@ def spin(executor) -> None:
     serves the same callbacks and wakes on shutdown.
     """
     if isinstance(executor, SingleThreadedExecutor):
-        executor.spin()
+        try:
+            executor.spin()
+        except RuntimeError:
+            if rclpy.ok():  # see spin_once: the same race in take_message at shutdown
+                raise
         return
-    while rclpy.ok():
-        executor.spin_once(timeout_sec=0.1)
+    while spin_once(executor, 0.1):
+        pass
+
+
+def spin_once(executor, timeout_s: float) -> bool:
+    """executor.spin_once; False once the context is shut down. The wheel's EventsExecutor
+    can raise "Unable to convert call argument '0' to Python object" from spin_once while the
+    context shuts down (seen once in 10 min under load, on SIGINT): that is the end, not a
+    crash."""
+    if not rclpy.ok():
+        return False
+    try:
+        executor.spin_once(timeout_sec=timeout_s)
+    except RuntimeError:
+        if rclpy.ok():
+            raise
+        return False
+    return rclpy.ok()
 
 
 def start_host_local(who: str):

@@ -33,6 +33,7 @@ from .common import (
     GIL_SWITCH_INTERVAL_S,
     ParameterError,
     make_executor,
+    spin_once,
     start_host_local,
 )
 
@@ -180,7 +181,7 @@ def main(argv=None) -> int:
                 loop_node.loop.on_done = wake.trigger
             timeout_s = 1.0
         while rclpy.ok() and not (loop_node is not None and loop_node.loop.done()):
-            executor.spin_once(timeout_sec=timeout_s)
+            spin_once(executor, timeout_s)
         if loop_node is not None and args.timeline:
             write_timeline(args.timeline, timeline, loop_node, time.perf_counter() - wall0)
     except ParameterError as err:

@@ -111,6 +111,8 @@ class ControllerNode(TopicNode):
         self.inputs = {name: Latest() for name in ('reference', 'friction', 'feedback')}
         self.rejected_joint_states = 0
         self.samples = 0
+        self.friction_fresh = False  # at the newest sample (pd_mo's feed-forward)
+        self.friction_stale_samples = 0
         self.active_source = None  # 'mode' or 'none' (no reference): a change blends
         self._last_stamp = None
         self._tau = np.zeros(N_JOINTS)
@@ -186,8 +188,10 @@ class ControllerNode(TopicNode):
             self.active_source = source
         if has_ref and self.mode != 'zero':
             q_ref, qd_ref = ref.values
-            tau_f_hat = (fric.values if fric.fresh(now_s, self.timeouts_s['friction'])
-                         else np.zeros(N_JOINTS))
+            self.friction_fresh = fric.fresh(now_s, self.timeouts_s['friction'])
+            if self.mode == 'pd_mo' and not self.friction_fresh:
+                self.friction_stale_samples += 1
+            tau_f_hat = fric.values if self.friction_fresh else np.zeros(N_JOINTS)
             self.state.update(q, qd, coriolis=False)
             tau_mode = self.controllers[self.mode].step(q, qd, q_ref, qd_ref, self.state.g,
                                                         tau_f_hat, dt)
@@ -232,10 +236,14 @@ class ControllerNode(TopicNode):
         level = DiagnosticStatus.OK if ref_ok and self.samples else DiagnosticStatus.WARN
         message = (f'mode {self.mode}' if ref_ok else
                    f'mode {self.mode}: no fresh /exo/reference, zero torque')
+        if ref_ok and self.mode == 'pd_mo' and not self.friction_fresh:
+            level = DiagnosticStatus.WARN
+            message = f'mode {self.mode}: no fresh /exo/observer/friction, no feed-forward'
         if not self.samples:
             message = 'no joint states'
         values = {'mode': self.mode, 'samples': self.samples,
-                  'rejected_joint_states': self.rejected_joint_states}
+                  'rejected_joint_states': self.rejected_joint_states,
+                  'friction_stale_samples': self.friction_stale_samples}
         values.update({f'rejected_{n}': s.rejected for n, s in self.inputs.items()})
         rbf = self.controllers['rbf']
         if isinstance(rbf, RBFController):

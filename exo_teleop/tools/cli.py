@@ -5,6 +5,7 @@ import sys
 
 from . import (
     bringup,
+    ctl_cmd,
     experiment_cmd,
     model_cmd,
     play_cmd,
@@ -23,6 +24,7 @@ SUBCOMMANDS = {
     'play': play_cmd,
     'report': report_cmd,
     'experiment': experiment_cmd,
+    'ctl': ctl_cmd,
 }
 
 

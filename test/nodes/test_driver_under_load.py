@@ -3,6 +3,7 @@ MIT motors emulated over socketcand on 127.0.0.1, with a busy process on each co
 torque commands without a fault; then a motor silenced faults within silent_timeout_s plus
 one cycle of the driver's on-schedule time (the figure the fault message gives)."""
 
+import os
 import re
 import socket
 import subprocess
@@ -34,7 +35,10 @@ def start(exe, *params):
 
 
 def hog() -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+    """A busy process that dies with this one, however this one dies."""
+    from exo_teleop.nodes.common import die_with_parent
+    return subprocess.Popen([sys.executable, '-c', 'while True: pass'],  # noqa: PLW1509
+                            preexec_fn=die_with_parent(os.getpid()))
 
 
 def faults(diagnostics: Recorder) -> list[str]:

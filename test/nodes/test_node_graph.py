@@ -7,6 +7,7 @@ for a loaded 2-core machine; control quality is judged tightly in lockstep
 """
 
 import math
+import os
 import signal
 import socket
 import subprocess
@@ -236,13 +237,16 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
     params = tmp_path / 'params.yaml'
     bringup.write_params(config, params)
     timeout_s = config['motor_driver']['command_timeout_s']
-    ros_args = ['--ros-args', '--params-file', str(params)]
+    # every child on one executor kind (EXO_TEST_EXECUTOR, events by default; the README's
+    # 50-run loop runs both)
+    executor = os.environ.get('EXO_TEST_EXECUTOR', 'events')
+    ros_args = ['--ros-args', '--params-file', str(params), '-p', f'executor:={executor}']
     py = [sys.executable, '-m']
     loop_nodes = [n for n in bringup.loop_members(args, names) if n != 'controller']
     children = [bringup.Child('mock_hardware', py + ['exo_teleop.nodes.mock_hardware']
                               + ros_args, tmp_path / 'mock.log'),
                 bringup.Child('compose', py + ['exo_teleop.nodes.compose', '--topology', 'loop',
-                                               '--executor', 'events', '--nodes',
+                                               '--executor', executor, '--nodes',
                                                ','.join(loop_nodes)] + ros_args,
                               tmp_path / 'compose.log'),
                 bringup.Child('controller', py + ['exo_teleop.nodes.controller'] + ros_args,
