@@ -370,12 +370,12 @@ def main() -> int:
     rng = random.Random(args.seed)
     config, children, argv, envs = start_session(out, args.set)
     faults = fault_list(config)
-    rclpy.init()
+    rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     world = World()
     records, kills = [], {}
     crashes = []
     t_start = time.time()
-    try:
+    try:  # Ctrl-C ends the campaign early, with the table of what it did
         time.sleep(5.0)
         if not engage(world, 60.0):
             sys.stderr.write('bench_faults: the session never produced torque\n')
@@ -391,6 +391,8 @@ def main() -> int:
                     crashes.append(f'{name} exited with {child.proc.returncode}')
             records.append(inject(world, children, argv, envs, fault, out, kills))
             sys.stderr.write(json.dumps(records[-1]) + '\n')
+    except KeyboardInterrupt:
+        sys.stderr.write('bench_faults: interrupted, stopping the session\n')
     finally:
         world.trigger('/motor_driver/disable')
         driver_diag = dict(world.diag.get('motor_driver: loop', (None, None, {}))[2])

@@ -261,14 +261,35 @@ def dispatch(session: Session, action: str, args: list[str]) -> int:
     return param(session, args)
 
 
+ARITY = {'status': (0, 'status'), 'enable': (0, 'enable'), 'disable': (0, 'disable'),
+         'bias': (0, 'bias'), 'mode': (1, f'mode {"|".join(MODES)}'),
+         'admittance': (1, 'admittance on|off'), 'clutch': (1, 'clutch on|off')}
+PARAM_ARITY = {'list': 1, 'get': 2, 'set': 3}
+
+
+def check_input(action: str, args: list[str]) -> None:
+    """Refuse bad input before anything talks to DDS (CtlError, one line)."""
+    if action == 'param':
+        if not args or args[0] not in PARAM_ARITY or len(args) - 1 != PARAM_ARITY[args[0]]:
+            raise CtlError('usage: exo-teleop ctl param list NODE | get NODE NAME | '
+                           'set NODE NAME VALUE')
+        if args[0] == 'set':
+            parse_value(args[3])
+        return
+    count, usage = ARITY[action]
+    need(args, count, usage)
+    if action == 'mode' and args[0] not in MODES:
+        raise CtlError(f'mode: must be one of {MODES}, got {args[0]!r}')
+    if action in ('admittance', 'clutch') and args[0] not in ON_OFF:
+        raise CtlError(f'{action}: on or off, got {args[0]!r}')
+
+
 def run(args) -> int:
     if not args.timeout > 0:
         raise ValueError(f'--timeout: must be > 0, got {args.timeout}')
-    # bad input is refused before anything talks to DDS
     session = None
     try:
-        if args.action == 'mode' and args.args and args.args[0] not in MODES:
-            raise CtlError(f'mode: must be one of {MODES}, got {args.args[0]!r}')
+        check_input(args.action, list(args.args))
         session = Session(args.timeout)
         return dispatch(session, args.action, list(args.args))
     except CtlError as err:

@@ -35,77 +35,78 @@ def session(tmp_path_factory):
     proc.wait(timeout=60)
 
 
-def newest_status(seconds=2.5):
-    """What the session says on /diagnostics, through a plain client of the test."""
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
-    rclpy.init()
-    node = rclpy.create_node('ctl_check')
-    seen = {}
-    node.create_subscription(DiagnosticArray, '/diagnostics',
-                             lambda m: seen.update({s.name: s for s in m.status}), 100)
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
-    node.destroy_node()
-    rclpy.shutdown()
-    return seen
+@pytest.fixture(scope='module')
+def ctl_session(session):
+    """ctl's own Session, in this process: the subcommands through ctl_cmd.dispatch (the
+    path the command line takes after parsing), checked with the same node's eyes."""
+    from exo_teleop.tools.ctl_cmd import Session
+    saved = dict(os.environ)  # Session makes this process host-local: undone afterwards
+    s = Session(timeout_s=10.0)
+    yield s
+    s.close()
+    os.environ.clear()
+    os.environ.update(saved)
 
 
-def count_messages(topic: str, seconds=1.5) -> int:
-    import rclpy
+def do(s, action, *args):
+    from exo_teleop.tools.ctl_cmd import check_input, dispatch
+    check_input(action, list(args))
+    return dispatch(s, action, list(args))
+
+
+def count_messages(s, topic: str, seconds=1.5) -> int:
     from sensor_msgs.msg import JointState
-    rclpy.init()
-    node = rclpy.create_node('ctl_count')
     got = []
-    node.create_subscription(JointState, topic, got.append, 100)
+    sub = s.node.create_subscription(JointState, topic, got.append, 100)
     end = time.monotonic() + seconds
     while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
-    node.destroy_node()
-    rclpy.shutdown()
+        s.rclpy.spin_once(s.node, timeout_sec=0.05)
+    s.node.destroy_subscription(sub)
     return len(got)
 
 
-def test_status_enable_disable(session):
+def test_the_command_line_status_and_a_refusal(session):
     out = ctl('status')
     assert out.returncode == 0, out.stderr
     assert 'motors      enabled' in out.stdout and 'controller  mode pd_mo' in out.stdout
     assert 'admittance  on' in out.stdout and 'loop ' in out.stdout
-    assert ctl('disable').returncode == 0
-    assert newest_status()['motor_driver: elbow'].message == 'disabled'
-    assert ctl('disable').returncode == 0  # idempotent
-    assert ctl('enable').returncode == 0
-    assert newest_status()['motor_driver: elbow'].message == 'enabled'
-
-
-def test_mode_admittance_clutch_bias(session):
-    assert ctl('mode', 'pd').returncode == 0
-    assert ctl('param', 'get', 'controller', 'mode').stdout.strip() == "mode: 'pd'"
-    assert ctl('admittance', 'off').returncode == 0
-    assert count_messages('/exo/reference') == 0  # the admittance publishes no reference
-    assert ctl('admittance', 'on').returncode == 0
-    assert count_messages('/exo/reference') > 10
-    out = ctl('clutch', 'off')
-    assert out.returncode == 0 and 'holds' in out.stdout
-    assert ctl('clutch', 'on').returncode == 0
-    assert ctl('bias').returncode == 0
-    assert ctl('mode', 'pd_mo').returncode == 0
-
-
-def test_param_set_get_list_and_refusals(session):
     out = ctl('param', 'set', 'motor_driver', 'torque_limit_nm', '60')
     assert out.returncode == 1 and 'above its value at start' in out.stdout, out
-    assert ctl('param', 'set', 'motor_driver', 'torque_limit_nm', '10').returncode == 0
-    assert ctl('param', 'get', 'motor_driver', 'torque_limit_nm').stdout.strip() == \
-        'torque_limit_nm: 10.0'
-    out = ctl('param', 'set', 'controller', 'kp_nm_rad', '[40, 40, 40, 40]')
-    assert out.returncode == 0, out
-    assert '[40.0, 40.0, 40.0, 40.0]' in ctl('param', 'get', 'controller', 'kp_nm_rad').stdout
-    listing = ctl('param', 'list', 'controller').stdout
-    assert 'mode:' in listing and 'kp_nm_rad:' in listing
-    out = ctl('param', 'set', 'controller', 'mode', '3')
-    assert out.returncode == 2 and 'mode: expected str' in out.stderr
+
+
+def test_enable_disable(ctl_session):
+    s = ctl_session
+    assert do(s, 'disable') == 0
+    assert s.diagnostics(2.5)['motor_driver: elbow'].message == 'disabled'
+    assert do(s, 'disable') == 0  # idempotent
+    assert do(s, 'enable') == 0
+    assert s.diagnostics(2.5)['motor_driver: elbow'].message == 'enabled'
+
+
+def test_mode_admittance_clutch_bias(ctl_session):
+    s = ctl_session
+    assert do(s, 'mode', 'pd') == 0
+    assert s.get('controller', ['mode']) == {'mode': 'pd'}
+    assert do(s, 'admittance', 'off') == 0
+    assert count_messages(s, '/exo/reference') == 0  # the admittance publishes no reference
+    assert do(s, 'admittance', 'on') == 0
+    assert count_messages(s, '/exo/reference') > 10
+    assert do(s, 'clutch', 'off') == 0 and do(s, 'clutch', 'on') == 0
+    assert do(s, 'bias') == 0
+    assert do(s, 'mode', 'pd_mo') == 0
+
+
+def test_param_set_get_list(ctl_session):
+    from exo_teleop.tools.ctl_cmd import CtlError
+    s = ctl_session
+    assert do(s, 'param', 'set', 'motor_driver', 'torque_limit_nm', '10') == 0  # int -> float
+    assert s.get('motor_driver', ['torque_limit_nm']) == {'torque_limit_nm': 10.0}
+    assert do(s, 'param', 'set', 'controller', 'kp_nm_rad', '[40, 40, 40, 40]') == 0
+    assert s.get('controller', ['kp_nm_rad'])['kp_nm_rad'] == [40.0] * 4
+    listing = s.list('controller')
+    assert listing['mode'] == 'pd_mo' and 'kp_nm_rad' in listing
+    with pytest.raises(CtlError, match='mode: expected str'):
+        do(s, 'param', 'set', 'controller', 'mode', '3')
 
 
 @pytest.mark.parametrize('args,words', [
