@@ -7,8 +7,8 @@ graph inherited. It carries exactly three topics, as serialized CDR bytes it nev
   127.0.0.1, published to the remote side;
 - /teleop/follower/wrench: subscribed on the remote side (best effort, matches both kinds of
   publisher), sent to the bridge over 127.0.0.1. The bridge validates it.
-The node has no parameter services, no /rosout and no type-description service, so the remote
-side reaches no service or parameter. It exits when the bridge dies (PR_SET_PDEATHSIG) or
+The node has no parameter services, no /rosout, no /parameter_events and no type-description
+service, so the remote side sees those three topics and reaches no service or parameter. It exits when the bridge dies (PR_SET_PDEATHSIG) or
 stops answering.
 
 Datagrams between bridge and link: MAGIC (4 bytes) + a topic tag (1 byte) + the CDR bytes.
@@ -162,6 +162,9 @@ def main(argv=None) -> int:
     node = rclpy.create_node(
         'teleop_link', start_parameter_services=False, enable_rosout=False,
         parameter_overrides=[Parameter('start_type_description_service', value=False)])
+    # rclpy always creates /parameter_events; this node never changes a parameter, so the
+    # remote side is left with the three /teleop topics alone
+    node.destroy_publisher(node._parameter_event_publisher)
     publishers = {LEADER_JOINTS: node.create_publisher(JointState, TOPICS[LEADER_JOINTS], 10),
                   LEADER_POSE: node.create_publisher(PoseStamped, TOPICS[LEADER_POSE], 10)}
     node.create_subscription(WrenchStamped, TOPICS[FOLLOWER_WRENCH],

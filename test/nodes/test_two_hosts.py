@@ -165,7 +165,7 @@ def test_a_third_party_on_the_network_reaches_only_the_teleop_topics(two_hosts, 
     assert '/teleop/leader/pose' in report['topics'], report
     assert not [t for t in report['topics'] if t.startswith('/exo')], report
     assert set(report['topics']) <= {'/teleop/leader/joint_states', '/teleop/leader/pose',
-                                     '/teleop/follower/wrench', '/parameter_events'}, report
+                                     '/teleop/follower/wrench'}, report
     assert report['nodes'] == ['teleop_link'] or set(report['nodes']) == {
         'teleop_link', 'third_party'}, report
     assert not report['services'], report
