@@ -2,8 +2,8 @@
 
 The exoskeleton's own graph (device and control nodes, recorder, bringup, player) is
 **host-local by construction**: `apply_host_local()`, called before `rclpy.init`, gives the
-process a Fast DDS profile whose only transports are UDPv4 bound to 127.0.0.1 and shared
-memory, with discovery by unicast to 127.0.0.1 (no multicast), and sets
+process a Fast DDS profile whose only transport is UDPv4 bound to 127.0.0.1 (no shared memory,
+see host_local_profile), with discovery by unicast to 127.0.0.1 (no multicast), and sets
 ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT so that rmw_fastrtps keeps that profile. It does
 this whatever ROS_AUTOMATIC_DISCOVERY_RANGE, ROS_STATIC_PEERS or FASTDDS_BUILTIN_TRANSPORTS
 say: those variables alone never put the motors on a network. (rmw_fastrtps's own LOCALHOST
@@ -53,11 +53,6 @@ _PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
   </participant>
 </profiles>
 """
-_SHM_DESCRIPTOR = """
-    <transport_descriptor>
-      <transport_id>exo_shm</transport_id>
-      <type>SHM</type>
-    </transport_descriptor>"""
 _LOOPBACK_BUILTIN = """
       <builtin>
         <metatrafficUnicastLocatorList>
@@ -74,12 +69,16 @@ def _address(addr: str) -> str:
 
 
 def host_local_profile() -> str:
-    """The Fast DDS XML of the exoskeleton's graph: loopback UDP + shared memory only."""
-    return _PROFILE.format(what='host-local participant: 127.0.0.1 and shared memory only',
+    """The Fast DDS XML of the exoskeleton's graph: UDPv4 on 127.0.0.1 only. No shared
+    memory: a writer to the shared-memory port of a peer killed with SIGKILL can block until
+    Fast DDS's health check gives up on it (healthy_check_timeout_ms, 1 s by default), and
+    rclpy publishes holding the GIL, so a killed controller could stall the real-time loop
+    for a second (the faults issue's one-second stalls); a UDP send never waits for its
+    receiver."""
+    return _PROFILE.format(what='host-local participant: UDPv4 on 127.0.0.1 only',
                            whitelist=_address('127.0.0.1'),
                            peers_range=MAX_PARTICIPANTS_PER_HOST,
-                           shm_descriptor=_SHM_DESCRIPTOR, builtin=_LOOPBACK_BUILTIN,
-                           shm_use='\n        <transport_id>exo_shm</transport_id>')
+                           shm_descriptor='', builtin=_LOOPBACK_BUILTIN, shm_use='')
 
 
 def interface_profile(interface: str) -> str:
@@ -120,7 +119,7 @@ def host_local_env(env) -> str:
     if env['RMW_IMPLEMENTATION'] != 'rmw_fastrtps_cpp':
         raise RuntimeError(f'RMW_IMPLEMENTATION={env["RMW_IMPLEMENTATION"]}: the host-local '
                            'graph needs rmw_fastrtps_cpp (the only RMW of the PyPI wheels)')
-    return f'DDS: host-local (127.0.0.1 and shared memory only), domain {domain}'
+    return f'DDS: host-local (UDP on 127.0.0.1 only), domain {domain}'
 
 
 def apply_host_local() -> str:

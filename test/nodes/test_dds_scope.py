@@ -36,7 +36,7 @@ def test_the_graph_ignores_network_variables():
     root = profile(env)
     kinds = {d.find('p:transport_id', NS).text: d.find('p:type', NS).text
              for d in root.iter(f'{{{NS["p"]}}}transport_descriptor')}
-    assert sorted(kinds.values()) == ['SHM', 'UDPv4']
+    assert sorted(kinds.values()) == ['UDPv4']  # no shared memory (dds_scope docstring)
     whitelist = [a.text for a in root.iter(f'{{{NS["p"]}}}address')]
     assert set(whitelist) == {'127.0.0.1'}  # whitelist, unicast locator, initial peer
     assert root.find('.//p:useBuiltinTransports', NS).text == 'false'

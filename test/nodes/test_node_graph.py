@@ -220,7 +220,7 @@ def test_a_mock_session_stays_on_this_host_whatever_the_variables_say(tmp_path):
     env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET', ROS_STATIC_PEERS='10.1.2.3',
                ROS_DOMAIN_ID='77')
     out = subprocess.run(argv, capture_output=True, text=True, timeout=120, env=env)
-    assert 'DDS: host-local (127.0.0.1 and shared memory only), domain 77\n' in out.stdout, \
+    assert 'DDS: host-local (UDP on 127.0.0.1 only), domain 77\n' in out.stdout, \
         out.stdout[-2000:]
 
 
