@@ -8,8 +8,8 @@ graph inherited. It carries exactly three topics, as serialized CDR bytes it nev
 - /teleop/follower/wrench: subscribed on the remote side (best effort, matches both kinds of
   publisher), sent to the bridge over 127.0.0.1. The bridge validates it.
 The node has no parameter services, no /rosout, no /parameter_events and no type-description
-service, so the remote side sees those three topics and reaches no service or parameter. It exits when the bridge dies (PR_SET_PDEATHSIG) or
-stops answering.
+service, so the remote side sees those three topics and reaches no service or parameter. It
+exits when the bridge dies (PR_SET_PDEATHSIG) or stops answering.
 
 Datagrams between bridge and link: MAGIC (4 bytes) + a topic tag (1 byte) + the CDR bytes.
 Anything else, or from another address than the peer's, is dropped and counted.
