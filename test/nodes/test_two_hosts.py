@@ -59,7 +59,7 @@ def test_leader_graph_and_follower_talk_over_the_veth_only(two_hosts, tmp_path):
                                   '-p', 'wall_normal:=[0.0, 0.0, -1.0]',
                                   '-p', 'wall_stiffness_n_m:=10.0'])
     bag = tmp_path / 'bag'
-    leader = in_ns('leader', leader_argv(bag, tmp_path / 'logs', 10.0, '--config',
+    leader = in_ns('leader', leader_argv(bag, tmp_path / 'logs', 6.0, '--config',
                                          str(REPO / 'config' / 'demo.yaml')))
     try:
         out, _ = leader.communicate(timeout=120)
