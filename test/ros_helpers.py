@@ -4,6 +4,7 @@ import sys
 import threading
 import time
 
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import SingleThreadedExecutor
 
 from exo_teleop.nodes.common import GIL_SWITCH_INTERVAL_S
@@ -24,7 +25,14 @@ class Graph:
 
     def _spin(self):
         while not self._stop.is_set():
-            self.executor.spin_once(timeout_sec=0.05)
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except InvalidHandle:
+                # an entity destroyed from the test thread while this one built its wait set
+                # (rclpy checks most handles, not a subscription's QoS event handlers): the
+                # next wait set leaves it out. Without this, the thread died and every later
+                # service call in the module timed out.
+                continue
 
     def add(self, node):
         self.nodes.append(node)

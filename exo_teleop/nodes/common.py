@@ -14,7 +14,11 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.exceptions import (
+    InvalidHandle,
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from sensor_msgs.msg import JointState
@@ -178,11 +182,15 @@ def spin_once(executor, timeout_s: float) -> bool:
     """executor.spin_once; False once the context is shut down. The wheel's EventsExecutor
     can raise "Unable to convert call argument '0' to Python object" from spin_once while the
     context shuts down (seen once in 10 min under load, on SIGINT): that is the end, not a
-    crash."""
+    crash. InvalidHandle (an entity destroyed by another thread while this one built its
+    wait set; rclpy does not guard a subscription's QoS event handlers) is let go: the next
+    wait set leaves the entity out."""
     if not rclpy.ok():
         return False
     try:
         executor.spin_once(timeout_sec=timeout_s)
+    except InvalidHandle:
+        return rclpy.ok()
     except RuntimeError:
         if rclpy.ok():
             raise

@@ -389,8 +389,9 @@ class Supervisor:
                 self.errors.append(text)
 
     def _spin(self) -> None:
-        while not self._stop.is_set():
-            self.executor.spin_once(timeout_sec=0.05)
+        from exo_teleop.nodes.common import spin_once
+        while not self._stop.is_set() and spin_once(self.executor, 0.05):
+            pass
 
     def trigger(self, service: str, timeout_s: float = 5.0) -> tuple[bool, str]:
         """Call a std_srvs/Trigger service; (success, message)."""
