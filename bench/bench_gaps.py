@@ -77,7 +77,9 @@ def run_row(name: str, duration_s: float, hogs: int) -> dict:
     topology, executor = ROWS[name]
     argv = [sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup', '--duration',
             str(duration_s), '--topology', topology, '--set',
-            f'mock_hardware.executor={executor}']
+            f'mock_hardware.executor={executor}',
+            # the emulated devices as hardware (not preempted by the hogs), as mock_hardware.yaml
+            '--set', 'mock_hardware.thread_priority=60']
     argv += ['--executor', executor]
     worst = Worst(WARM_UP_S)
     node = rclpy.create_node(f'bench_gaps_{name.replace("-", "_")}')
