@@ -1,27 +1,36 @@
 """Fault campaign: every fault the mock and the graph can produce, injected at random times
-into one long recorded session, with the time to zero torque taken from the mock's truth.
+into long recorded sessions, with the time to zero torque taken from the mock's truth.
 
-The session is the default one (config/bringup.yaml: mock hardware, 1 kHz, the real-time
-loop with motor_driver, ft_sensor, admittance, teleop_bridge and the recorder in it), with the
-controller and the momentum observer as processes of their own so that they can be killed,
-and remote_sim behind the bridge's teleop link. The bench is the outside world: it injects,
-watches /diagnostics, the mock's truth (/mock/truth/joint_states at 250 Hz) and the feedback
-torque, then clears the fault, restarts what it killed, re-enables the motors and checks that
-torque flows again.
+Two sessions (PHASES). `default`: config/bringup.yaml as the bringup runs it (mock hardware,
+1 kHz, the real-time loop with motor_driver, ft_sensor, observer, controller, admittance,
+teleop_bridge and the recorder in it, remote_sim behind the teleop link); every fault but the
+two kills and the outside publishers. `apart`: the controller and the momentum observer as
+processes of their own (so that they can be killed, and so that /exo/command and /exo/ft/hand
+are on DDS for the outside publishers) and the driver at 250 Hz. The emulated devices run as
+in the bringup (normal scheduling): at SCHED_FIFO 60 beside the FIFO 50 loop on 2 cores they
+starved the normal processes, this bench among them (minutes without a truth sample). The
+bench is the outside world: it injects, watches /diagnostics, the mock's truth
+(/mock/truth/joint_states at 100 Hz) and the feedback torque, then clears the fault, restarts
+what it killed, re-enables the motors and checks that torque flows again. Faults set on the
+mock are timed from when the mock applied them (its diagnostics), not from the bench's
+request; "last torque seen" is the last truth sample that still had torque (the torque stopped
+between it and the first zero one).
 
 Per fault: injected, detected (the reaction the README documents), time to zero torque
 (p50 / max, the truth's first sample with every |tau| < 0.02 N m after the injection) against
 its documented bound, recovered. Also: crashes (a child that died unasked, a traceback in a
-log), joint states missing from the bag (the driver's own count against the bag's), false
+log), joint states missing from the bag (the loop process's count against the bag's), false
 faults (a driver fault outside every injected motor fault). Asserts nothing.
 
-Run: `python bench/bench_faults.py [--duration 600] [--seed 0]` with env.sh sourced.
+Run: `python bench/bench_faults.py [--duration 600] [--apart-duration 120] [--seed 0]` with
+env.sh sourced.
 """
 
 import argparse
 import json
 import math
 import random
+import re
 import signal
 import sys
 import threading
@@ -46,8 +55,10 @@ def fault_list(config: dict) -> list[dict]:
     faults = [{'name': f'silent motor {m}', 'mock': {'fault_silent_motor': m},
                'clear': {'fault_silent_motor': 0}, 'detect': ('driver_error', 'silent'),
                'zero_bound_s': silent_bound, 'latched': True} for m in (1, 2, 3, 4)]
-    faults += [{'name': f'motor error {c}', 'mock': {'fault_error_motor': 3,
-                                                     'fault_error_code': c},
+    # the code before the motor: set_parameters applies one parameter at a time, and the
+    # motor would first report the previous injection's code
+    faults += [{'name': f'motor error {c}', 'mock': {'fault_error_code': c,
+                                                     'fault_error_motor': 3},
                 'clear': {'fault_error_motor': 0}, 'detect': ('driver_error', f'error {c}'),
                 'zero_bound_s': 2 * period + truth, 'latched': True} for c in range(1, 7)]
     faults += [
@@ -94,6 +105,7 @@ class World:
         self.diag = {}  # status name -> (level, message, values)
         self.errors = []  # (receipt s, 'name: message') of motor_driver ERRORs
         self.counters = {}  # 'status/key' -> int, the newest
+        self.loop_rates_hz = []  # the loop's own rate, once a second
         self.node.create_subscription(JointState, '/mock/truth/joint_states', self._on_truth,
                                       1000)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 200)
@@ -120,6 +132,8 @@ class World:
             for st in msg.status:
                 values = {v.key: v.value for v in st.values}
                 self.diag[st.name] = (st.level, st.message, values)
+                if st.name == 'rt_loop: loop' and 'rate_hz' in values:
+                    self.loop_rates_hz.append(float(values['rate_hz']))
                 if st.name.startswith('motor_driver') and st.level == b'\x02':
                     self.errors.append((now, f'{st.name}: {st.message}'))
                 for key, value in values.items():
@@ -178,14 +192,31 @@ class World:
                 self.wrench_pub.publish(msg)
             time.sleep(0.01)
 
-    def zero_time(self, t0: float, until: float) -> float | None:
-        """Seconds from t0 to the first truth sample with zero torque, or None."""
+    def zero_time(self, t0: float, until: float) -> tuple[float | None, float | None]:
+        """(seconds from t0 to the first truth sample with zero torque, seconds from t0 to the
+        last sample before it that still had torque): the torque stopped between the two (the
+        truth is sampled by the mock's executor, which a loaded host can delay)."""
+        last_torque = None
         with self.lock:
             for t, tau in self.truth:
-                if t0 < t <= until and tau < ZERO_NM:
-                    return t - t0
-        return None
+                if t0 < t <= until:
+                    if tau < ZERO_NM:
+                        return t - t0, last_torque
+                    last_torque = t - t0
+        return None, last_torque
 
+    def mock_fault_changed_at(self, since: float, timeout_s: float = 2.5) -> float | None:
+        """The mock's wall-clock stamp of its last fault change at or after `since` (from its
+        1 Hz diagnostics), or None if none came within timeout_s."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            with self.lock:
+                values = self.diag.get('mock_hardware: plant', (None, None, {}))[2]
+            changed = float(values.get('fault_changed_at_s', 0.0))
+            if changed >= since - 0.001:
+                return changed
+            time.sleep(0.05)
+        return None
 
     def torque_flows(self, since: float) -> bool:
         with self.lock:
@@ -197,7 +228,7 @@ class World:
         self.node.destroy_node()
 
 
-def start_session(out: Path, settings: list[str]):
+def start_session(out: Path, settings: list[str], outside: tuple):
     """The processes of the campaign's session; returns (config, children, argv by name)."""
     from exo_teleop.tools import bringup
     config = bringup.load_config(str(bringup.config_path('bringup.yaml')))
@@ -217,14 +248,13 @@ def start_session(out: Path, settings: list[str]):
     bringup.write_params(config, params)
     ros_args = ['--ros-args', '--params-file', str(params)]
     py = [sys.executable, '-m']
-    outside = ('mock_hardware', 'controller', 'momentum_observer', 'remote_sim')
     loop_nodes = [n for n in bringup.loop_members(args, names) if n not in outside]
     argv = {name: py + [f'exo_teleop.nodes.{name}'] + ros_args for name in outside}
     argv['compose'] = py + ['exo_teleop.nodes.compose', '--topology', 'loop', '--executor',
                             bringup.LOOP_EXECUTOR, '--nodes', ','.join(loop_nodes)] + ros_args
     envs = {'remote_sim': bringup.remote_sim_env()}
     children = {}
-    for name in ('mock_hardware', 'compose', 'controller', 'momentum_observer', 'remote_sim'):
+    for name in ('mock_hardware', 'compose', *outside[1:]):  # stopped in reverse
         children[name] = bringup.Child(name, argv[name], out / f'{name}.log', env=envs.get(name))
     return config, children, argv, envs
 
@@ -293,8 +323,17 @@ def inject(world, children, argv, envs, fault, out, counts) -> dict:
     time.sleep(max(hold_end - time.monotonic(), 0.0))
     until = time.time()
     record = {'fault': fault['name'], 't_s': t0, 'detected': bool(seen)}
+    if 'mock' in fault:  # timed from when the emulated devices changed, not from the request
+        changed = world.mock_fault_changed_at(t0)
+        if changed is not None:
+            record['request_to_change_ms'] = 1e3 * (changed - t0)
+            t0 = record['t_s'] = changed
     if 'zero_bound_s' in fault:
-        record['zero_s'] = world.zero_time(t0, until)
+        record['zero_s'], record['last_torque_s'] = world.zero_time(t0, until)
+    if fault['name'].startswith('silent'):  # the driver's own count, in on-schedule time
+        counts = [int(m.group(1)) for t, text in list(world.errors) if t >= t0 - 0.1
+                  for m in [re.search(r'silent for (\d+) ms', text)] if m]
+        record['silent_counted_ms'] = counts[0] if counts else None
         record['zero_bound_s'] = fault['zero_bound_s']
     if 'feedback_bound_s' in fault:  # from the bag, after the run (feedback_zero_times)
         record['zero_bound_s'] = fault['feedback_bound_s']
@@ -325,6 +364,11 @@ def summarize(records: list[dict], faults: list[dict]) -> list[dict]:
             if zeros:
                 row['zero_p50_ms'] = 1e3 * zeros[len(zeros) // 2]
                 row['zero_max_ms'] = 1e3 * zeros[-1]
+            counted = [r['silent_counted_ms'] for r in mine if r.get('silent_counted_ms')]
+            if counted:
+                row['silent_counted_max_ms'] = max(counted)
+            lasts = [r['last_torque_s'] for r in mine if r.get('last_torque_s') is not None]
+            row['last_torque_max_ms'] = 1e3 * max(lasts) if lasts else 0.0
         rows.append(row)
     return rows
 
@@ -348,6 +392,14 @@ def feedback_zero_times(bag: Path, records: list[dict], faults: list[dict]) -> N
                             if r['t_s'] < t <= r['until_s'] and tau < 1e-6), None)
 
 
+def compose_published(log: Path) -> dict:
+    """Messages per topic that the loop process published (its last line at exit)."""
+    for line in reversed(log.read_text(errors='replace').splitlines()):
+        if line.startswith('compose: published '):
+            return json.loads(line[len('compose: published '):])
+    return {}
+
+
 def bag_counts(bag: Path) -> dict:
     """Messages per topic, from the bag's rosbag2 metadata.yaml (written at close)."""
     import yaml
@@ -356,32 +408,46 @@ def bag_counts(bag: Path) -> dict:
             for t in meta['topics_with_message_count']}
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--duration', type=float, default=600.0)
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--out', default='out/bench_faults')
-    parser.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
-                        help='override a parameter of config/bringup.yaml, repeatable')
-    args = parser.parse_args()
+# The two sessions of the campaign. Device, message, link and parameter faults run in the
+# default session (config/bringup.yaml: the 1 kHz loop with the controller and the observer in
+# it). Killing the controller or the observer needs them as processes of their own: at 1 kHz
+# over DDS beside the SCHED_FIFO loop and emulator on 2 cores they fall 50-130 ms behind
+# (measured: the driver then rejects their commands as stale), so that session runs the
+# driver at 250 Hz, as config/demo.yaml does.
+PHASES = {
+    'default': {'outside': ('mock_hardware', 'remote_sim'), 'settings': [],
+                'faults': lambda f: f.get('kill', 'remote_sim') == 'remote_sim'
+                and 'publish' not in f},
+    # the outside publishers too: in the loop, a topic that a composed node publishes is
+    # taken from inside only (nodes/intra.py), so an outside NaN command or wrong-frame
+    # wrench does not reach the loop at all; with the controller and the observer apart,
+    # /exo/command and /exo/ft/hand are on DDS and the receivers must reject them
+    'apart': {'outside': ('mock_hardware', 'controller', 'momentum_observer', 'remote_sim'),
+              'settings': ['motor_driver.rate_hz=250.0', 'mock_hardware.ft_rate_hz=250.0'],
+              'faults': lambda f: f.get('kill') in ('controller', 'momentum_observer')
+              or 'publish' in f},
+}
+
+
+def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]) -> dict:
+    """One session of the campaign: inject its faults for duration_s; its result."""
     import rclpy
-    out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
-    rng = random.Random(args.seed)
-    config, children, argv, envs = start_session(out, args.set)
-    faults = fault_list(config)
+    spec = PHASES[phase]
+    config, children, argv, envs = start_session(
+        out, [*spec['settings'], *settings], spec['outside'])
+    faults = [f for f in fault_list(config) if spec['faults'](f)]
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     world = World()
-    records, kills = [], {}
-    crashes = []
+    records, kills, crashes = [], {}, []
     t_start = time.time()
+    interrupted = False
     try:  # Ctrl-C ends the campaign early, with the table of what it did
         time.sleep(5.0)
         if not engage(world, 60.0):
-            sys.stderr.write('bench_faults: the session never produced torque\n')
-            return 1
+            crashes.append('the session never produced torque')
         order = []
-        while time.time() - t_start < args.duration:
+        while not crashes and time.time() - t_start < duration_s:
             if not order:
                 order = rng.sample(faults, len(faults))
             fault = order.pop()
@@ -393,14 +459,14 @@ def main() -> int:
             sys.stderr.write(json.dumps(records[-1]) + '\n')
     except KeyboardInterrupt:
         sys.stderr.write('bench_faults: interrupted, stopping the session\n')
+        interrupted = True
     finally:
         world.trigger('/motor_driver/disable')
-        driver_diag = dict(world.diag.get('motor_driver: loop', (None, None, {}))[2])
         errors = list(world.errors)
+        rates = sorted(world.loop_rates_hz) or [math.nan]
         world.close()
         rclpy.shutdown()
-        for name in ('remote_sim', 'controller', 'momentum_observer', 'compose',
-                     'mock_hardware'):
+        for name in reversed(list(children)):
             code = children[name].stop(grace_s=10.0)
             if code not in (0, -signal.SIGINT, 130):
                 crashes.append(f'{name} exit code {code} at shutdown')
@@ -413,28 +479,70 @@ def main() -> int:
                     if not any(a <= t <= b + 1.0 for a, b in windows)]
     bag = bag_counts(out / 'bag')
     feedback_zero_times(out / 'bag', records, faults)
-    published = int(driver_diag.get('states_published', '0') or 0)
-    rows = summarize(records, faults)
-    result = {'duration_s': time.time() - t_start, 'injections': len(records), 'rows': rows,
-              'crashes': crashes, 'false_faults': false_faults,
-              'joint_states_published': published,
-              'joint_states_in_bag': bag.get('/exo/joint_states', 0), 'records': records,
-              'driver_errors': [text for _, text in errors][:100]}
-    (out / 'result.json').write_text(json.dumps(result, indent=1))
-    sys.stdout.write(f'\nfault campaign: {result["duration_s"]:.0f} s, {len(records)} injections '
-                     f'(seed {args.seed})\n\n| fault | injected | detected | zero torque p50 / '
-                     'max ms (bound) | recovered |\n|---|---|---|---|---|\n')
-    for r in rows:
-        zero = '-'
-        if 'zero_bound_ms' in r:
-            zero = (f'{r.get("zero_p50_ms", math.nan):.0f} / {r.get("zero_max_ms", math.nan):.0f}'
-                    f' ({r["zero_bound_ms"]:.0f}; {r["zero_n"]} of {r["injected"]})')
-        sys.stdout.write(f'| {r["fault"]} | {r["injected"]} | {r["detected"]} | {zero} | '
-                         f'{r["recovered"]} |\n')
-    sys.stdout.write(f'\ncrashes: {crashes or "none"}; false faults: {false_faults or "none"}; '
-                     f'joint states: {published} published by the driver, '
-                     f'{result["joint_states_in_bag"]} in the bag\n')
-    return 0
+    published = compose_published(out / 'compose.log').get('/exo/joint_states', 0)
+    return {'phase': phase, 'rate_hz': config['motor_driver']['rate_hz'],
+            'loop_rate_hz': {'p50': rates[len(rates) // 2], 'min': rates[0]},
+            'duration_s': time.time() - t_start, 'injections': len(records),
+            'rows': summarize(records, faults), 'crashes': crashes,
+            'false_faults': false_faults, 'joint_states_published': published,
+            'joint_states_in_bag': bag.get('/exo/joint_states', 0), 'records': records,
+            'driver_errors': [text for _, text in errors][:100], 'interrupted': interrupted}
+
+
+def print_table(results: list[dict], seed: int) -> None:
+    total = sum(r['duration_s'] for r in results)
+    sys.stdout.write(f'\nfault campaign: {total:.0f} s, '
+                     f'{sum(r["injections"] for r in results)} injections (seed {seed})\n\n'
+                     '| session | fault | injected | detected | zero torque p50 / max ms '
+                     '(bound; timed of injected; last torque seen max ms) | recovered |\n'
+                     '|---|---|---|---|---|---|\n')
+    for result in results:
+        session = f'{result["phase"]} ({result["rate_hz"]:.0f} Hz)'
+        for r in result['rows']:
+            zero = '-'
+            if 'zero_bound_ms' in r:
+                zero = (f'{r.get("zero_p50_ms", math.nan):.0f} / '
+                        f'{r.get("zero_max_ms", math.nan):.0f} ({r["zero_bound_ms"]:.0f}; '
+                        f'{r["zero_n"]} of {r["injected"]}; '
+                        f'{r.get("last_torque_max_ms", 0.0):.0f})')
+            if 'silent_counted_max_ms' in r:
+                zero += f'; driver counted {r["silent_counted_max_ms"]} ms of silence (max)'
+            sys.stdout.write(f'| {session} | {r["fault"]} | {r["injected"]} | {r["detected"]} '
+                             f'| {zero} | {r["recovered"]} |\n')
+    for result in results:
+        sys.stdout.write(
+            f'\n{result["phase"]}: {result["duration_s"]:.0f} s, the loop at '
+            f'{result["loop_rate_hz"]["p50"]:.0f} Hz (median of its 1 s windows; slowest '
+            f'{result["loop_rate_hz"]["min"]:.0f}); crashes: '
+            f'{result["crashes"] or "none"}; false faults: {result["false_faults"] or "none"}; '
+            f'joint states: {result["joint_states_published"]} published by the loop process, '
+            f'{result["joint_states_in_bag"]} in the bag\n')
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--duration', type=float, default=600.0,
+                        help='seconds of the default session')
+    parser.add_argument('--apart-duration', type=float, default=120.0,
+                        help='seconds of the session with the controller and observer apart')
+    parser.add_argument('--phase', choices=['all', *PHASES], default='all')
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--out', default='out/bench_faults')
+    parser.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                        help='override a parameter of config/bringup.yaml, repeatable')
+    args = parser.parse_args()
+    out = Path(args.out).resolve()
+    rng = random.Random(args.seed)
+    durations = {'default': args.duration, 'apart': args.apart_duration}
+    results = []
+    for phase in PHASES if args.phase == 'all' else [args.phase]:
+        results.append(run_phase(phase, durations[phase], rng, out / phase, args.set))
+        if results[-1]['interrupted']:
+            break
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'result.json').write_text(json.dumps(results, indent=1))
+    print_table(results, args.seed)
+    return 0 if all(not r['crashes'] for r in results) else 1
 
 
 if __name__ == '__main__':

@@ -4,6 +4,7 @@ import math
 import os
 import signal
 import sys
+import time
 
 import numpy as np
 import rclpy
@@ -160,6 +161,9 @@ def make_executor(kind: str):
     raise ParameterError(f'executor: must be one of {EXECUTORS}, got {kind!r}')
 
 
+SHUTDOWN_RACE_S = 0.5
+
+
 def spin(executor) -> None:
     """Spin until shutdown.
 
@@ -171,7 +175,7 @@ def spin(executor) -> None:
         try:
             executor.spin()
         except RuntimeError:
-            if rclpy.ok():  # see spin_once: the same race in take_message at shutdown
+            if not shutting_down():  # see spin_once: the same race in take_message
                 raise
         return
     while spin_once(executor, 0.1):
@@ -192,10 +196,20 @@ def spin_once(executor, timeout_s: float) -> bool:
     except InvalidHandle:
         return rclpy.ok()
     except RuntimeError:
-        if rclpy.ok():
+        if not shutting_down():
             raise
         return False
     return rclpy.ok()
+
+
+def shutting_down() -> bool:
+    """Whether the context is (about to be) shut down. The wheel's executors raise on SIGINT
+    a moment before the signal handler shuts the context down (seen in a fault campaign): the
+    shutdown gets SHUTDOWN_RACE_S to show before an error counts as a crash."""
+    deadline = time.monotonic() + SHUTDOWN_RACE_S
+    while rclpy.ok() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return not rclpy.ok()
 
 
 def start_host_local(who: str):

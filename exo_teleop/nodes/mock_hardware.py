@@ -110,6 +110,7 @@ class MockHardware(TopicNode):
                 p['counts_per_force'], p['counts_per_torque'], transport=p['rdt_transport'],
                 threaded=False)  # stepped by the plant (thread or loop): one GIL owner less
         self.steps = 0
+        self.fault_changed_at_s = 0.0  # wall clock of the last fault_* change (0: none)
         self.dropped_steps = 0
         self.plant_max_gap_s = 0.0  # the longest time between two plant steps (real time)
         self.plant_window_gap_s = 0.0  # the same since the last diagnostics
@@ -280,6 +281,10 @@ class MockHardware(TopicNode):
                 return reject(f'{name}: must be empty or one of {list(self.sensors)}')
         self.p = dict(self.p, **changes)
         self._apply_faults(self.p)
+        if any(name.startswith('fault_') for name in changes):
+            # when the emulated devices changed (wall clock, as the truth's stamps): a fault
+            # campaign times its reactions from here, not from its own request
+            self.fault_changed_at_s = time.time()
         return accept()
 
     def _apply_faults(self, p: dict) -> None:
@@ -306,6 +311,7 @@ class MockHardware(TopicNode):
         values = {'steps': self.steps, 'dropped_steps': self.dropped_steps,
                   'plant_max_gap_ms': f'{self.plant_max_gap_s * 1e3:.2f}',
                   'plant_window_max_gap_ms': f'{window_gap_s * 1e3:.2f}',
+                  'fault_changed_at_s': f'{self.fault_changed_at_s:.6f}',
                   'scheduling': 'normal' if errors or not self.thread_priority
                   else f'SCHED_FIFO {self.thread_priority}'}
         publish_diagnostics(self, self.diag_pub, diag_status(
