@@ -5,7 +5,7 @@ VENV ?= .venv
 STAMP := $(VENV)/.exo-installed
 RUN := source ./env.sh &&
 
-.PHONY: demo demo-session demo-teleop demo-lockstep test bench study urdf clean
+.PHONY: demo demo-session demo-teleop demo-lockstep test browser-deps bench study urdf clean
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -42,7 +42,19 @@ demo-lockstep: $(STAMP)
 		--record out/demo_lockstep/session --report out/demo_lockstep/report \
 		--log-dir out/demo_lockstep/logs
 
-test: $(STAMP)
+# Debian packages of the live view's browser test (Chromium, a virtual X display, ImageMagick's
+# `import` for the screenshot); without root or network the test is skipped with the reason
+BROWSER_PACKAGES := chromium xvfb xauth imagemagick
+browser-deps:
+	@if command -v chromium >/dev/null && command -v xvfb-run >/dev/null && \
+		command -v import >/dev/null; then exit 0; fi; \
+	install() { DEBIAN_FRONTEND=noninteractive apt-get install -y -q \
+		--no-install-recommends $(BROWSER_PACKAGES) >/dev/null 2>&1; }; \
+	if [ "$$(id -u)" = 0 ] && { install || { apt-get update -q >/dev/null 2>&1 && install; }; }; \
+	then echo "browser-deps: installed $(BROWSER_PACKAGES)"; \
+	else echo "browser-deps: could not install $(BROWSER_PACKAGES); the browser test is skipped"; fi
+
+test: $(STAMP) browser-deps
 	$(RUN) ruff check exo_teleop test bench
 	$(RUN) python -m pytest -q
 

@@ -13,6 +13,7 @@ from . import (
     report_cmd,
     sim_cmd,
     urdf_cmd,
+    view_cmd,
 )
 
 SUBCOMMANDS = {
@@ -25,6 +26,7 @@ SUBCOMMANDS = {
     'report': report_cmd,
     'experiment': experiment_cmd,
     'ctl': ctl_cmd,
+    'view': view_cmd,
 }
 
 

@@ -1,0 +1,265 @@
+"""`exo-teleop view`: live against a 1 kHz mock session, and over the session's bag.
+
+What the viewer received is read back from the .rrd it saved (Rerun's own reader) and
+compared with the bag (the same messages, recorded by the session itself)."""
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from ros_helpers import free_port, wait_for
+
+from exo_teleop.bag.reader import read_messages
+from exo_teleop.core.model import ExoModel
+from exo_teleop.core.tables import JOINT_NAMES
+from exo_teleop.view.scene import Decimator, Skeleton, force_arrow, joint_vector
+
+REPO = Path(__file__).resolve().parents[2]
+EXO = [sys.executable, '-m', 'exo_teleop.tools.cli']
+SESSION_S = 12.0
+
+
+def rrd_chunks(path: Path) -> dict:
+    """{entity path: [record batches]} of an .rrd (Rerun's reader)."""
+    from rerun.chunk import RrdReader
+    out = {}
+    for chunk in RrdReader(str(path)).stream():
+        out.setdefault(chunk.entity_path, []).append(chunk.to_record_batch())
+    return out
+
+
+def scalar_series(chunks: dict, entity: str) -> dict:
+    """{ros_time ns: value} of one Scalars entity."""
+    series = {}
+    for batch in chunks.get(entity, []):
+        names = batch.schema.names
+        times = batch.column(names.index('ros_time')).cast('int64').to_pylist()
+        values = batch.column(names.index('Scalars:scalars')).to_pylist()
+        for t, v in zip(times, values, strict=True):
+            if t is not None and v:
+                series[t] = v[0]
+    return series
+
+
+def stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def listening_sockets(pids: list[int]) -> list[tuple[str, str]]:
+    """(protocol, local address) of every socket the processes hold that listens or is bound
+    (TCP in LISTEN, UDP bound), from /proc."""
+    inodes = set()
+    for pid in pids:
+        for fd in os.listdir(f'/proc/{pid}/fd'):
+            try:
+                target = os.readlink(f'/proc/{pid}/fd/{fd}')
+            except OSError:
+                continue
+            if target.startswith('socket:['):
+                inodes.add(target[8:-1])
+    found = []
+    for proto in ('tcp', 'tcp6', 'udp', 'udp6'):
+        for line in Path(f'/proc/net/{proto}').read_text().splitlines()[1:]:
+            fields = line.split()
+            local, state, inode = fields[1], fields[3], fields[9]
+            if inode in inodes and (proto.startswith('udp') or state == '0A'):
+                found.append((proto, local))
+    return found
+
+
+def is_loopback(proto: str, local: str) -> bool:
+    address = local.split(':')[0]
+    if proto.endswith('6'):
+        return address in ('00000000000000000000000001000000',)  # ::1
+    return address == '0100007F'  # 127.0.0.1, little-endian hex
+
+
+def descendants_of(pid: int) -> list[int]:
+    """Every process below pid."""
+    out = []
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        for child in map(int, (task / 'children').read_text().split()):
+            out += [child, *descendants_of(child)]
+    return out
+
+
+@pytest.fixture(scope='module')
+def live(tmp_path_factory):
+    """A recorded 1 kHz mock session with `exo-teleop view --save` watching it live."""
+    tmp = tmp_path_factory.mktemp('view')
+    udp = __import__('socket').SOCK_DGRAM
+    port, web = free_port(), free_port()
+    rrd = tmp / 'live.rrd'
+    view = subprocess.Popen([*EXO, 'view', '--save', str(rrd), '--port', str(port),
+                             '--web-port', str(web), '--duration', str(SESSION_S + 25)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    bringup = subprocess.run(
+        [*EXO, 'bringup', '--duration', str(SESSION_S), '--record', str(tmp / 'bag'),
+         '--log-dir', str(tmp / 'logs'),
+         '--set', f'mock_hardware.socketcand_port={free_port()}',
+         '--set', f'mock_hardware.elbow.port={free_port(udp)}',
+         '--set', f'mock_hardware.hand.port={free_port(udp)}'],
+        capture_output=True, text=True, timeout=SESSION_S + 120)
+    sockets = listening_sockets([view.pid, *descendants_of(view.pid)]) if view.poll() is None \
+        else None
+    server = descendants_of(view.pid) if view.poll() is None else []
+    view.send_signal(signal.SIGINT)
+    out, _ = view.communicate(timeout=30)
+    # nothing left running: the viewer server ends with the view
+    assert wait_for(lambda: not any(Path(f'/proc/{pid}').exists() for pid in server), 10.0)
+    assert bringup.returncode == 0, bringup.stdout[-3000:] + bringup.stderr[-3000:]
+    assert view.returncode == 0, out
+    return {'bag': tmp / 'bag', 'rrd': rrd, 'view_output': out, 'sockets': sockets,
+            'tmp': tmp}
+
+
+def test_live_view_received_the_bags_joint_states_decimated_to_100_hz(live):
+    chunks = rrd_chunks(live['rrd'])
+    states = [m for m in read_messages(live['bag'], ['/exo/joint_states'])]
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    bag = {}
+    for m in states:
+        msg = deserialize_message(m.data, JointState)
+        bag[stamp_ns(msg)] = dict(zip(msg.name, msg.position, strict=True))
+    for joint in JOINT_NAMES:
+        seen = scalar_series(chunks, f'/plots/exo/joint_states/position/{joint}')
+        matched = [t for t in seen if t in bag]
+        # the same messages, so the same numbers (the MIT 16-bit position quantum is the
+        # only rounding either went through, and both went through it once)
+        assert len(matched) >= 0.9 * len(seen) and len(seen) > 200, (len(seen), len(matched))
+        np.testing.assert_allclose([seen[t] for t in matched],
+                                   [bag[t][joint] for t in matched], rtol=0, atol=1e-12)
+        span_s = (max(seen) - min(seen)) * 1e-9
+        # decimated before deserializing: at most 100 per second (+ one), from ~1 kHz
+        assert len(seen) <= 100 * span_s + 2, (len(seen), span_s)
+        assert len(bag) > 3 * len(seen)
+    assert 'dropped' in live['view_output'], live['view_output']
+    # the scene: the exoskeleton's skeleton and both cuff forces were drawn
+    for entity in ('/world/exo', '/world/forces/exo/ft/elbow', '/world/forces/exo/ft/hand'):
+        assert entity in chunks, sorted(chunks)[:40]
+
+
+def test_view_listens_on_loopback_only(live):
+    sockets = live['sockets']
+    assert sockets, 'view had exited before the check'
+    assert any(proto.startswith('tcp') for proto, _ in sockets)  # the viewer's two ports
+    outside = [s for s in sockets if not is_loopback(*s)]
+    assert not outside, outside
+
+
+def test_view_bag_shows_every_recorded_exo_topic(live, tmp_path):
+    rrd = tmp_path / 'bag.rrd'
+    out = subprocess.run([*EXO, 'view', str(live['bag']), '--no-serve', '--save', str(rrd),
+                          '--hz', '0'], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    chunks = rrd_chunks(rrd)
+    counts = {}
+    for m in read_messages(live['bag']):
+        counts[m.topic] = counts.get(m.topic, 0) + 1
+    exo_topics = [t for t in counts if t.startswith('/exo/')]
+    assert {'/exo/joint_states', '/exo/command', '/exo/ft/hand', '/exo/reference'} <= set(
+        exo_topics)
+    for topic in exo_topics:
+        shown = [e for e in chunks if e.startswith(f'/plots{topic}/')]
+        assert shown, f'{topic} not in the view'
+        # every message is there (--hz 0): one row per message in each of its series
+        rows = max(sum(b.num_rows for b in chunks[e]) for e in shown)
+        assert rows == counts[topic], (topic, rows, counts[topic])
+
+
+@pytest.mark.parametrize('argv, word', [
+    (['--hz', '-1'], '--hz'), (['--no-serve'], '--no-serve'), (['/no/such/bag'], 'no such'),
+    (['--topics', '/exo/nope'], '--topics'), (['--port', '0'], '--port')])
+def test_bad_input_is_one_line_and_exit_2(argv, word):
+    out = subprocess.run([*EXO, 'view', *argv], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2, out
+    assert word in out.stderr and 'Traceback' not in out.stderr, out.stderr
+
+
+def test_decimator_keeps_100_of_1000_per_second_and_counts_the_rest():
+    d = Decimator(100.0)
+    t = np.arange(0, 2.0, 0.001) + np.random.default_rng(0).uniform(0, 0.0004, 2000)
+    kept = [d.keep('/x', s) for s in t]
+    assert 199 <= sum(kept) <= 201 and d.dropped['/x'] == 2000 - sum(kept)
+    assert Decimator(0.0).keep('/x', 0.0) and Decimator(0.0).keep('/x', 0.0)
+
+
+def test_skeleton_and_force_arrow_against_hand_computed_kinematics():
+    exo = ExoModel()
+    sk = Skeleton(exo)
+    model = exo.model
+    # at q = 0 every link origin is the sum of the joint placements (rotations included)
+    R, p, expected = np.eye(3), np.zeros(3), [np.zeros(3)]
+    for j in range(1, model.njoints):
+        placement = model.jointPlacements[j]
+        p = p + R @ placement.translation
+        R = R @ placement.rotation
+        expected.append(p.copy())
+    sk.update(np.zeros(4))
+    np.testing.assert_allclose(sk.points()[1:5], expected[1:5], atol=1e-12)
+    # shoulder_1 by 90 deg turns everything after it by 90 deg about the first joint's z axis
+    sk.update(np.array([np.pi / 2, 0, 0, 0]))
+    axis_R = model.jointPlacements[1].rotation
+    Rz = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]])
+    origin = model.jointPlacements[1].translation
+    for i in range(1, 5):
+        rotated = origin + axis_R @ Rz @ axis_R.T @ (expected[i] - origin)
+        np.testing.assert_allclose(sk.points()[i], rotated, atol=1e-12)
+    R_s, _ = sk.sensor_pose('hand_ft')
+    f = np.array([1.0, -2.0, 3.0])
+    np.testing.assert_allclose(force_arrow(R_s, f), 0.01 * (R_s @ f))
+    assert np.isclose(np.linalg.norm(force_arrow(R_s, f)), 0.01 * np.linalg.norm(f))
+    assert joint_vector(['elbow', 'shoulder_1'], [1, 2]) is None
+    assert list(joint_vector(list(reversed(JOINT_NAMES)), [4, 3, 2, 1])) == [1, 2, 3, 4]
+
+
+CHROMIUM = shutil.which('chromium') or shutil.which('chromium-browser')
+XVFB = shutil.which('xvfb-run')
+IMPORT = shutil.which('import')
+
+
+@pytest.mark.skipif(not (CHROMIUM and XVFB and IMPORT), reason='Chromium, Xvfb or ImageMagick '
+                    'not installed (make test installs them with apt-get; it could not here)')
+def test_browser_shows_the_3d_view_and_the_plots(live, tmp_path):
+    """A real browser (Chromium, software rasterizer, in a virtual X display) opens the view
+    of the recorded session; the screenshot is not blank where the 3-D view and a plot are."""
+    import matplotlib.image
+    port, web = free_port(), free_port()
+    view = subprocess.Popen([*EXO, 'view', str(live['bag']), '--port', str(port),
+                             '--web-port', str(web), '--duration', '120'],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        line = view.stdout.readline()
+        assert 'http://127.0.0.1' in line, line
+        url = line.split('open ', 1)[1].strip()
+        assert wait_for(lambda: 'messages of' in view.stdout.readline(), 120.0, 0.0)
+        shot = tmp_path / 'view.png'
+        profile = tmp_path / 'chromium'
+        script = (f'{CHROMIUM} --no-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader '
+                  f'--ignore-gpu-blocklist --no-first-run --user-data-dir={profile} '
+                  f'--window-position=0,0 --window-size=1400,900 "{url}" & b=$!; sleep 35; '
+                  f'import -window root {shot}; kill $b')
+        subprocess.run([XVFB, '-a', '-s', '-screen 0 1400x900x24', 'bash', '-c', script],
+                       timeout=120, capture_output=True)
+        assert shot.exists()
+        shutil.copy(shot, REPO / 'out' / 'view_screenshot.png') if (REPO / 'out').is_dir() \
+            else None
+        image = matplotlib.image.imread(str(shot))[..., :3]
+        h, w = image.shape[:2]
+        scene = image[int(0.15 * h):int(0.85 * h), int(0.05 * w):int(0.35 * w)]
+        plots = image[int(0.1 * h):int(0.9 * h), int(0.45 * w):int(0.95 * w)]
+        for name, region in (('3-D view', scene), ('plots', plots)):
+            # drawn content: more than a flat background (colours vary across the region)
+            assert region.std() > 0.02, (name, region.std())
+            assert len(np.unique((region * 255).astype(int).reshape(-1, 3), axis=0)) > 20, name
+    finally:
+        view.send_signal(signal.SIGINT)
+        view.wait(timeout=30)
+    time.sleep(0.1)
