@@ -37,7 +37,8 @@ import yaml
 from ..nodes.common import die_with_parent
 from ..nodes.dds_scope import OPT_IN_VAR, apply_host_local, remote_env
 from ..paths import config_path
-from .ports import check_free
+from . import view_cmd
+from .ports import check_free, taken
 
 STOP_GRACE_S = 5.0
 JOINT_STATE_TIMEOUT_S = 30.0
@@ -98,6 +99,11 @@ def add_parser(sub, name: str) -> None:
     p.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
                    help='override one parameter (YAML value), repeatable')
     p.add_argument('--log-dir', help='child logs (default: a new temporary directory)')
+    p.add_argument('--view', action='store_true',
+                   help='open the live view with the session (exo-teleop view; the URL is '
+                        'printed)')
+    p.add_argument('--view-ports', default='9876,9090', metavar='GRPC,WEB',
+                   help="the view's two ports on 127.0.0.1 (default 9876,9090)")
     p.set_defaults(run=run)
 
 
@@ -346,7 +352,26 @@ def start_children(args, names: list[str], params: Path, executor: str,
         children.append(Child('compose', py + ['exo_teleop.nodes.compose', '--nodes',
                                                ','.join(members), *compose] + ros_args,
                               log_dir / 'compose.log'))
+    if getattr(args, 'view', False):
+        grpc, web = view_ports(args)
+        children.append(Child('view', py + ['exo_teleop.tools.cli', 'view', '--port', str(grpc),
+                                            '--web-port', str(web)], log_dir / 'view.log'))
+        say(f'view: open {view_cmd.viewer_url(grpc, web)[1]}')
     return children
+
+
+def view_ports(args) -> tuple[int, int]:
+    """--view-ports as (gRPC, web), checked free on 127.0.0.1."""
+    try:
+        grpc, web = (int(p) for p in args.view_ports.split(','))
+    except ValueError:
+        raise ValueError(f'--view-ports: two ports GRPC,WEB, got {args.view_ports!r}') from None
+    for port in (grpc, web):
+        if not 1 <= port <= 65535 or grpc == web:
+            raise ValueError(f'--view-ports: two different ports 1..65535, got {args.view_ports}')
+        if taken('tcp', port):
+            raise ValueError(f'--view-ports: 127.0.0.1:{port} is taken')
+    return grpc, web
 
 
 # -- the supervising node ---------------------------------------------------------------------
@@ -468,6 +493,8 @@ def run(args) -> int:
     apply_overrides(config, args.set)
     names = plan(args, config)
     check_free(mock_ports(args, config, names))  # names whoever holds them
+    if args.view:
+        view_ports(args)  # refused before anything starts
     scope = dds_scope(args, names)  # before anything reads ROS_DOMAIN_ID
     configure_teleop(args, config)
     log_dir = Path(args.log_dir or tempfile.mkdtemp(prefix='exo_bringup_'))
@@ -510,6 +537,8 @@ def run_lockstep(args, names: list[str], params: Path, log_dir: Path, stop) -> i
     if stop:
         say(f'{signal.Signals(stop.signal).name}: stopping')
     code = child.stop(grace_s=30.0)
+    for other in children[1:]:  # the view
+        other.stop()
     if code not in (0, -signal.SIGINT):
         say(f'lockstep process exited with code {code}; last lines:\n{child.tail()}')
         return 1

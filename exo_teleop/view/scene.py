@@ -66,9 +66,12 @@ def joint_vector(names, values, order=JOINT_NAMES) -> np.ndarray | None:
 
 class Decimator:
     """Keeps at most `hz` messages per second per topic (0 = keep all), by the time each one
-    arrives; counts what it drops. Decides before a message is deserialized."""
+    arrives; counts what it drops. Decides before a message is deserialized. Topics in
+    `keep_all` (/diagnostics: a few per second, each node's own, and the errors among them)
+    are never dropped."""
 
-    def __init__(self, hz: float):
+    def __init__(self, hz: float, keep_all: tuple[str, ...] = ('/diagnostics',)):
+        self.keep_all = keep_all
         if not hz >= 0:
             raise ValueError(f'--hz: must be >= 0, got {hz}')
         self.period_s = 1.0 / hz if hz > 0 else 0.0
@@ -77,6 +80,9 @@ class Decimator:
         self.dropped: dict[str, int] = {}
 
     def keep(self, topic: str, t_s: float) -> bool:
+        if topic in self.keep_all:
+            self.kept[topic] = self.kept.get(topic, 0) + 1
+            return True
         due = self.next_s.get(topic, -np.inf)
         if t_s + 1e-9 < due:
             self.dropped[topic] = self.dropped.get(topic, 0) + 1

@@ -189,6 +189,7 @@ def test_decimator_keeps_100_of_1000_per_second_and_counts_the_rest():
     kept = [d.keep('/x', s) for s in t]
     assert 199 <= sum(kept) <= 201 and d.dropped['/x'] == 2000 - sum(kept)
     assert Decimator(0.0).keep('/x', 0.0) and Decimator(0.0).keep('/x', 0.0)
+    assert all(d.keep('/diagnostics', 5.0) for _ in range(10))  # never decimated
 
 
 def test_skeleton_and_force_arrow_against_hand_computed_kinematics():
@@ -263,3 +264,19 @@ def test_browser_shows_the_3d_view_and_the_plots(live, tmp_path):
         view.send_signal(signal.SIGINT)
         view.wait(timeout=30)
     time.sleep(0.1)
+
+
+def test_bringup_view_opens_the_view_with_the_session(tmp_path):
+    """`bringup --view`: the URL is printed and the view child shows the session's messages."""
+    grpc, web = free_port(), free_port()
+    out = subprocess.run([*EXO, 'bringup', '--lockstep', '--rate', '1', '--duration', '4',
+                          '--view', '--view-ports', f'{grpc},{web}', '--log-dir',
+                          str(tmp_path / 'logs')], capture_output=True, text=True, timeout=180)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    assert f'view: open http://127.0.0.1:{web}/?url=' in out.stdout, out.stdout
+    log = (tmp_path / 'logs' / 'view.log').read_text()
+    shown = int(log.split('view: ')[-1].split(' messages shown')[0])
+    assert shown > 100, log[-2000:]
+    refused = subprocess.run([*EXO, 'bringup', '--view', '--view-ports', '5,5'],
+                             capture_output=True, text=True, timeout=60)
+    assert refused.returncode == 2 and '--view-ports' in refused.stderr, refused.stderr
