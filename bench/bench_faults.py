@@ -16,7 +16,7 @@ mock are timed from when the mock applied them (its diagnostics), not from the b
 request; "last torque seen" is the last truth sample that still had torque (the torque stopped
 between it and the first zero one).
 
-Per fault: injected, detected (the reaction the README documents), time to zero torque
+Per fault: injected, detected (the reaction docs/faults.md documents), time to zero torque
 (p50 / max, the truth's first sample with every |tau| < 0.02 N m after the injection) against
 its documented bound, recovered. Also: crashes (a child that died unasked, a traceback in a
 log), joint states missing from the bag (the loop process's count against the bag's), false

@@ -1,5 +1,5 @@
 # `make demo`: bringup.yaml with the rates this 2-core VM sustains for the whole graph
-# (README "Node graph": measured rates). The plant itself still runs at 1 kHz.
+# (docs/node-graph.md: measured rates). The plant itself still runs at 1 kHz.
 mock_hardware:
   ros__parameters:
     rate_hz: 1000.0

@@ -25,7 +25,7 @@ _LOWER_MASK = np.tri(N_JOINTS, k=-1, dtype=bool)  # strictly lower triangle
 
 @dataclass(frozen=True)
 class ModelParams:
-    """Model options that the paper does not fix (all are assumptions, see README)."""
+    """Model options that the paper does not fix (all are assumptions, see docs/model.md)."""
 
     urdf_path: str = ''  # empty: config/exo.urdf
     gravity_m_s2: tuple = (0.0, 0.0, -9.81)  # in exo_base

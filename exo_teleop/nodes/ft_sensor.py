@@ -144,7 +144,7 @@ class FtSensor(TopicNode):
     """The F/T sensor node (see module docstring)."""
 
     NAME = 'ft_sensor'
-    EXECUTOR = 'single'  # device threads: the stock executor (README "Executors")
+    EXECUTOR = 'single'  # device threads: the stock executor (docs/node-graph.md, "Executors")
 
     def __init__(self, **kwargs):
         super().__init__(self.NAME, **kwargs)

@@ -60,7 +60,7 @@ class MockHardware(TopicNode):
     """Plant + emulated motors and sensors (see module docstring)."""
 
     NAME = 'mock_hardware'
-    EXECUTOR = 'single'  # device threads: the stock executor (README "Executors")
+    EXECUTOR = 'single'  # device threads: the stock executor (docs/node-graph.md, "Executors")
 
     def __init__(self, **kwargs):
         super().__init__(self.NAME, **kwargs)

@@ -171,7 +171,7 @@ class MotorDriver(TopicNode):
     """The motor driver node (see module docstring)."""
 
     NAME = 'motor_driver'
-    EXECUTOR = 'single'  # device threads: the stock executor (README "Executors")
+    EXECUTOR = 'single'  # device threads: the stock executor (docs/node-graph.md, "Executors")
 
     def __init__(self, **kwargs):
         super().__init__(self.NAME, **kwargs)

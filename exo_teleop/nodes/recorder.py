@@ -50,7 +50,7 @@ class Recorder(TopicNode):
     """The recorder node (see module docstring)."""
 
     NAME = 'recorder'
-    EXECUTOR = 'single'  # device threads: the stock executor (README "Executors")
+    EXECUTOR = 'single'  # device threads: the stock executor (docs/node-graph.md, "Executors")
 
     def __init__(self, **kwargs):
         super().__init__(self.NAME, **kwargs)

@@ -1,4 +1,4 @@
-"""Regenerate the README's "Simulation study": every scenario and controller, figures + table.
+"""Regenerate docs/simulation.md's study: every scenario and controller, figures + table.
 
 Run: `make study` (or `python -m exo_teleop.tools.study --out docs/figures`).
 """

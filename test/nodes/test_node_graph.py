@@ -96,7 +96,7 @@ def interaction_torque_rms(series: dict, start_s: float, end_s: float) -> float:
 
 
 def loop_held(bag: Path) -> bool:
-    """Whether the loop held 1 kHz by the README's rule: median rate >= 950 Hz and median
+    """Whether the loop held 1 kHz by the node-graph docs rule: median rate >= 950 Hz and median
     state age p99 <= 5 ms over the session's 'rt_loop: loop' diagnostics."""
     from exo_teleop.tools.experiment_cmd import diagnostics_of
     stats = diagnostics_of(str(bag))[2:]  # after start-up
@@ -118,7 +118,7 @@ def test_default_session_is_smooth_answers_every_state_and_is_transparent(tmp_pa
     assert np.array_equal(js['stamp'], cmd['stamp'][-len(js['stamp']):]) or \
         np.array_equal(js['stamp'], cmd['stamp']), (len(js['stamp']), len(cmd['stamp']))
     # smooth: no joint at the torque limit in more than 0.5 % of the samples, where the host
-    # held the loop (README: rate >= 950 Hz, state age p99 <= 5 ms); a host that could not
+    # held the loop (docs: rate >= 950 Hz, state age p99 <= 5 ms); a host that could not
     # (a loaded CI machine: one run at 590-985 Hz, age p99 up to 21 ms) is told to use the
     # fallback, and there only sustained saturation (> 5 %) fails
     tau = np.abs(js['values']['effort'])

@@ -92,7 +92,7 @@ def test_transparency_in_real_time_pd_mo_against_zero(tmp_path):
         args += ['--set', item]
     data = experiment(tmp_path, 'rt', *args)
     loop = data['loop']['pd_mo']
-    # <= 0.6x where the host held the loop (README: >= 950 Hz, state age p99 <= 5 ms), else
+    # <= 0.6x where the host held the loop (docs: >= 950 Hz, state age p99 <= 5 ms), else
     # <= 0.85x (a loaded host; the report shows its rate and state age)
     held = loop['rate_hz'] >= 950.0 and loop['state_age_ms_p99'] <= 5.0
     for key in ('interaction_torque_rms_Nm', 'interaction_force_rms_N'):
