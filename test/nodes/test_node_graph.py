@@ -229,7 +229,10 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
     its own (its commands then come over DDS) and is killed: only the driver's watchdog
     acts, in the loop thread."""
     config = bringup.load_config(str(BRINGUP))
-    bringup.apply_overrides(config, port_settings())
+    # the emulated devices as hardware (SCHED_FIFO, as mock_hardware.yaml and the load test):
+    # at the bringup's normal scheduling, beside a busy process, the starved emulator and
+    # controller sometimes never got torque flowing (1 of 17 runs) before the kill
+    bringup.apply_overrides(config, [*port_settings(), 'mock_hardware.thread_priority=60'])
     args = Namespace(mode='pd_mo', scenario='sinusoid', record=None, compose=False,
                      executor=None, reference='admittance', teleop=None, lockstep=False,
                      topology='loop', recorder='inprocess', at=[])
