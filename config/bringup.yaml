@@ -12,10 +12,11 @@ mock_hardware:
     ft_rate_hz: 1000.0
     scenario: sinusoid              # idle | sinusoid | circle | random_smooth | detached
     truth_rate_hz: 100.0
-    thread_priority: 0              # the emulated devices at normal scheduling here: the loop
-                                    # (SCHED_FIFO 50) keeps its core on a 2-core host (a FIFO
-                                    # mock cost it 926 -> 599 Hz recorded, bench_loop); the
-                                    # standalone emulator (mock_hardware.yaml) stays at 60
+    thread_priority: 40             # the emulated devices SCHED_FIFO below the loop (50): at
+                                    # 60 they took the loop from 908 to 599 Hz recorded; at
+                                    # normal scheduling the host starved them and the stale
+                                    # states drove the commands to the torque limit (0.1-0.6 %
+                                    # of a 20 s session; none at 40). mock_hardware.yaml: 60
 rt_loop:                            # the real-time loop process (--topology loop, the default)
   ros__parameters:                  # (rate_hz: the bringup sets it to motor_driver.rate_hz)
     thread_priority: 50             # SCHED_FIFO 1..99 for the loop thread (needs root or
