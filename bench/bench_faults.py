@@ -7,8 +7,8 @@ teleop_bridge and the recorder in it, remote_sim behind the teleop link); every 
 two kills and the outside publishers. `apart`: the controller and the momentum observer as
 processes of their own (so that they can be killed, and so that /exo/command and /exo/ft/hand
 are on DDS for the outside publishers) and the driver at 250 Hz. The emulated devices run as
-in the bringup (normal scheduling): at SCHED_FIFO 60 beside the FIFO 50 loop on 2 cores they
-starved the normal processes, this bench among them (minutes without a truth sample). The
+in the bringup (SCHED_FIFO 40, below the loop): at 60 they starved the normal processes, this
+bench among them (minutes without a truth sample). The
 bench is the outside world: it injects, watches /diagnostics, the mock's truth
 (/mock/truth/joint_states at 100 Hz) and the feedback torque, then clears the fault, restarts
 what it killed, re-enables the motors and checks that torque flows again. Faults set on the
