@@ -256,6 +256,7 @@ def view_live(args, rec) -> int:
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = rclpy.create_node('exo_teleop_view')
     logger, decimator = SessionLogger(rec), Decimator(args.hz)
+    unreadable: dict[str, int] = {}  # topic -> messages that could not be shown
 
     def subscribe(topic: str, type_name: str) -> None:
         cls = message_class(type_name)
@@ -264,15 +265,21 @@ def view_live(args, rec) -> int:
             now = time.time()
             if not decimator.keep(topic, time.monotonic()):
                 return  # dropped before deserializing
-            feed(logger, topic, type_name, deserialize_message(data, cls), now)
+            try:
+                feed(logger, topic, type_name, deserialize_message(data, cls), now)
+            except (TypeError, ValueError, RuntimeError):  # a message it cannot read
+                unreadable[topic] = unreadable.get(topic, 0) + 1
         node.create_subscription(cls, topic, on_bytes, 10, raw=True)
 
     for topic in args.topics or TOPICS:
         subscribe(topic, TOPICS[topic])
     executor = SingleThreadedExecutor()
     executor.add_node(node)
+    # Ctrl-C / SIGTERM end the loop between callbacks (a KeyboardInterrupt inside
+    # deserialize_message surfaced as a TypeError and ended the view with code 1)
     stop = []
-    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.append(1))
     end = time.monotonic() + args.duration if args.duration > 0 else float('inf')
     next_status = time.monotonic() + STATUS_EVERY_S
     try:
@@ -291,6 +298,8 @@ def view_live(args, rec) -> int:
         rec.disconnect()
     sys.stdout.write(f'view: {sum(logger.logged.values())} messages shown\n'
                      f'{decimator.summary()}\n')
+    if unreadable:
+        sys.stdout.write(f'view: not readable (dropped): {unreadable}\n')
     return 0
 
 
