@@ -13,14 +13,18 @@ bench is the outside world: it injects, watches /diagnostics, the mock's truth
 (/mock/truth/joint_states at 100 Hz) and the feedback torque, then clears the fault, restarts
 what it killed, re-enables the motors and checks that torque flows again. Faults set on the
 mock are timed from when the mock applied them (its diagnostics), not from the bench's
-request; "last torque seen" is the last truth sample that still had torque (the torque stopped
-between it and the first zero one).
+request, and the torque's end by the mock's plant itself: the wall clock of the plant step at
+which every |tau| fell below 0.02 N m (`torque_off_at_s` on its diagnostics; 1 ms steps, not
+the 100 Hz truth topic, which a loaded host delivers late). This bench's spin thread runs
+SCHED_FIFO BENCH_PRIORITY, below the emulated devices, so that the loop does not starve the
+watcher; remote_sim and the teleop link run at the bringup's priorities.
 
 Per fault: injected, detected (the reaction docs/faults.md documents), time to zero torque
-(p50 / max, the truth's first sample with every |tau| < 0.02 N m after the injection) against
-its documented bound, recovered. Also: crashes (a child that died unasked, a traceback in a
-log), joint states missing from the bag (the loop process's count against the bag's), false
-faults (a driver fault outside every injected motor fault). Asserts nothing.
+(p50 / max) against its documented bound, recovered; for each timed injection over its bound,
+the longest cycle gap the loop (or the driver's thread) reported for that second. Also:
+crashes (a child that died unasked, a traceback in a log), joint states missing from the bag
+(the loop process's count against the bag's), false faults (a driver fault outside every
+injected motor fault; a link loss the bench did not cause). Asserts nothing.
 
 Run: `python bench/bench_faults.py [--duration 600] [--apart-duration 120] [--seed 0]` with
 env.sh sourced.
@@ -38,8 +42,9 @@ import time
 from argparse import Namespace
 from pathlib import Path
 
-ZERO_NM = 0.02  # below one MIT torque quantum (0.016 N m) plus margin
 TRUTH_HZ = 100.0
+PLANT_STEP_S = 0.001  # the mock's plant rate (mock_hardware.rate_hz)
+BENCH_PRIORITY = 20  # SCHED_FIFO of this bench's spin thread: below the mock, link and remote_sim
 HOLD_S = 1.5  # a fault stays injected this long
 DETECT_GRACE_S = 3.0  # ...and up to this much longer while nothing reported it yet
 TORQUE_BEFORE_NM = 0.3  # faults timed to zero torque are injected while this much flows
@@ -50,17 +55,33 @@ def fault_list(config: dict) -> list[dict]:
     """Every fault: how to inject and clear it, what detects it, its zero-torque bound."""
     driver = config['motor_driver']
     period = 1.0 / driver['rate_hz']
-    truth = 1.0 / TRUTH_HZ
-    silent_bound = max(driver['silent_timeout_s'] + period, 0.1) + truth  # + firmware timeout
+    step = PLANT_STEP_S
+    # the silent motor stops on its own CAN timeout, the others when the driver faults
+    can_timeout = config['mock_hardware'].get('motor_can_timeout_s', 0.1)
+    # each bound is a function of the driver's cycle [s]: the documented one at rate_hz, and
+    # the same rule at the cycle the loop actually ran when the fault came (zero_times)
+    def silent_bound(cycle):
+        return max(driver['silent_timeout_s'] + cycle, can_timeout) + step
+
+    def error_bound(cycle):  # the reply with the code, read the next cycle, zeros sent
+        return 2 * cycle + step
+
+    def watchdog_bound(cycle):
+        return driver['command_timeout_s'] + cycle + step
+
+    def link_bound(cycle):  # the bridge's timeout and fade, from the joint state after
+        return config['teleop_bridge'].get('link_timeout_s', 0.1) + 0.05 + 2 * cycle
     faults = [{'name': f'silent motor {m}', 'mock': {'fault_silent_motor': m},
                'clear': {'fault_silent_motor': 0}, 'detect': ('driver_error', 'silent'),
-               'zero_bound_s': silent_bound, 'latched': True} for m in (1, 2, 3, 4)]
+               'zero_bound_s': silent_bound(period), 'bound_of': silent_bound, 'latched': True}
+              for m in (1, 2, 3, 4)]
     # the code before the motor: set_parameters applies one parameter at a time, and the
     # motor would first report the previous injection's code
     faults += [{'name': f'motor error {c}', 'mock': {'fault_error_code': c,
                                                      'fault_error_motor': 3},
                 'clear': {'fault_error_motor': 0}, 'detect': ('driver_error', f'error {c}'),
-                'zero_bound_s': 2 * period + truth, 'latched': True} for c in range(1, 7)]
+                'zero_bound_s': error_bound(period), 'bound_of': error_bound, 'latched': True}
+               for c in range(1, 7)]
     faults += [
         {'name': 'sensor stall (hand)', 'mock': {'fault_sensor_stall': 'hand'},
          'clear': {'fault_sensor_stall': ''}, 'detect': ('diag', 'ft_sensor: hand', 'stale')},
@@ -71,14 +92,14 @@ def fault_list(config: dict) -> list[dict]:
          'clear': {'fault_garbage': False}, 'detect': ('counter', 'malformed')},
         {'name': 'controller killed', 'kill': 'controller',
          'detect': ('counter', 'stale_cycles'),
-         'zero_bound_s': driver['command_timeout_s'] + period + truth},
+         'zero_bound_s': watchdog_bound(period), 'bound_of': watchdog_bound},
         {'name': 'observer killed', 'kill': 'momentum_observer',
          # no friction feed-forward; the admittance, without external torque, may also stop
          # its reference (then the controller fades to zero torque)
          'detect': ('diag', 'controller: control', 'no fresh /exo/observer/friction',
                     'no fresh /exo/reference')},
         {'name': 'teleop link loss', 'kill': 'remote_sim', 'detect': ('counter', 'link_losses'),
-         'feedback_bound_s': config['teleop_bridge'].get('link_timeout_s', 0.1) + 0.05 + truth},
+         'feedback_bound_s': link_bound(period), 'bound_of': link_bound},
         {'name': 'NaN command (outside publisher)', 'publish': 'nan_command',
          'detect': ('counter', 'commands_rejected')},
         {'name': 'wrong-frame wrench (outside publisher)', 'publish': 'wrong_frame_wrench',
@@ -102,6 +123,10 @@ class World:
         self.node = rclpy.create_node('bench_faults')
         self.lock = threading.Lock()
         self.truth = []  # (stamp s, max |tau|)
+        self.torque_off_s = set()  # the mock's plant steps at which the torque stopped
+        self.loop_gaps = []  # (receipt s, the loop's or driver's worst cycle gap [ms])
+        self.loop_rates = []  # (receipt s, the loop's or driver's rate in its window [Hz])
+        self.scheduling_errors = []
         self.diag = {}  # status name -> (level, message, values)
         self.errors = []  # (receipt s, 'name: message') of motor_driver ERRORs
         self.counters = {}  # 'status/key' -> int, the newest
@@ -118,6 +143,8 @@ class World:
         self._thread.start()
 
     def _spin(self):
+        from exo_teleop.realtime import try_promote_thread
+        try_promote_thread(BENCH_PRIORITY, self.scheduling_errors)
         while not self._stop.is_set():
             self.executor.spin_once(timeout_sec=0.05)
 
@@ -134,6 +161,16 @@ class World:
                 self.diag[st.name] = (st.level, st.message, values)
                 if st.name == 'rt_loop: loop' and 'rate_hz' in values:
                     self.loop_rates_hz.append(float(values['rate_hz']))
+                if st.name in ('rt_loop: loop', 'motor_driver: loop'):
+                    for key in ('window_max_gap_ms', 'thread_window_max_gap_ms'):
+                        if key in values:
+                            self.loop_gaps.append((now, float(values[key])))
+                    for key in ('rate_hz', 'loop_rate_hz'):
+                        if float(values.get(key, 0.0)) > 0.0:
+                            self.loop_rates.append((now, float(values[key])))
+                if st.name == 'mock_hardware: plant':
+                    self.torque_off_s.update(float(t) for t in
+                                             values.get('torque_off_at_s', '').split())
                 if st.name.startswith('motor_driver') and st.level == b'\x02':
                     self.errors.append((now, f'{st.name}: {st.message}'))
                 for key, value in values.items():
@@ -192,18 +229,23 @@ class World:
                 self.wrench_pub.publish(msg)
             time.sleep(0.01)
 
-    def zero_time(self, t0: float, until: float) -> tuple[float | None, float | None]:
-        """(seconds from t0 to the first truth sample with zero torque, seconds from t0 to the
-        last sample before it that still had torque): the torque stopped between the two (the
-        truth is sampled by the mock's executor, which a loaded host can delay)."""
-        last_torque = None
+    def zero_time(self, t0: float, until: float) -> float | None:
+        """Seconds from t0 to the first plant step in (t0, until] at which the torque stopped
+        on every joint (the mock's own edges, wall clock)."""
         with self.lock:
-            for t, tau in self.truth:
-                if t0 < t <= until:
-                    if tau < ZERO_NM:
-                        return t - t0, last_torque
-                    last_torque = t - t0
-        return None, last_torque
+            return min((t - t0 for t in self.torque_off_s if t0 < t <= until), default=None)
+
+    def worst_loop_gap_ms(self, since: float, until: float) -> float | None:
+        """The longest cycle gap of the loop (or the driver's thread) that its diagnostics
+        reported between since and until + 1.2 s (its 1 s window ends after the event)."""
+        with self.lock:
+            return max((g for t, g in self.loop_gaps if since <= t <= until + 1.2), default=None)
+
+    def slowest_cycle_s(self, since: float, until: float) -> float | None:
+        """The mean cycle [s] of the slowest loop window reported over the same time."""
+        with self.lock:
+            rate = min((r for t, r in self.loop_rates if since <= t <= until + 1.2), default=None)
+        return None if rate is None else 1.0 / rate
 
     def mock_fault_changed_at(self, since: float, timeout_s: float = 2.5) -> float | None:
         """The mock's wall-clock stamp of its last fault change at or after `since` (from its
@@ -255,14 +297,21 @@ def start_session(out: Path, settings: list[str], outside: tuple):
     envs = {'remote_sim': bringup.remote_sim_env()}
     children = {}
     for name in ('mock_hardware', 'compose', *outside[1:]):  # stopped in reverse
-        children[name] = bringup.Child(name, argv[name], out / f'{name}.log', env=envs.get(name))
+        children[name] = bringup.Child(name, argv[name], out / f'{name}.log', env=envs.get(name),
+                                       priority=priority_of(name))
     return config, children, argv, envs
+
+
+def priority_of(name: str) -> int:
+    """The SCHED_FIFO priority the bringup gives this child (0: normal)."""
+    from exo_teleop.tools import bringup
+    return bringup.REMOTE_SIM_PRIORITY if name == 'remote_sim' else 0
 
 
 def restart(children, argv, envs, name, out: Path, incarnation: int):
     from exo_teleop.tools import bringup
     children[name] = bringup.Child(name, argv[name], out / f'{name}.{incarnation}.log',
-                                   env=envs.get(name))
+                                   env=envs.get(name), priority=priority_of(name))
 
 
 def engage(world: World, timeout_s: float = 20.0) -> bool:
@@ -328,8 +377,7 @@ def inject(world, children, argv, envs, fault, out, counts) -> dict:
         if changed is not None:
             record['request_to_change_ms'] = 1e3 * (changed - t0)
             t0 = record['t_s'] = changed
-    if 'zero_bound_s' in fault:
-        record['zero_s'], record['last_torque_s'] = world.zero_time(t0, until)
+    record['until_s'] = until  # zero times are read after the session (zero_times)
     if fault['name'].startswith('silent'):  # the driver's own count, in on-schedule time
         counts = [int(m.group(1)) for t, text in list(world.errors) if t >= t0 - 0.1
                   for m in [re.search(r'silent for (\d+) ms', text)] if m]
@@ -337,6 +385,7 @@ def inject(world, children, argv, envs, fault, out, counts) -> dict:
         record['zero_bound_s'] = fault['zero_bound_s']
     if 'feedback_bound_s' in fault:  # from the bag, after the run (feedback_zero_times)
         record['zero_bound_s'] = fault['feedback_bound_s']
+        record['feedback'] = True
     # clear and recover
     if 'clear' in fault:
         world.set_params('mock_hardware', fault['clear'])
@@ -346,8 +395,32 @@ def inject(world, children, argv, envs, fault, out, counts) -> dict:
         restart(children, argv, envs, fault['kill'], out, counts[fault['kill']])
         time.sleep(3.0)  # its start-up (imports, discovery)
     record['recovered'] = engage(world)
-    record['until_s'] = time.time()
+    record['recovered_s'] = time.time()
     return record
+
+
+def zero_times(world: World, records: list[dict], faults: list[dict]) -> None:
+    """Time to zero torque of each timed injection, from the mock's plant edges (which reach
+    the bench on its 1 Hz diagnostics, so read after the session), and the loop's worst cycle
+    gap around it."""
+    timed = {f['name'] for f in faults if 'zero_bound_s' in f}
+    for r in records:
+        if r['fault'] in timed:
+            r['zero_s'] = world.zero_time(r['t_s'], r['until_s'])
+
+
+def cycle_bounds(world: World, records: list[dict], faults: list[dict], period: float) -> None:
+    """For each timed injection: the loop's worst gap and slowest window around it, and its
+    bound at that window's cycle (the rule counts cycles; a loop that runs late has longer
+    ones)."""
+    bound_of = {f['name']: f['bound_of'] for f in faults if 'bound_of' in f}
+    for r in records:
+        if r['fault'] in bound_of and r.get('zero_s') is not None:
+            end = r['t_s'] + r['zero_s']
+            r['loop_gap_ms'] = world.worst_loop_gap_ms(r['t_s'], end)
+            cycle = max(world.slowest_cycle_s(r['t_s'], end) or period, period)
+            r['cycle_ms'] = 1e3 * cycle
+            r['bound_at_cycle_s'] = bound_of[r['fault']](cycle)
 
 
 def summarize(records: list[dict], faults: list[dict]) -> list[dict]:
@@ -359,16 +432,22 @@ def summarize(records: list[dict], faults: list[dict]) -> list[dict]:
                'detected': sum(r['detected'] for r in mine),
                'recovered': sum(r['recovered'] for r in mine)}
         if 'zero_bound_s' in fault or 'feedback_bound_s' in fault:
-            row['zero_bound_ms'] = 1e3 * fault.get('zero_bound_s', fault.get('feedback_bound_s'))
+            bound_s = fault.get('zero_bound_s', fault.get('feedback_bound_s'))
+            row['zero_bound_ms'] = 1e3 * bound_s
             row['zero_n'] = len(zeros)
             if zeros:
                 row['zero_p50_ms'] = 1e3 * zeros[len(zeros) // 2]
                 row['zero_max_ms'] = 1e3 * zeros[-1]
+            over = [r for r in mine if r.get('zero_s') is not None
+                    and r['zero_s'] > r.get('bound_at_cycle_s', bound_s)]
+            cycles = [r['cycle_ms'] for r in mine if 'cycle_ms' in r]
+            if cycles:
+                row['slowest_cycle_ms'] = max(cycles)
+            row['over_bound'] = len(over)
+            row['over_bound_loop_gaps_ms'] = [r.get('loop_gap_ms') for r in over]
             counted = [r['silent_counted_ms'] for r in mine if r.get('silent_counted_ms')]
             if counted:
                 row['silent_counted_max_ms'] = max(counted)
-            lasts = [r['last_torque_s'] for r in mine if r.get('last_torque_s') is not None]
-            row['last_torque_max_ms'] = 1e3 * max(lasts) if lasts else 0.0
         rows.append(row)
     return rows
 
@@ -385,8 +464,13 @@ def feedback_zero_times(bag: Path, records: list[dict], faults: list[dict]) -> N
     mine = [r for r in records if r['fault'] in names]
     if not mine:
         return
-    samples = [(m.log_time_ns * 1e-9, max(abs(x) for x in deserialize_message(
-        m.data, JointState).effort)) for m in read_messages(bag, ['/teleop/feedback_torque'])]
+    # stamped with the joint state it answers (the loop's read, wall clock): when the bridge
+    # computed it, not when the recorder got to it
+    samples = []
+    for m in read_messages(bag, ['/teleop/feedback_torque']):
+        msg = deserialize_message(m.data, JointState)
+        samples.append((msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec,
+                        max(abs(x) for x in msg.effort)))
     for r in mine:
         r['zero_s'] = next((t - r['t_s'] for t, tau in samples
                             if r['t_s'] < t <= r['until_s'] and tau < 1e-6), None)
@@ -442,10 +526,12 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
     records, kills, crashes = [], {}, []
     t_start = time.time()
     interrupted = False
+    link_losses_before = link_losses = 0
     try:  # Ctrl-C ends the campaign early, with the table of what it did
         time.sleep(5.0)
         if not engage(world, 60.0):
             crashes.append('the session never produced torque')
+        link_losses_before = world.counter('link_losses')
         order = []
         while not crashes and time.time() - t_start < duration_s:
             if not order:
@@ -463,6 +549,7 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
     finally:
         world.trigger('/motor_driver/disable')
         errors = list(world.errors)
+        link_losses = world.counter('link_losses') - link_losses_before
         rates = sorted(world.loop_rates_hz) or [math.nan]
         world.close()
         rclpy.shutdown()
@@ -478,13 +565,18 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
     false_faults = [text for t, text in errors
                     if not any(a <= t <= b + 1.0 for a, b in windows)]
     bag = bag_counts(out / 'bag')
+    zero_times(world, records, faults)
     feedback_zero_times(out / 'bag', records, faults)
+    cycle_bounds(world, records, faults, 1.0 / config['motor_driver']['rate_hz'])
     published = compose_published(out / 'compose.log').get('/exo/joint_states', 0)
     return {'phase': phase, 'rate_hz': config['motor_driver']['rate_hz'],
             'loop_rate_hz': {'p50': rates[len(rates) // 2], 'min': rates[0]},
             'duration_s': time.time() - t_start, 'injections': len(records),
             'rows': summarize(records, faults), 'crashes': crashes,
             'false_faults': false_faults, 'joint_states_published': published,
+            'link_losses_not_injected': link_losses - sum(
+                r['fault'] == 'teleop link loss' for r in records),
+            'bench_scheduling': world.scheduling_errors or f'SCHED_FIFO {BENCH_PRIORITY}',
             'joint_states_in_bag': bag.get('/exo/joint_states', 0), 'records': records,
             'driver_errors': [text for _, text in errors][:100], 'interrupted': interrupted}
 
@@ -494,7 +586,8 @@ def print_table(results: list[dict], seed: int) -> None:
     sys.stdout.write(f'\nfault campaign: {total:.0f} s, '
                      f'{sum(r["injections"] for r in results)} injections (seed {seed})\n\n'
                      '| session | fault | injected | detected | zero torque p50 / max ms '
-                     '(bound; timed of injected; last torque seen max ms) | recovered |\n'
+                     '(bound; timed of injected; slowest cycle ms; over its bound at that '
+                     'cycle: loop gap ms) | recovered |\n'
                      '|---|---|---|---|---|---|\n')
     for result in results:
         session = f'{result["phase"]} ({result["rate_hz"]:.0f} Hz)'
@@ -504,7 +597,9 @@ def print_table(results: list[dict], seed: int) -> None:
                 zero = (f'{r.get("zero_p50_ms", math.nan):.0f} / '
                         f'{r.get("zero_max_ms", math.nan):.0f} ({r["zero_bound_ms"]:.0f}; '
                         f'{r["zero_n"]} of {r["injected"]}; '
-                        f'{r.get("last_torque_max_ms", 0.0):.0f})')
+                        f'{r.get("slowest_cycle_ms", math.nan):.2f}; over: {r["over_bound"]}'
+                        + ''.join(f' {g:.0f}' if g is not None else ' ?'
+                                  for g in r['over_bound_loop_gaps_ms']) + ')')
             if 'silent_counted_max_ms' in r:
                 zero += f'; driver counted {r["silent_counted_max_ms"]} ms of silence (max)'
             sys.stdout.write(f'| {session} | {r["fault"]} | {r["injected"]} | {r["detected"]} '
@@ -515,6 +610,8 @@ def print_table(results: list[dict], seed: int) -> None:
             f'{result["loop_rate_hz"]["p50"]:.0f} Hz (median of its 1 s windows; slowest '
             f'{result["loop_rate_hz"]["min"]:.0f}); crashes: '
             f'{result["crashes"] or "none"}; false faults: {result["false_faults"] or "none"}; '
+            f'link losses not injected: {result["link_losses_not_injected"]}; '
+            f'bench at {result["bench_scheduling"]}; '
             f'joint states: {result["joint_states_published"]} published by the loop process, '
             f'{result["joint_states_in_bag"]} in the bag\n')
 

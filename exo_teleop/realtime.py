@@ -23,3 +23,28 @@ def try_promote_thread(priority: int, errors: list) -> str:
     except (OSError, AttributeError) as err:
         errors.append(f'thread_priority {priority}: {err} (normal scheduling)')
         return 'normal'
+
+
+def fifo_preexec(priority: int, then=None):
+    """preexec_fn for subprocess.Popen: the child, and every thread it will start, at
+    SCHED_FIFO `priority` (0: normal); refused (no right), it stays normal; see
+    `scheduling_of`. `then`: another preexec_fn to run after it."""
+    def preexec() -> None:
+        if priority:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            except OSError:
+                pass
+        if then is not None:
+            then()
+    return preexec
+
+
+def scheduling_of(pid: int) -> str:
+    """'SCHED_FIFO N' or 'normal' for process `pid` (its main thread)."""
+    try:
+        if os.sched_getscheduler(pid) == os.SCHED_FIFO:
+            return f'SCHED_FIFO {os.sched_getparam(pid).sched_priority}'
+    except OSError:
+        return 'unknown'
+    return 'normal'

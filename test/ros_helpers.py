@@ -1,8 +1,10 @@
 """Helpers for node tests without launch_testing: an executor in a thread, waiting, probes."""
 
+import os
 import sys
 import threading
 import time
+from pathlib import Path
 
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import SingleThreadedExecutor
@@ -134,3 +136,24 @@ def enable_motors(node, timeout_s=15.0, attempts=5):
             return response
         time.sleep(0.3)
     return response
+
+
+def sockets_of(pids: list[int], protocols=('tcp', 'tcp6', 'udp', 'udp6')) -> list[tuple]:
+    """(protocol, local 'HEXIP:HEXPORT', TCP state hex) of every socket the processes hold,
+    read from /proc (their fds, then their network namespace's tables), not from the code."""
+    inodes = set()
+    for pid in pids:
+        for fd in os.listdir(f'/proc/{pid}/fd'):
+            try:
+                target = os.readlink(f'/proc/{pid}/fd/{fd}')
+            except OSError:
+                continue
+            if target.startswith('socket:['):
+                inodes.add(target[8:-1])
+    found = []
+    for protocol in protocols:
+        for row in Path(f'/proc/{pids[0]}/net/{protocol}').read_text().splitlines()[1:]:
+            fields = row.split()
+            if fields[9] in inodes:
+                found.append((protocol, fields[1], fields[3]))
+    return found

@@ -167,16 +167,23 @@ class OnScheduleAge:
 
 class SilenceDetector:
     """How long each motor has owed a reply [s], counted only over time in which the caller
-    ran on schedule (OnScheduleAge per motor, at most `on_schedule_periods` periods per
-    check): after a host stall the replies that came meanwhile are read before the next
-    check, so a driver that did not look has not lost the motor."""
+    ran on schedule (OnScheduleAge per motor): after a host stall the replies that came
+    meanwhile are read before the next check, so a driver that did not look has not lost
+    the motor.
+
+    A check credits the time since the previous one, but at most max(`on_schedule_periods`
+    periods, ON_SCHEDULE_FRACTION of the timeout), as every other freshness rule: a driver
+    that runs late but runs (a 1 kHz loop at 650 Hz) counts its silence in full, so a silent
+    motor faults within the timeout plus one cycle of wall time; one stall adds at most a
+    quarter of the timeout, so it takes more than four in a row without a reply between them."""
 
     def __init__(self, n_motors: int, period_s: float, timeout_s: float,
                  on_schedule_periods: float = 1.5):
         if not (period_s > 0 and timeout_s > 0):
             raise ValueError(f'period_s and timeout_s must be > 0, got {period_s}, {timeout_s}')
         self.timeout_s = timeout_s
-        self.ages = [OnScheduleAge(on_schedule_periods * period_s) for _ in range(n_motors)]
+        self.max_step_s = max(on_schedule_periods * period_s, ON_SCHEDULE_FRACTION * timeout_s)
+        self.ages = [OnScheduleAge(self.max_step_s) for _ in range(n_motors)]
         self.reset()
 
     def reset(self) -> None:

@@ -74,8 +74,8 @@ class IntraPublisher:
         self.serialized = 0  # messages that went over DDS
 
     def publish(self, msg) -> None:
-        """Deliver to every composed subscriber, then to DDS if anyone outside listens."""
-        self.published += 1
+        """Deliver to every composed subscriber, then to DDS if anyone outside listens.
+        Counted once delivered: a message that ROS's shutdown cut off mid-delivery is not."""
         data = None
         for sub in self._local:
             if not sub.active:
@@ -94,6 +94,7 @@ class IntraPublisher:
                 self._hub.errors += 1
                 sub.node.get_logger().error(f'{self.topic} callback raised {err!r}',
                                             throttle_duration_sec=1.0)
+        self.published += 1
         if self._publisher.get_subscription_count() > 0:
             self._publisher.publish(msg)
             self.serialized += 1

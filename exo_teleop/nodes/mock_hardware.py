@@ -8,6 +8,10 @@
   torque, cuff wrenches in exo_base), at truth_rate_hz.
 - Fault injection by parameter, at run time: fault_silent_motor, fault_error_motor +
   fault_error_code, fault_sensor_stall, fault_sensor_saturate, fault_garbage.
+- On /diagnostics ('mock_hardware: plant', wall clock, for fault campaigns): when a fault
+  parameter last changed (`fault_changed_at_s`), and the plant steps at which the applied
+  torque last went to zero on every joint or away from it (`torque_off_at_s`,
+  `torque_on_at_s`: the newest 16 each; zero = |tau| < 0.02 N m).
 
 Real time (default): the plant runs in a thread of its own at rate_hz, like hardware; the
 same thread sends the RDT records (at ft_rate_hz, the force of the step just taken).
@@ -19,6 +23,7 @@ over the loop period with the torques just commanded: the same one cycle of dela
 bus, and the same messages for the same seed.
 """
 
+import collections
 import threading
 import time
 
@@ -54,6 +59,8 @@ from .intra import TopicNode, active_hub
 
 SCENARIOS = ('idle', 'sinusoid', 'circle', 'random_smooth', 'detached')
 MAX_CATCH_UP_STEPS = 50  # after a stall longer than 50 steps, plant time is dropped
+ZERO_TORQUE_NM = 0.02  # |tau| below this on every joint counts as zero (MIT quantum 0.016)
+TORQUE_EDGES_KEPT = 16  # the newest torque on/off edges, on /diagnostics
 
 
 class MockHardware(TopicNode):
@@ -115,6 +122,12 @@ class MockHardware(TopicNode):
         self.plant_max_gap_s = 0.0  # the longest time between two plant steps (real time)
         self.plant_window_gap_s = 0.0  # the same since the last diagnostics
         self.applied_torque = np.zeros(N_JOINTS)
+        # wall clock of each plant step at which the applied torque went to zero on every
+        # joint ('off') or away from it ('on'): a campaign times its faults by the plant's own
+        # steps (1 ms), not by truth samples that a loaded host delivers late
+        self.torque_on = False
+        self.torque_edges = {'on': collections.deque(maxlen=TORQUE_EDGES_KEPT),
+                             'off': collections.deque(maxlen=TORQUE_EDGES_KEPT)}
         self._plant_lock = threading.Lock()
         self._stop = threading.Event()
         self._truth = {name: self.create_publisher(JointState, f'/mock/truth/{name}', 10)
@@ -312,6 +325,9 @@ class MockHardware(TopicNode):
                   'plant_max_gap_ms': f'{self.plant_max_gap_s * 1e3:.2f}',
                   'plant_window_max_gap_ms': f'{window_gap_s * 1e3:.2f}',
                   'fault_changed_at_s': f'{self.fault_changed_at_s:.6f}',
+                  'torque_on': str(self.torque_on).lower(),
+                  **{f'torque_{kind}_at_s': ' '.join(f'{t:.6f}' for t in list(edges))
+                     for kind, edges in self.torque_edges.items()},
                   'scheduling': 'normal' if errors or not self.thread_priority
                   else f'SCHED_FIFO {self.thread_priority}'}
         publish_diagnostics(self, self.diag_pub, diag_status(
@@ -381,6 +397,7 @@ class MockHardware(TopicNode):
             plant.sense(pos, vel)
             tau = np.array(self.bank.joint_torques(self.motor_ids))
             self.applied_torque = tau
+            self._note_torque_edge(tau)
             plant.step(tau, self.dt)
             self.t_sim += self.dt
             self.steps += 1
@@ -389,6 +406,12 @@ class MockHardware(TopicNode):
         if self.p['fault_garbage'] and self.t_sim >= self._garbage_next:
             self._garbage_next = self.t_sim + 0.1
             self._send_garbage()
+
+    def _note_torque_edge(self, tau: np.ndarray) -> None:
+        on = bool(np.max(np.abs(tau)) >= ZERO_TORQUE_NM)
+        if on != self.torque_on:
+            self.torque_on = on
+            self.torque_edges['on' if on else 'off'].append(time.time())
 
     def _update_sensor_wrenches(self) -> None:
         data, exo = self.plant.state.data, self.plant.exo

@@ -34,7 +34,7 @@ from .common import ParameterError, accept, declare, joint_vector, reject, run_n
 from .intra import TopicNode, active_hub
 
 SILENT_TIMEOUT_S = 0.02  # about a motor firmware's own CAN timeout
-ON_SCHEDULE_PERIODS = 1.5  # a cycle later than this counts only this much towards silence
+ON_SCHEDULE_PERIODS = 1.5  # a check credits at most this, or 1/4 of silent_timeout_s
 BUS_LOCK_TIMEOUT_S = 1.0  # services give up (and say so) rather than block the executor
 BUS_BUSY = 'CAN bus busy: a send is blocked'
 ENABLE_REPLY_AGE_S = 0.1  # ~/enable needs a reply from every motor this recent

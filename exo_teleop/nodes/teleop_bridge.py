@@ -23,7 +23,10 @@ The remote side (`remote`, read-only):
   remote_static_peers and remote_interface. /teleop/leader/* go to it over 127.0.0.1 (and
   are published on this host's graph for the recorder); the follower's wrench comes back from
   it and is republished here on /teleop/follower/wrench once validated. The remote side sees
-  those three topics and nothing else: no /exo topic, no service, no parameter.
+  those three topics and nothing else: no /exo topic, no service, no parameter. The link
+  process runs SCHED_FIFO `link_priority` (30, below the loop and the emulated devices): it
+  relays the haptic feedback, and at normal scheduling a loaded host starved it into link
+  losses.
 - `graph`: the follower is a node of this host's graph (tests that run both in one process).
 """
 
@@ -50,6 +53,7 @@ from ..core.teleop import (
     quaternion_xyzw,
     rpy_matrix,
 )
+from ..realtime import fifo_preexec, scheduling_of
 from . import teleop_link
 from .common import (
     ParameterError,
@@ -70,6 +74,7 @@ from .intra import TopicNode
 MAX_DT_S = 0.05
 PASSIVITY_EVERY = 10  # samples between /teleop/passivity messages
 REMOTES = ('link', 'graph')
+LINK_PRIORITY = 30  # SCHED_FIFO of the link process: below the loop (50) and the mock (40)
 LINK_SILENT_S = 2.0  # no hello from the link process this long: it is reported gone
 
 
@@ -174,13 +179,23 @@ class TeleopBridge(TopicNode):
             env = remote_env(os.environ, *settings)
         except ValueError as err:
             raise ParameterError(str(err)) from err
+        priority = declare(self, 'link_priority', LINK_PRIORITY,
+                           'SCHED_FIFO of the link process, which relays the haptic feedback '
+                           '(below the loop and the emulated devices; 0 = normal)',
+                           read_only=True, min_value=0, max_value=98)
         link = teleop_link.LinkEnd()
-        link.spawn(env, preexec_fn=die_with_parent(os.getpid()))
+        link.spawn(env, preexec_fn=fifo_preexec(priority, die_with_parent(os.getpid())))
         self.counts.update(link_gone=0)
         self._link_alive = True
+        scheduling = scheduling_of(link.child.pid)
         self.get_logger().info(
-            f'teleop link (pid {link.child.pid}): remote domain {settings[0]}, discovery '
-            f'{settings[1]}, peers {settings[2] or "-"}, interface {settings[3] or "all"}')
+            f'teleop link (pid {link.child.pid}, {scheduling}): remote domain {settings[0]}, '
+            f'discovery {settings[1]}, peers {settings[2] or "-"}, interface '
+            f'{settings[3] or "all"}')
+        if priority and scheduling == 'normal':
+            self.get_logger().warn(f'link_priority {priority} refused (no right to SCHED_FIFO):'
+                                   ' the link runs at normal scheduling and a loaded host '
+                                   'can starve the feedback (link losses)')
         return link
 
     def _drain_link(self) -> None:

@@ -37,6 +37,7 @@ import yaml
 from ..nodes.common import die_with_parent
 from ..nodes.dds_scope import OPT_IN_VAR, apply_host_local, remote_env
 from ..paths import config_path
+from ..realtime import fifo_preexec
 from . import view_cmd
 from .ports import check_free, taken
 
@@ -234,6 +235,9 @@ def lockstep_schedule(args) -> list:
 
 PRIVATE_DOMAINS = (150, 230)  # chosen per bringup (env.sh uses 10-99)
 REMOTE_SIM_DOMAIN_OFFSET = 1  # --teleop sim: the simulated follower's domain (local + 1)
+# remote_sim stands for another host: SCHED_FIFO, below the loop, the emulated devices and
+# the bridge's link (at normal scheduling the loaded host starved it into link losses)
+REMOTE_SIM_PRIORITY = 25
 
 
 def dds_scope(args, names: list[str]) -> str:
@@ -295,13 +299,14 @@ def write_params(config: dict, path: Path) -> None:
 class Child:
     """One started process and its log file; it dies with the bringup."""
 
-    def __init__(self, label: str, argv: list[str], log_path: Path, env: dict | None = None):
+    def __init__(self, label: str, argv: list[str], log_path: Path, env: dict | None = None,
+                 priority: int = 0):
         self.label = label
         self.log_path = log_path
         self._log = open(log_path, 'w', encoding='utf-8')  # noqa: SIM115 - closed in stop()
-        self.proc = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT,
-                                     start_new_session=True, env=env,
-                                     preexec_fn=die_with_parent(os.getpid()))  # noqa: PLW1509
+        self.proc = subprocess.Popen(  # noqa: PLW1509 - prctl and sched_setscheduler only
+            argv, stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True, env=env,
+            preexec_fn=fifo_preexec(priority, die_with_parent(os.getpid())))
 
     def alive(self) -> bool:
         return self.proc.poll() is None
@@ -346,7 +351,8 @@ def start_children(args, names: list[str], params: Path, executor: str,
         members, own = [], names
     children = [Child(name, py + [f'exo_teleop.nodes.{name}'] + ros_args,
                       log_dir / f'{name}.log',
-                      env=remote_sim_env() if name == 'remote_sim' else None)
+                      env=remote_sim_env() if name == 'remote_sim' else None,
+                      priority=REMOTE_SIM_PRIORITY if name == 'remote_sim' else 0)
                 for name in own]
     if members:
         children.append(Child('compose', py + ['exo_teleop.nodes.compose', '--nodes',

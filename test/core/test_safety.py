@@ -60,26 +60,53 @@ def test_motor_impedance_fades_in_and_out_and_respects_the_torque_limit():
 
 
 def test_silence_counts_only_on_schedule_time():
-    """1 kHz, 20 ms timeout. A 100 ms stall of the caller while a reply is owed adds only
-    1.5 ms; a motor that stays silent while the caller runs on schedule trips after 20 ms
-    plus at most one cycle; a reply resets it."""
+    """1 kHz, 20 ms timeout: a check credits at most 5 ms (a quarter of the timeout). A 100 ms
+    stall of the caller while a reply is owed adds only 5 ms; a motor that stays silent while
+    the caller runs on schedule trips after 20 ms plus at most one cycle; a reply resets it."""
     from exo_teleop.core.safety import SilenceDetector
     det = SilenceDetector(2, period_s=0.001, timeout_s=0.02)
     t = 0.0
     assert det.update(t, [False, False]) == []
     t += 0.1  # host stall: the caller did not look for 100 ms
     assert det.update(t, [True, True]) == []
-    assert det.silent_s == pytest.approx([0.0015, 0.0015])
-    assert det.update(t + 0.001, [False, True]) == []  # motor 0's reply came meanwhile
+    assert det.silent_s == pytest.approx([0.005, 0.005])
     t += 0.001
+    assert det.update(t, [False, True]) == []  # motor 0's reply came meanwhile
+    assert det.silent_s == pytest.approx([0.0, 0.006])
     tripped_at = None
     for k in range(1, 40):  # motor 1 stays silent, the caller on schedule
         t += 0.001
         if det.update(t, [False, True]) and tripped_at is None:
             tripped_at = k
-    # 1.5 ms + 1 ms already owed, then 1 ms per cycle: over 20 ms after 18 more cycles
-    assert tripped_at == 18, tripped_at
+            silent_at_trip_s = det.silent_s[1]
+    # 6 ms already owed, then 1 ms per cycle: over 20 ms at the 15th cycle (within float
+    # rounding of 20 ms at the 14th)
+    assert tripped_at in (14, 15), tripped_at
+    assert 0.02 <= silent_at_trip_s <= 0.021
     assert det.silent_s[0] == 0.0
+
+
+def test_silence_of_a_late_but_running_caller_counts_in_full():
+    """A 1 kHz driver that only manages 625 Hz (a cycle every 1.6 ms, under the 5 ms cap)
+    counts each cycle in full: a motor silent from t = 0 faults at the first cycle after
+    20 ms of wall time (the 13th, at 20.8 ms), not after 20 ms of 1.5-period credits
+    (14 cycles of 1.5 ms = 22.4 ms wall)."""
+    from exo_teleop.core.safety import SilenceDetector
+    det = SilenceDetector(1, period_s=0.001, timeout_s=0.02)
+    det.update(0.0, [True])
+    cycle = next(k for k in range(1, 100) if det.update(k * 0.0016, [True]))
+    assert cycle == 13  # 12 x 1.6 = 19.2 ms <= 20 < 13 x 1.6 = 20.8 ms
+    assert det.silent_s[0] == pytest.approx(0.0208)
+
+
+def test_more_than_four_stalls_in_a_row_are_needed_to_trip_it():
+    """Stalls of 100 ms with no reply in between add 5 ms each: four leave it at 20 ms, not
+    over the timeout; the fifth puts it at 25 ms."""
+    from exo_teleop.core.safety import SilenceDetector
+    det = SilenceDetector(1, period_s=0.001, timeout_s=0.02)
+    det.update(0.0, [True])
+    faults = [bool(det.update(0.1 * k, [True])) for k in range(1, 6)]
+    assert faults == [False, False, False, False, True]
 
 
 def test_silence_detector_refuses_bad_periods():

@@ -9,6 +9,7 @@ import time
 import xml.etree.ElementTree as ET
 
 import pytest
+from ros_helpers import sockets_of
 
 from exo_teleop.nodes import teleop_link
 from exo_teleop.nodes.dds_scope import (
@@ -75,22 +76,8 @@ def test_bad_remote_settings_name_the_parameter(args, field):
 
 def udp_local_addresses(pid: int) -> set[str]:
     """Local IPv4 addresses of the UDP sockets process `pid` holds (/proc, not the code)."""
-    inodes = set()
-    for fd in os.listdir(f'/proc/{pid}/fd'):
-        try:
-            target = os.readlink(f'/proc/{pid}/fd/{fd}')
-        except OSError:
-            continue
-        if target.startswith('socket:['):
-            inodes.add(target[8:-1])
-    addresses = set()
-    with open(f'/proc/{pid}/net/udp') as table:
-        for row in list(table)[1:]:
-            fields = row.split()
-            if fields[9] in inodes:
-                hex_ip = fields[1].split(':')[0]
-                addresses.add(socket.inet_ntoa(bytes.fromhex(hex_ip)[::-1]))
-    return addresses
+    return {socket.inet_ntoa(bytes.fromhex(local.split(':')[0])[::-1])
+            for _, local, _ in sockets_of([pid], ('udp',))}
 
 
 def test_a_node_process_listens_on_loopback_only_whatever_the_environment(tmp_path):

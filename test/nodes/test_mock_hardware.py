@@ -46,3 +46,38 @@ def test_bad_parameters_refused(ros, name, value):
     with pytest.raises(ParameterError, match=name):
         MockHardware(parameter_overrides=[Parameter(name, value=value),
                                           Parameter('socketcand_port', value=0)])
+
+
+def test_the_plant_times_when_torque_starts_and_stops(ros):
+    """One 1 N m frame to motor 1 in motor mode: the plant applies it from its next step, and
+    the emulated firmware stops it on its own CAN timeout (motor_can_timeout_s 0.1 s after the
+    frame): one 'on' edge, then one 'off' edge no earlier than 0.1 s minus a plant step after
+    it (wall clock, as on /diagnostics)."""
+    import time
+
+    import can
+
+    from exo_teleop.devices import mit
+    node = MockHardware(parameter_overrides=[
+        Parameter('can_interface', value='virtual'), Parameter('can_channel', value='edges'),
+        Parameter('sensors', value=['elbow']), Parameter('elbow.port', value=0),
+        Parameter('scenario', value='idle'), Parameter('motor_can_timeout_s', value=0.1)])
+    try:
+        ranges = node.bank.motors[1].cfg.ranges
+        with can.Bus(interface='virtual', channel='edges') as bus:
+            bus.send(can.Message(arbitration_id=1, data=mit.ENTER_MOTOR_MODE,
+                                 is_extended_id=False))
+            time.sleep(0.05)
+            assert list(node.torque_edges['on']) == []  # motor mode alone applies nothing
+            sent_s = time.time()
+            bus.send(can.Message(arbitration_id=1, data=mit.torque_command(1.0, ranges),
+                                 is_extended_id=False))
+            time.sleep(0.5)
+        on, off = list(node.torque_edges['on']), list(node.torque_edges['off'])
+        assert len(on) == 1 and len(off) == 1, (on, off)
+        assert sent_s - 0.001 <= on[0] <= sent_s + 0.2  # a host stall may delay the step
+        assert 0.1 - 0.001 <= off[0] - on[0] <= 0.1 + 0.2
+        assert not node.torque_on
+    finally:
+        node.close()
+        node.destroy_node()

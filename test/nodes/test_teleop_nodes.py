@@ -2,6 +2,7 @@
 with the test's own kinematics (reference_model)."""
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -216,3 +217,21 @@ def test_remote_sim_delays_and_pushes_back_from_the_wall(ros, clock):
     node._on_pose(pose_msg([math.nan, 0.0, 0.0]))
     assert node.counts['rejected_poses'] == 1
     node.destroy_node()
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason='SCHED_FIFO needs root (CAP_SYS_NICE) here')
+@pytest.mark.parametrize('priority', [30, 0])
+def test_the_link_process_runs_at_link_priority(ros, priority):
+    """The link relays the haptic feedback: its process (read back from the kernel) runs
+    SCHED_FIFO link_priority, or normal scheduling with 0."""
+    node = make(TeleopBridge, remote='link', remote_discovery_range='LOCALHOST',
+                remote_domain_id=int(os.environ['ROS_DOMAIN_ID']) % 200 + 1,
+                link_priority=priority)
+    try:
+        pid = node.link.child.pid
+        policy = os.sched_getscheduler(pid)
+        assert policy == (os.SCHED_FIFO if priority else os.SCHED_OTHER), policy
+        assert os.sched_getparam(pid).sched_priority == priority
+    finally:
+        node.close()
+        node.destroy_node()

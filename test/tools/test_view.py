@@ -3,7 +3,6 @@
 What the viewer received is read back from the .rrd it saved (Rerun's own reader) and
 compared with the bag (the same messages, recorded by the session itself)."""
 
-import os
 import shutil
 import signal
 import subprocess
@@ -13,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_helpers import free_port, wait_for
+from ros_helpers import free_port, sockets_of, wait_for
 
 from exo_teleop.bag.reader import read_messages
 from exo_teleop.core.model import ExoModel
@@ -54,23 +53,8 @@ def stamp_ns(msg) -> int:
 def listening_sockets(pids: list[int]) -> list[tuple[str, str]]:
     """(protocol, local address) of every socket the processes hold that listens or is bound
     (TCP in LISTEN, UDP bound), from /proc."""
-    inodes = set()
-    for pid in pids:
-        for fd in os.listdir(f'/proc/{pid}/fd'):
-            try:
-                target = os.readlink(f'/proc/{pid}/fd/{fd}')
-            except OSError:
-                continue
-            if target.startswith('socket:['):
-                inodes.add(target[8:-1])
-    found = []
-    for proto in ('tcp', 'tcp6', 'udp', 'udp6'):
-        for line in Path(f'/proc/net/{proto}').read_text().splitlines()[1:]:
-            fields = line.split()
-            local, state, inode = fields[1], fields[3], fields[9]
-            if inode in inodes and (proto.startswith('udp') or state == '0A'):
-                found.append((proto, local))
-    return found
+    return [(protocol, local) for protocol, local, state in sockets_of(pids)
+            if protocol.startswith('udp') or state == '0A']
 
 
 def is_loopback(proto: str, local: str) -> bool:
