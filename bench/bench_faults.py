@@ -15,9 +15,9 @@ what it killed, re-enables the motors and checks that torque flows again. Faults
 mock are timed from when the mock applied them (its diagnostics), not from the bench's
 request, and the torque's end by the mock's plant itself: the wall clock of the plant step at
 which every |tau| fell below 0.02 N m (`torque_off_at_s` on its diagnostics; 1 ms steps, not
-the 100 Hz truth topic, which a loaded host delivers late). This bench's spin thread runs
-SCHED_FIFO BENCH_PRIORITY, below the emulated devices, so that the loop does not starve the
-watcher; remote_sim and the teleop link run at the bringup's priorities.
+the 100 Hz truth topic, which a loaded host delivers late). This bench runs
+SCHED_FIFO BENCH_PRIORITY (the whole process), below the emulated devices, so that the loop
+does not starve the watcher; remote_sim and the teleop link run at the bringup's priorities.
 
 Per fault: injected, detected (the reaction docs/faults.md documents), time to zero torque
 (p50 / max) against its documented bound, recovered; for each timed injection over its bound,
@@ -33,6 +33,7 @@ env.sh sourced.
 import argparse
 import json
 import math
+import os
 import random
 import re
 import signal
@@ -41,6 +42,8 @@ import threading
 import time
 from argparse import Namespace
 from pathlib import Path
+
+from exo_teleop.realtime import scheduling_of, try_promote_thread
 
 TRUTH_HZ = 100.0
 PLANT_STEP_S = 0.001  # the mock's plant rate (mock_hardware.rate_hz)
@@ -66,8 +69,8 @@ def fault_list(config: dict) -> list[dict]:
     def error_bound(cycle):  # the reply with the code, read the next cycle, zeros sent
         return 2 * cycle + step
 
-    def watchdog_bound(cycle):
-        return driver['command_timeout_s'] + cycle + step
+    def watchdog_bound(cycle):  # the last command, published before the kill, may arrive
+        return driver['command_timeout_s'] + 2 * cycle + step  # a cycle after it
 
     def link_bound(cycle):  # the bridge's timeout and fade, from the joint state after
         return config['teleop_bridge'].get('link_timeout_s', 0.1) + 0.05 + 2 * cycle
@@ -126,9 +129,9 @@ class World:
         self.torque_off_s = set()  # the mock's plant steps at which the torque stopped
         self.loop_gaps = []  # (receipt s, the loop's or driver's worst cycle gap [ms])
         self.loop_rates = []  # (receipt s, the loop's or driver's rate in its window [Hz])
-        self.scheduling_errors = []
         self.diag = {}  # status name -> (level, message, values)
-        self.errors = []  # (receipt s, 'name: message') of motor_driver ERRORs
+        self.errors = []  # (stamp s, 'name: message') of each new motor_driver ERROR
+        self._error_text = {}  # status name -> its current ERROR message (latched: repeated)
         self.counters = {}  # 'status/key' -> int, the newest
         self.loop_rates_hz = []  # the loop's own rate, once a second
         self.node.create_subscription(JointState, '/mock/truth/joint_states', self._on_truth,
@@ -143,8 +146,6 @@ class World:
         self._thread.start()
 
     def _spin(self):
-        from exo_teleop.realtime import try_promote_thread
-        try_promote_thread(BENCH_PRIORITY, self.scheduling_errors)
         while not self._stop.is_set():
             self.executor.spin_once(timeout_sec=0.05)
 
@@ -155,6 +156,8 @@ class World:
 
     def _on_diag(self, msg):
         now = time.time()
+        # when the node published it (a loaded host may deliver it late)
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         with self.lock:
             for st in msg.status:
                 values = {v.key: v.value for v in st.values}
@@ -171,8 +174,11 @@ class World:
                 if st.name == 'mock_hardware: plant':
                     self.torque_off_s.update(float(t) for t in
                                              values.get('torque_off_at_s', '').split())
-                if st.name.startswith('motor_driver') and st.level == b'\x02':
-                    self.errors.append((now, f'{st.name}: {st.message}'))
+                if st.name.startswith('motor_driver'):
+                    text = st.message if st.level == b'\x02' else None
+                    if text is not None and text != self._error_text.get(st.name):
+                        self.errors.append((stamp, f'{st.name}: {text}'))
+                    self._error_text[st.name] = text
                 for key, value in values.items():
                     if value.lstrip('-').isdigit():
                         self.counters[f'{st.name}/{key}'] = int(value)
@@ -562,8 +568,9 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
             crashes.append(f'traceback in {log.name}')
     windows = [(r['t_s'] - 0.1, r['until_s']) for r in records
                if r['fault'].startswith(('silent', 'motor error'))]
-    false_faults = [text for t, text in errors
-                    if not any(a <= t <= b + 1.0 for a, b in windows)]
+    # one entry per fault: the driver reports it on each joint's status
+    false_faults = sorted({f'{t:.1f} s: {text.split(": ", 1)[-1]}' for t, text in errors
+                           if not any(a <= t <= b + 1.0 for a, b in windows)})
     bag = bag_counts(out / 'bag')
     zero_times(world, records, faults)
     feedback_zero_times(out / 'bag', records, faults)
@@ -576,7 +583,7 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
             'false_faults': false_faults, 'joint_states_published': published,
             'link_losses_not_injected': link_losses - sum(
                 r['fault'] == 'teleop link loss' for r in records),
-            'bench_scheduling': world.scheduling_errors or f'SCHED_FIFO {BENCH_PRIORITY}',
+            'bench_scheduling': scheduling_of(os.getpid()),
             'joint_states_in_bag': bag.get('/exo/joint_states', 0), 'records': records,
             'driver_errors': [text for _, text in errors][:100], 'interrupted': interrupted}
 
@@ -628,6 +635,9 @@ def main() -> int:
     parser.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
                         help='override a parameter of config/bringup.yaml, repeatable')
     args = parser.parse_args()
+    # the whole bench, DDS threads included (they inherit it): at normal scheduling the loop
+    # and the emulator starved its subscriptions (no truth sample for minutes)
+    try_promote_thread(BENCH_PRIORITY, [])
     out = Path(args.out).resolve()
     rng = random.Random(args.seed)
     durations = {'default': args.duration, 'apart': args.apart_duration}

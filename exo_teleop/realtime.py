@@ -25,16 +25,38 @@ def try_promote_thread(priority: int, errors: list) -> str:
         return 'normal'
 
 
+def promote_other_threads(priority: int, errors: list, exclude=()) -> list[str]:
+    """SCHED_FIFO `priority` for every other Python thread of this process that is alive now
+    (by its kernel thread id), but those in `exclude`; returns their names. In a process whose
+    real-time thread shares the GIL with them, a normal thread preempted while it holds the
+    GIL stalls the real-time one (priority inversion)."""
+    import threading
+    me = threading.current_thread()
+    promoted = []
+    for thread in threading.enumerate():
+        if thread is me or thread in exclude or thread.native_id is None:
+            continue
+        try:
+            os.sched_setscheduler(thread.native_id, os.SCHED_FIFO, os.sched_param(priority))
+            promoted.append(thread.name)
+        except OSError as err:
+            errors.append(f'thread {thread.name} priority {priority}: {err} (normal scheduling)')
+    return promoted
+
+
 def fifo_preexec(priority: int, then=None):
     """preexec_fn for subprocess.Popen: the child, and every thread it will start, at
-    SCHED_FIFO `priority` (0: normal); refused (no right), it stays normal; see
-    `scheduling_of`. `then`: another preexec_fn to run after it."""
+    SCHED_FIFO `priority`, or at normal scheduling with 0 (whatever the parent runs at);
+    refused (no right), it stays normal; see `scheduling_of`. `then`: another preexec_fn to
+    run after it."""
     def preexec() -> None:
-        if priority:
-            try:
+        try:
+            if priority:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-            except OSError:
-                pass
+            else:
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        except OSError:
+            pass
         if then is not None:
             then()
     return preexec
