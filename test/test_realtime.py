@@ -45,3 +45,41 @@ def test_then_runs_in_the_child_after_the_scheduling(tmp_path):
         mark.write_text(str(os.sched_getscheduler(0)))
     assert child_policies_from_a_fifo_thread(fifo_preexec(0, then)) == (os.SCHED_OTHER, 0)
     assert mark.read_text() == str(os.SCHED_OTHER)
+
+
+def test_promote_normal_threads_reaches_every_normal_thread_and_leaves_the_others():
+    """A normal Python thread is promoted; one already at SCHED_FIFO 12 keeps its priority
+    (both read back from the kernel by thread id)."""
+    import time
+
+    from exo_teleop.realtime import promote_normal_threads
+    ids, stop = {}, threading.Event()
+
+    def park(name, priority):
+        if priority:
+            promote_thread(priority)
+        ids[name] = threading.get_native_id()
+        stop.wait(10.0)
+    threads = [threading.Thread(target=park, args=('normal', 0)),
+               threading.Thread(target=park, args=('fifo', 12))]
+    for thread in threads:
+        thread.start()
+    while len(ids) < 2:
+        time.sleep(0.01)
+    me = threading.get_native_id()
+    try:
+        errors = []
+        assert promote_normal_threads(7, errors) >= 2, errors  # the parked one and this one
+        assert os.sched_getscheduler(ids['normal']) == os.SCHED_FIFO
+        assert os.sched_getparam(ids['normal']).sched_priority == 7
+        assert os.sched_getparam(ids['fifo']).sched_priority == 12
+    finally:
+        stop.set()
+        for thread in threads:
+            thread.join()
+        os.sched_setscheduler(me, os.SCHED_OTHER, os.sched_param(0))
+        for tid in map(int, os.listdir('/proc/self/task')):  # back to normal for the suite
+            try:
+                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+            except OSError:
+                pass
