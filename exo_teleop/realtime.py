@@ -25,23 +25,23 @@ def try_promote_thread(priority: int, errors: list) -> str:
         return 'normal'
 
 
-def promote_normal_threads(priority: int, errors: list) -> int:
-    """SCHED_FIFO `priority` for every thread of this process that still runs at normal
-    scheduling (read from /proc/self/task: Python threads and the middleware's own, such as
-    Fast DDS's receive and asynchronous-send threads); returns how many. In a process whose
+def promote_other_threads(priority: int, errors: list, exclude=()) -> list[str]:
+    """SCHED_FIFO `priority` for every other Python thread of this process that is alive now
+    (by its kernel thread id), but those in `exclude`; returns their names. In a process whose
     real-time thread shares the GIL with them, a normal thread preempted while it holds the
-    GIL stalls the real-time one (priority inversion), and a starved middleware thread
-    delays what the process sends and receives."""
-    count = 0
-    for tid in map(int, os.listdir('/proc/self/task')):
+    GIL stalls the real-time one (priority inversion)."""
+    import threading
+    me = threading.current_thread()
+    promoted = []
+    for thread in threading.enumerate():
+        if thread is me or thread in exclude or thread.native_id is None:
+            continue
         try:
-            if os.sched_getscheduler(tid) != os.SCHED_OTHER:
-                continue
-            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
-            count += 1
-        except OSError as err:  # gone meanwhile, or no right
-            errors.append(f'thread {tid} priority {priority}: {err} (normal scheduling)')
-    return count
+            os.sched_setscheduler(thread.native_id, os.SCHED_FIFO, os.sched_param(priority))
+            promoted.append(thread.name)
+        except OSError as err:
+            errors.append(f'thread {thread.name} priority {priority}: {err} (normal scheduling)')
+    return promoted
 
 
 def fifo_preexec(priority: int, then=None):

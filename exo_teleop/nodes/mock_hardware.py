@@ -44,7 +44,7 @@ from ..devices.motors import MotorConfig
 from ..mock.can_servers import SocketcandServer, VirtualCanServer
 from ..mock.mit_firmware import MotorBank
 from ..mock.rdt_sensor import RdtSensorServer
-from ..realtime import promote_normal_threads, try_promote_thread
+from ..realtime import try_promote_thread
 from .common import (
     ParameterError,
     accept,
@@ -340,9 +340,6 @@ class MockHardware(TopicNode):
         plant gaps of 45-90 ms beside two busy processes)."""
         if self.thread_priority > 1:
             try_promote_thread(self.thread_priority - 1, self.scheduling_errors)
-            # and the middleware's threads: a starved asynchronous-send thread held the
-            # truth back for up to a second beside the loop
-            promote_normal_threads(self.thread_priority - 1, self.scheduling_errors)
 
     def _report_scheduling(self) -> None:
         """Once, a WARN if the device threads could not get their real-time priority."""

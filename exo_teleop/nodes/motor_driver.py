@@ -29,7 +29,7 @@ from ..devices import mit
 from ..devices.can_bus import INTERFACES, open_bus
 from ..devices.errors import DeviceConfigError
 from ..devices.motors import MitMotorChain, MotorConfig
-from ..realtime import promote_normal_threads, try_promote_thread
+from ..realtime import try_promote_thread
 from .common import ParameterError, accept, declare, joint_vector, reject, run_node
 from .intra import TopicNode, active_hub
 
@@ -468,7 +468,6 @@ class MotorDriver(TopicNode):
         loop thread (they share the GIL; see mock_hardware.before_spin)."""
         if self.p['thread_priority'] > 1 and self._loop_thread is not None:
             try_promote_thread(self.p['thread_priority'] - 1, self.scheduling_errors)
-            promote_normal_threads(self.p['thread_priority'] - 1, self.scheduling_errors)
 
     def _run_loop(self) -> None:
         """Alone: read + write every period until close(); after a stall, skip missed cycles."""
