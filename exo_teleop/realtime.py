@@ -1,6 +1,7 @@
-"""Real-time scheduling of the calling thread (Linux SCHED_FIFO), shared by the real-time loop
-and the emulated devices of the mock (which model hardware: a motor's firmware is not
-preempted by the host's load)."""
+"""Real-time scheduling (Linux SCHED_FIFO) of the calling thread and of child processes;
+shared by the real-time loop, a standalone driver, the emulated devices of the mock (which
+model hardware: a motor's firmware is not preempted by the host's load) and the processes the
+bringup starts."""
 
 import os
 
@@ -23,25 +24,6 @@ def try_promote_thread(priority: int, errors: list) -> str:
     except (OSError, AttributeError) as err:
         errors.append(f'thread_priority {priority}: {err} (normal scheduling)')
         return 'normal'
-
-
-def promote_other_threads(priority: int, errors: list, exclude=()) -> list[str]:
-    """SCHED_FIFO `priority` for every other Python thread of this process that is alive now
-    (by its kernel thread id), but those in `exclude`; returns their names. In a process whose
-    real-time thread shares the GIL with them, a normal thread preempted while it holds the
-    GIL stalls the real-time one (priority inversion)."""
-    import threading
-    me = threading.current_thread()
-    promoted = []
-    for thread in threading.enumerate():
-        if thread is me or thread in exclude or thread.native_id is None:
-            continue
-        try:
-            os.sched_setscheduler(thread.native_id, os.SCHED_FIFO, os.sched_param(priority))
-            promoted.append(thread.name)
-        except OSError as err:
-            errors.append(f'thread {thread.name} priority {priority}: {err} (normal scheduling)')
-    return promoted
 
 
 def fifo_preexec(priority: int, then=None):

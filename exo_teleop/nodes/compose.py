@@ -27,7 +27,7 @@ import time
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
-from ..realtime import promote_other_threads, try_promote_thread
+from ..realtime import try_promote_thread
 from .common import (
     EXECUTORS,
     GIL_SWITCH_INTERVAL_S,
@@ -168,13 +168,9 @@ def main(argv=None) -> int:
             loop_node.loop.start()
             priority = loop_node.loop.p.thread_priority
             if priority > 1 and not loop_node.loop.p.lockstep:
-                # every other thread shares the loop's GIL (this executor thread, the
-                # recorder's writer): real-time too, one below it, or a CPU hog or a lower
-                # real-time process that preempts one while it holds the GIL stalls the loop
-                # (inversion: 30-50 ms loop gaps with the writer at normal scheduling)
+                # the executor thread shares the loop's GIL: real-time too, one below it, or a
+                # CPU hog that preempts it while it holds the GIL stalls the loop (inversion)
                 try_promote_thread(priority - 1, loop_node.loop.errors)
-                promote_other_threads(priority - 1, loop_node.loop.errors,
-                                      exclude=(loop_node.loop.thread,))
         wall0 = time.perf_counter()
         # every spin_once rebuilds the wait set in Python (ms with this many entities): wake
         # only for work, and for the loop's end through a guard condition

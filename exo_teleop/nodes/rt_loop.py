@@ -137,11 +137,6 @@ class RealTimeLoop:
         self._thread = threading.Thread(target=self._run, name='exo-rt-loop', daemon=True)
         self._thread.start()
 
-    @property
-    def thread(self) -> threading.Thread | None:
-        """The loop's own thread (None before start)."""
-        return self._thread
-
     def stop(self, timeout_s: float = 2.0) -> None:
         self._stop.set()
         if self._thread is not None and self._thread is not threading.current_thread():
