@@ -204,18 +204,12 @@ class World:
             self.node.destroy_client(client)
 
     def set_params(self, node_name: str, values: dict, timeout_s=5.0):
-        from rclpy.parameter import Parameter
-        from rclpy.parameter_client import AsyncParameterClient
-        client = AsyncParameterClient(self.node, node_name)
-        if not client.wait_for_services(timeout_sec=timeout_s):
-            return [(False, 'no parameter services')]
-        future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
-        end = time.monotonic() + timeout_s
-        while not future.done() and time.monotonic() < end:
-            time.sleep(0.01)
-        if not future.done():
-            return [(False, 'no answer')]
-        return [(r.successful, r.reason) for r in future.result().results]
+        """[(successful, reason)] per parameter (common.set_remote_parameters: no client
+        left behind, unlike AsyncParameterClient, whose leaked clients slowed this bench
+        until it missed the truth in earlier campaigns)."""
+        from exo_teleop.nodes.common import set_remote_parameters
+        results = set_remote_parameters(self.node, node_name, values, timeout_s)
+        return [(False, results)] if isinstance(results, str) else results
 
     def publish_bad(self, what: str, seconds: float = 0.5):
         from geometry_msgs.msg import WrenchStamped

@@ -152,6 +152,30 @@ def check_float_list(name: str, value, length: int = 4, min_value: float | None 
 EXECUTORS = ('events', 'single')
 
 
+def set_remote_parameters(node, target: str, values: dict, timeout_s: float = 5.0):
+    """Set parameters of node `target` from `node` (whose executor spins elsewhere); returns
+    [(successful, reason)] per parameter, or a string saying why no answer came. One
+    SetParameters client, destroyed after the call: rclpy's AsyncParameterClient cannot be
+    destroyed, and the six clients it leaves behind per call (hundreds in a fault campaign)
+    slow every participant's discovery and the caller's own executor."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    client = node.create_client(SetParameters, f'/{target}/set_parameters')
+    try:
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            return f'{target}: parameter services not available'
+        future = client.call_async(SetParameters.Request(parameters=[
+            Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]))
+        deadline = time.monotonic() + timeout_s
+        while not future.done() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if not future.done():
+            return f'{target}: no answer in {timeout_s:g} s'
+        return [(r.successful, r.reason) for r in future.result().results]
+    finally:
+        node.destroy_client(client)
+
+
 def make_executor(kind: str):
     """rclpy's EventsExecutor ('events') or SingleThreadedExecutor ('single')."""
     if kind == 'events':

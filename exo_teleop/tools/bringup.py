@@ -446,19 +446,12 @@ class Supervisor:
 
     def set_parameter(self, node_name: str, name: str, value, timeout_s: float = 5.0) -> str:
         """Set one parameter of another node; '' on success, else the reason."""
-        from rclpy.parameter import Parameter
-        from rclpy.parameter_client import AsyncParameterClient
-        client = AsyncParameterClient(self.node, node_name)
-        if not client.wait_for_services(timeout_sec=timeout_s):
-            return f'{node_name}: parameter services not available'
-        future = client.set_parameters([Parameter(name, value=value)])
-        deadline = time.monotonic() + timeout_s
-        while not future.done() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        if not future.done():
-            return f'{node_name}.{name}: no answer'
-        result = future.result().results[0]
-        return '' if result.successful else result.reason
+        from ..nodes.common import set_remote_parameters
+        results = set_remote_parameters(self.node, node_name, {name: value}, timeout_s)
+        if isinstance(results, str):
+            return results
+        successful, reason = results[0]
+        return '' if successful else reason
 
     def close(self) -> None:
         import rclpy
