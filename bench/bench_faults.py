@@ -410,16 +410,23 @@ def zero_times(world: World, records: list[dict], faults: list[dict]) -> None:
 
 
 def cycle_bounds(world: World, records: list[dict], faults: list[dict], period: float) -> None:
-    """For each timed injection: the loop's worst gap and slowest window around it, and its
-    bound at that window's cycle (the rule counts cycles; a loop that runs late has longer
-    ones)."""
+    """For each timed injection: the loop's worst gap and slowest window around it."""
+    for r in records:
+        if r.get('zero_s') is not None:
+            end = r['t_s'] + r['zero_s']
+            r['loop_gap_ms'] = world.worst_loop_gap_ms(r['t_s'], end)
+            r['cycle_ms'] = 1e3 * (world.slowest_cycle_s(r['t_s'], end) or period)
+    score(records, faults, period)
+
+
+def score(records: list[dict], faults: list[dict], period: float) -> None:
+    """Each timed injection's bound at the schedule the loop kept: a rule reacts at its next
+    check(s), and a check comes one cycle later, or one gap later when the loop stalled; so
+    the documented bound with its cycle replaced by the longest gap reported around it."""
     bound_of = {f['name']: f['bound_of'] for f in faults if 'bound_of' in f}
     for r in records:
         if r['fault'] in bound_of and r.get('zero_s') is not None:
-            end = r['t_s'] + r['zero_s']
-            r['loop_gap_ms'] = world.worst_loop_gap_ms(r['t_s'], end)
-            cycle = max(world.slowest_cycle_s(r['t_s'], end) or period, period)
-            r['cycle_ms'] = 1e3 * cycle
+            cycle = max(period, 1e-3 * r.get('cycle_ms', 0.0), 1e-3 * (r['loop_gap_ms'] or 0.0))
             r['bound_at_cycle_s'] = bound_of[r['fault']](cycle)
 
 
@@ -585,7 +592,8 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
 def print_table(results: list[dict], seed: int) -> None:
     total = sum(r['duration_s'] for r in results)
     sys.stdout.write(f'\nfault campaign: {total:.0f} s, '
-                     f'{sum(r["injections"] for r in results)} injections (seed {seed})\n\n'
+                     f'{sum(r["injections"] for r in results)} injections '
+                     f'({"rescored" if seed is None else f"seed {seed}"})\n\n'
                      '| session | fault | injected | detected | zero torque p50 / max ms '
                      '(bound; timed of injected; slowest cycle ms; over its bound at that '
                      'cycle: loop gap ms) | recovered |\n'
@@ -617,6 +625,20 @@ def print_table(results: list[dict], seed: int) -> None:
             f'{result["joint_states_in_bag"]} in the bag\n')
 
 
+def rescore(path: Path, settings: list[str]) -> int:
+    """The table of an earlier run's records, scored by this version's rules."""
+    from exo_teleop.tools import bringup
+    results = json.loads(path.read_text())
+    for result in results:
+        config = bringup.load_config(str(bringup.config_path('bringup.yaml')))
+        bringup.apply_overrides(config, [*PHASES[result['phase']]['settings'], *settings])
+        faults = [f for f in fault_list(config) if PHASES[result['phase']]['faults'](f)]
+        score(result['records'], faults, 1.0 / config['motor_driver']['rate_hz'])
+        result['rows'] = summarize(result['records'], faults)
+    print_table(results, seed=None)
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=600.0,
@@ -628,7 +650,11 @@ def main() -> int:
     parser.add_argument('--out', default='out/bench_faults')
     parser.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
                         help='override a parameter of config/bringup.yaml, repeatable')
+    parser.add_argument('--rescore', metavar='RESULT_JSON',
+                        help='no session: score and print the records of an earlier run')
     args = parser.parse_args()
+    if args.rescore:
+        return rescore(Path(args.rescore), args.set)
     # the whole bench, DDS threads included (they inherit it): at normal scheduling the loop
     # and the emulator starved its subscriptions (no truth sample for minutes)
     try_promote_thread(BENCH_PRIORITY, [])
