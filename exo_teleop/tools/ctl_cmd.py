@@ -25,6 +25,7 @@ from ..core.tables import JOINT_NAMES
 
 MODES = ('zero', 'pd', 'pd_mo', 'rbf')
 ON_OFF = ('on', 'off')
+DIAGNOSTICS_ROUND_S = 1.5  # after the first diagnostics: every node publishes once a second
 
 
 class CtlError(ValueError):
@@ -112,8 +113,10 @@ class Session:
         r = result.results[0]
         return r.successful, r.reason
 
-    def diagnostics(self, seconds: float) -> dict:
-        """The newest status of every name seen on /diagnostics in `seconds`."""
+    def diagnostics(self, seconds: float, round_s: float = DIAGNOSTICS_ROUND_S) -> dict:
+        """The newest status of every name seen on /diagnostics: waits up to `seconds` for
+        the first message, then `round_s` more, so that every node (each publishes once a
+        second) is heard however long discovery took on a loaded host."""
         from diagnostic_msgs.msg import DiagnosticArray
         latest = {}
 
@@ -122,8 +125,11 @@ class Session:
                 latest[st.name] = st
         sub = self.node.create_subscription(DiagnosticArray, '/diagnostics', on_msg, 100)
         end = time.monotonic() + seconds
+        heard = False
         while time.monotonic() < end:
             self.rclpy.spin_once(self.node, timeout_sec=0.05)
+            if latest and not heard:
+                heard, end = True, time.monotonic() + round_s
         self.node.destroy_subscription(sub)
         return latest
 
@@ -168,7 +174,7 @@ def trigger(session: Session, service: str) -> int:
 
 
 def status(session: Session) -> int:
-    seen = session.diagnostics(min(session.timeout_s, 3.0))
+    seen = session.diagnostics(session.timeout_s)
     if not seen:
         raise CtlError('no session: nothing on /diagnostics (is a session running, on this '
                        'ROS_DOMAIN_ID?)')
