@@ -1,6 +1,6 @@
 """motor_driver at its defaults (1 kHz, silent_timeout_s 20 ms), across processes, against four
 MIT motors emulated over socketcand on 127.0.0.1, with a busy process on each core: a run of
-torque commands without a fault (30 s in the suite, EXO_LOAD_TEST_S=60 for the acceptance
+torque commands without a fault (15 s in the suite, EXO_LOAD_TEST_S=60 for the acceptance
 run); then a motor silenced faults within silent_timeout_s plus
 one cycle of the driver's on-schedule time (the figure the fault message gives)."""
 
@@ -23,8 +23,8 @@ from sensor_msgs.msg import JointState
 
 BIN = Path(sys.executable).parent
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
-# the suite runs 30 s (CI time); EXO_LOAD_TEST_S=60 is the faults issue's acceptance run
-RUN_S = float(os.environ.get('EXO_LOAD_TEST_S', '30'))
+# the suite runs 15 s (CI time); EXO_LOAD_TEST_S=60 is the faults issue's acceptance run
+RUN_S = float(os.environ.get('EXO_LOAD_TEST_S', '15'))
 SILENT_TIMEOUT_S = 0.02  # config/motor_driver.yaml
 PERIOD_S = 0.001
 

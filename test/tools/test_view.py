@@ -231,7 +231,7 @@ def test_browser_shows_the_3d_view_and_the_plots(live, tmp_path):
         profile = tmp_path / 'chromium'
         script = (f'{CHROMIUM} --no-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader '
                   f'--ignore-gpu-blocklist --no-first-run --user-data-dir={profile} '
-                  f'--window-position=0,0 --window-size=1400,900 "{url}" & b=$!; sleep 35; '
+                  f'--window-position=0,0 --window-size=1400,900 "{url}" & b=$!; sleep 25; '
                   f'import -window root {shot}; kill $b')
         subprocess.run([XVFB, '-a', '-s', '-screen 0 1400x900x24', 'bash', '-c', script],
                        timeout=120, capture_output=True)
