@@ -25,7 +25,7 @@ from ..core.tables import JOINT_NAMES
 
 MODES = ('zero', 'pd', 'pd_mo', 'rbf')
 ON_OFF = ('on', 'off')
-DIAGNOSTICS_ROUND_S = 1.5  # after the first diagnostics: every node publishes once a second
+DIAGNOSTICS_ROUND_S = 3.0  # after the first diagnostics: every node (once a second) twice
 
 
 class CtlError(ValueError):

@@ -66,8 +66,13 @@ def count_messages(s, topic: str, seconds=1.5) -> int:
 
 
 def test_the_command_line_status_and_a_refusal(session):
-    out = ctl('status')
-    assert out.returncode == 0, out.stderr
+    # ctl is a normal process beside the real-time loop, emulator and link on 2 cores: a
+    # starved one can miss a node's once-a-second diagnostics, so up to three tries
+    for _ in range(3):
+        out = ctl('status')
+        assert out.returncode == 0, out.stderr
+        if 'motors      enabled' in out.stdout and 'controller  mode pd_mo' in out.stdout:
+            break
     assert 'motors      enabled' in out.stdout and 'controller  mode pd_mo' in out.stdout
     assert 'admittance  on' in out.stdout and 'loop ' in out.stdout
     out = ctl('param', 'set', 'motor_driver', 'torque_limit_nm', '60')
