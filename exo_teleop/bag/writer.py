@@ -52,26 +52,32 @@ class FileInfo:
     count: int = 0
 
 
+def prepare_directory(directory: str | Path, compression: str) -> Path:
+    """The bag directory, created and known to be writable and empty; ValueError naming
+    `output` or `compression` otherwise."""
+    if compression not in COMPRESSION:
+        raise ValueError(f'compression: must be one of {sorted(COMPRESSION)}, got '
+                         f'{compression!r}')
+    directory = Path(directory)
+    if directory.exists() and any(directory.iterdir()):
+        raise ValueError(f'output: {directory} exists and is not empty')
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        probe = directory / '.write_test'
+        probe.write_bytes(b'')
+        probe.unlink()
+    except OSError as err:
+        raise ValueError(f'output: cannot write to {directory} ({err.strerror})') from err
+    return directory
+
+
 class BagWriter:
     """Context-managed bag writer (see module docstring). Not thread-safe: one caller."""
 
     def __init__(self, directory: str | Path, compression: str = 'zstd',
                  chunk_size_bytes: int = 256 * 1024, max_file_bytes: int = 0,
                  max_file_duration_s: float = 0.0, metadata_period_s: float = 5.0):
-        if compression not in COMPRESSION:
-            raise ValueError(f'compression: must be one of {sorted(COMPRESSION)}, got '
-                             f'{compression!r}')
-        self.directory = Path(directory)
-        if self.directory.exists() and any(self.directory.iterdir()):
-            raise ValueError(f'output: {self.directory} exists and is not empty')
-        try:
-            self.directory.mkdir(parents=True, exist_ok=True)
-            probe = self.directory / '.write_test'
-            probe.write_bytes(b'')
-            probe.unlink()
-        except OSError as err:
-            raise ValueError(f'output: cannot write to {self.directory} ({err.strerror})') \
-                from err
+        self.directory = prepare_directory(directory, compression)
         self.compression = compression
         self.chunk_size = chunk_size_bytes
         self.max_file_bytes = max_file_bytes

@@ -168,6 +168,14 @@ class ModelState:
         self.J_lin[3:] = self.J_hand[:3]
         return self
 
+    def update_kinematics(self, q: np.ndarray) -> 'ModelState':
+        """Frame placements and Jacobians at q [rad] only (M, g and C are left as they were):
+        what a node that needs poses and Jacobians but no dynamics pays for."""
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        return self
+
     def sensor_torque(self, wrench_elbow_ft: np.ndarray, wrench_hand_ft: np.ndarray
                       ) -> np.ndarray:
         """Joint torque [N m] of the two sensor wrenches (paper eq. 4), at the last update.

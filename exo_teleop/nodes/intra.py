@@ -11,7 +11,8 @@ under an active `IntraProcess` hub (`nodes/compose.py --topology loop`):
   inside only (no DDS reader, so a message never arrives twice, and nothing on the network
   can inject into the loop's own topics); a topic that no composed node publishes (an outside
   robot, /clock from outside, a test probe) is subscribed on DDS as usual.
-- A raw subscription (the recorder) gets the serialized bytes, serialized once per publish.
+- A raw subscription (the recorder) gets the serialized bytes, serialized once per publish
+  (bag/cdr.py for the hot types: a third of rclpy's cost).
 
 Delivered messages are shared, not copied: subscribers must not modify what they receive (no
 node here does). An exception in one subscriber is logged and counted; the publisher and the
@@ -23,6 +24,8 @@ import time
 
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
+
+from ..bag import cdr
 
 _HUB = None  # the active hub of this process, or None (every node runs alone)
 
@@ -83,7 +86,7 @@ class IntraPublisher:
             try:
                 if sub.raw:
                     if data is None:
-                        data = serialize_message(msg)
+                        data = cdr.serialize(msg, serialize_message)
                     sub.callback(data)
                 else:
                     sub._call(msg)
@@ -181,6 +184,13 @@ class TopicNode(Node):
         if clock.ros_time_is_active:
             return clock.now().nanoseconds * 1e-9
         return time.time()
+
+    def now_ns(self) -> int:
+        """The node's clock [ns] (as now_s)."""
+        clock = self.get_clock()
+        if clock.ros_time_is_active:
+            return clock.now().nanoseconds
+        return time.time_ns()
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
         publisher = super().create_publisher(msg_type, topic, qos_profile, **kwargs)

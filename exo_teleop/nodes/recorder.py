@@ -5,9 +5,11 @@ publishers appear (discovery every discovery_period_s), with QoS matching the pu
 (best effort if any offers only that). Log time = receive time, publish time = header stamp
 when the type starts with a std_msgs/Header (both on the node's clock: simulated time in
 lockstep). `~/stop` (or Ctrl-C / SIGTERM) closes the bag. Callbacks only queue the bytes; a
-writer thread of its own writes and compresses, so that composed in the real-time loop
-(where its callbacks run in the loop thread) recording costs the loop one serialization per
-message and nothing else.
+writer thread sends them every 10 ms to the bag writer process (bag/process.py: MCAP records,
+indexes and compression on an interpreter of its own), so that composed in the real-time
+loop (where its callbacks run in the loop thread) recording costs the loop one serialization
+per message and the process's GIL a frame header per message. A recorder killed outright
+still leaves a finished bag: the writer process reads to the end of the pipe and closes it.
 """
 
 import collections
@@ -20,7 +22,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_srvs.srv import Trigger
 
 from ..bag.msgdefs import DefinitionNotFoundError, has_header
-from ..bag.writer import BagWriter, qos_dict
+from ..bag.process import BagError, BagProcess
+from ..bag.writer import qos_dict
 from .common import ParameterError, declare, run_node
 from .intra import TopicNode
 
@@ -71,12 +74,13 @@ class Recorder(TopicNode):
         period = declare(self, 'discovery_period_s', 0.5, 'how often to look for new topics',
                          read_only=True, min_value=0.01)
         try:
-            self.bag = BagWriter(output, compression, chunk, max_size, max_duration)
+            self.bag = BagProcess(output, compression, chunk, max_size, max_duration)
         except ValueError as err:
             raise ParameterError(str(err)) from err
+        self.lost = 0  # messages received that the writer process could not take
         self.received = {}
         self.skipped = {}  # topic -> reason
-        self._queue = collections.deque()  # (topic, bytes, log ns, publish ns)
+        self._queue = collections.deque()  # (topic, bytes, log ns, has a header)
         self._bag_lock = threading.Lock()
         self._writer_stop = threading.Event()
         self._writer = threading.Thread(target=self._write_queued, name='recorder-writer',
@@ -135,9 +139,9 @@ class Recorder(TopicNode):
     def _writer_for(self, topic: str, stamped: bool):
         def on_message(data: bytes) -> None:
             if self.bag is None:
+                self.lost += 1
                 return
-            now = self.get_clock().now().nanoseconds
-            self._queue.append((topic, data, now, header_stamp_ns(data) if stamped else now))
+            self._queue.append((topic, data, self.now_ns(), stamped))
             self.received[topic] += 1
         return on_message
 
@@ -149,8 +153,24 @@ class Recorder(TopicNode):
 
     def _flush(self) -> None:
         with self._bag_lock:
-            while self._queue and self.bag is not None:
-                self.bag.write(*self._queue.popleft())
+            if self.bag is None:
+                return
+            queue, write = self._queue, self.bag.write
+            for _ in range(len(queue)):
+                topic, data, log_ns, stamped = queue.popleft()
+                write(topic, data, log_ns, header_stamp_ns(data) if stamped else log_ns)
+            try:
+                self.bag.flush()
+            except BagError as err:
+                self._writer_failed(err)
+
+    def _writer_failed(self, err: BagError) -> None:
+        """The writer process is gone: say so once, count what is lost, record no more."""
+        self.get_logger().error(f'recording stopped: {err}; every later message is lost '
+                                '(counted)')
+        self.lost += sum(self.received.values()) - self.bag.delivered
+        self._queue.clear()
+        self.bag = None
 
     def _on_stop(self, request, response):
         self.close()
@@ -160,15 +180,21 @@ class Recorder(TopicNode):
 
     def close(self) -> None:
         """Close the bag (idempotent)."""
-        if self.bag is not None:
-            self._writer_stop.set()
+        self._writer_stop.set()
+        if self._writer is not threading.current_thread():
             self._writer.join(timeout=30.0)
-            self._flush()
-            with self._bag_lock:
-                bag, self.bag = self.bag, None
-                bag.close()
-            self.get_logger().info(f'closed {bag.directory}: '
-                                   f'{sum(self.received.values())} messages')
+        self._flush()
+        with self._bag_lock:
+            bag, self.bag = self.bag, None
+            if bag is None:
+                return
+            try:
+                summary = bag.close()
+            except BagError as err:
+                self.get_logger().error(f'{bag.directory}: {err}')
+                return
+        self.get_logger().info(f'closed {bag.directory}: {summary["messages"]} messages '
+                               f'written of {sum(self.received.values())} received')
 
 
 def main(args=None):

@@ -1,11 +1,16 @@
 """`teleop_bridge`: the exoskeleton as the leader of a remote robot (topics only).
 
-On every /exo/joint_states sample:
+At `leader_rate_hz` (250 Hz by default, by the joint states' stamps; 0 = every sample), the
+leader's outputs, to the remote robot:
 - /teleop/leader/joint_states: the joints mapped to the remote's (names, sign, scale,
   offset: core/teleop.py JointMap);
 - /teleop/leader/pose: PoseStamped of the `hand` frame in exo_base, position through the
   workspace scale and the clutch (`~/clutch` std_srvs/SetBool: false = out, the pose holds;
-  true = in, re-indexed so the remote does not jump);
+  true = in, re-indexed so the remote does not jump).
+A remote robot servos to these with its own controller; 4 ms between setpoints is well below
+any network's delay, and 1 kHz would cost the leader's loop, the link and the remote four
+times the messages for nothing it can feel. On every /exo/joint_states sample (the haptic
+loop, at the loop's rate):
 - /teleop/feedback_torque: JointState effort tau = J_hand^T [f; m] of the follower's contact
   wrench, mapped from its tool frame into exo_base (follower_rotation_rpy), scaled by
   force_scale / moment_scale and limited to feedback_torque_limit_nm. The controller adds it.
@@ -76,6 +81,8 @@ PASSIVITY_EVERY = 10  # samples between /teleop/passivity messages
 REMOTES = ('link', 'graph')
 LINK_PRIORITY = 30  # SCHED_FIFO of the link process: below the loop (50) and the mock (40)
 LINK_SILENT_S = 2.0  # no hello from the link process this long: it is reported gone
+LEADER_RATE_HZ = 250.0  # default rate of the leader's outputs to the remote robot
+LEADER_TOLERANCE = 0.1  # a sample up to this fraction of a leader period early is due (jitter)
 
 
 class TeleopBridge(TopicNode):
@@ -132,6 +139,11 @@ class TeleopBridge(TopicNode):
         self.counts = {'samples': 0, 'rejected_joint_states': 0, 'rejected_wrenches': 0,
                        'link_losses': 0}
         self._last_stamp = None
+        self.leader_rate_hz = declare(self, 'leader_rate_hz', LEADER_RATE_HZ,
+                                      'rate of /teleop/leader/* to the remote robot, by the '
+                                      'joint states\' stamps (0 = every joint state) [Hz]',
+                                      min_value=0.0, max_value=10000.0)
+        self._next_leader_s = -math.inf
         self._engage_pending = declare(self, 'clutch_on_start', True,
                                        'engage the clutch at the first sample', read_only=True)
         self.pubs = {
@@ -149,7 +161,7 @@ class TeleopBridge(TopicNode):
         else:
             self.pubs['wrench'] = self.create_publisher(WrenchStamped,
                                                         '/teleop/follower/wrench', 10)
-            self.create_timer(teleop_link.HELLO_EVERY_S / 2, self._drain_link)
+            self.create_timer(teleop_link.HELLO_EVERY_S / 2, self._watch_link)
         self.create_subscription(JointState, '/exo/joint_states', self._on_joint_state, 10)
         self.create_service(SetBool, '~/clutch', self._on_clutch)
         self.add_on_set_parameters_callback(self._on_parameters)
@@ -198,9 +210,8 @@ class TeleopBridge(TopicNode):
                                    'can starve the feedback (link losses)')
         return link
 
-    def _drain_link(self) -> None:
-        """Take the follower's wrenches from the link; notice a link process that is gone."""
-        now = self.now_s()
+    def _drain_link(self, now: float) -> None:
+        """Take the follower's wrenches from the link (every joint state)."""
         for tag, payload in self.link.drain(now):
             if tag == teleop_link.FOLLOWER_WRENCH:
                 try:
@@ -210,6 +221,12 @@ class TeleopBridge(TopicNode):
                     continue
                 if self._on_wrench(msg):
                     self.pubs['wrench'].publish(msg)
+
+    def _watch_link(self) -> None:
+        """Timer: drain the link (also without joint states); notice a link process that
+        is gone."""
+        now = self.now_s()
+        self._drain_link(now)
         alive = self.link.child.poll() is None and now - self.link.last_heard_s <= LINK_SILENT_S
         if self._link_alive and not alive and self.link.last_heard_s > -math.inf:
             self.counts['link_gone'] += 1
@@ -256,22 +273,14 @@ class TeleopBridge(TopicNode):
         t = stamp_s(msg)
         dt = 0.0 if self._last_stamp is None else min(max(t - self._last_stamp, 0.0), MAX_DT_S)
         self._last_stamp = t
-        st = self.state.update(q, qd, coriolis=False)
-        pose = st.frame_pose('hand')
+        st = self.state.update_kinematics(q)
         if self._engage_pending:
             self._engage_pending = False
-            self.workspace.engage(pose[:3, 3])
-        target = self.workspace.step(pose[:3, 3])
-        q_remote, qd_remote = self.joint_map.apply(q, qd)
-        leader_joints = joint_state(msg.header.stamp, q_remote, qd_remote,
-                                    joints=self.joint_map.names)
-        leader_pose = self._pose(msg.header.stamp, target, pose[:3, :3])
-        self.pubs['joints'].publish(leader_joints)
-        self.pubs['pose'].publish(leader_pose)
+            self.workspace.engage(st.frame_pose('hand')[:3, 3])
+        if self._leader_due(t):
+            self._publish_leader(msg.header.stamp, q, qd, st.frame_pose('hand'))
         if self.link is not None:
-            self._send_link((teleop_link.LEADER_JOINTS, leader_joints),
-                            (teleop_link.LEADER_POSE, leader_pose))
-            self._drain_link()
+            self._drain_link(self.now_s())
         tau = self._feedback(st.frame_jacobian('hand'), qd, dt)
         self.pubs['torque'].publish(joint_state(msg.header.stamp, effort=tau))
         self.counts['samples'] += 1
@@ -279,6 +288,31 @@ class TeleopBridge(TopicNode):
             e = self.pc.energy
             self.pubs['passivity'].publish(Float64MultiArray(
                 data=[e.e_in, e.e_out, e.e_diss, self.pc.po, self.pc.alpha]))
+
+    def _leader_due(self, t: float) -> bool:
+        """Whether the sample stamped t [s] is one of the leader's (leader_rate_hz)."""
+        if not self.leader_rate_hz:
+            return True
+        period = 1.0 / self.leader_rate_hz
+        if t < self._next_leader_s - LEADER_TOLERANCE * period:
+            return False
+        # the next one a period later; after a gap (or a clock jump back) from this sample
+        self._next_leader_s += period
+        if not t - period < self._next_leader_s <= t + period:
+            self._next_leader_s = t + period
+        return True
+
+    def _publish_leader(self, stamp, q, qd, hand_pose: np.ndarray) -> None:
+        """/teleop/leader/joint_states and /teleop/leader/pose (and to the link)."""
+        target = self.workspace.step(hand_pose[:3, 3])
+        q_remote, qd_remote = self.joint_map.apply(q, qd)
+        leader_joints = joint_state(stamp, q_remote, qd_remote, joints=self.joint_map.names)
+        leader_pose = self._pose(stamp, target, hand_pose[:3, :3])
+        self.pubs['joints'].publish(leader_joints)
+        self.pubs['pose'].publish(leader_pose)
+        if self.link is not None:
+            self._send_link((teleop_link.LEADER_JOINTS, leader_joints),
+                            (teleop_link.LEADER_POSE, leader_pose))
 
     # -- the feedback -------------------------------------------------------------------
     def _feedback(self, J_hand: np.ndarray, qd: np.ndarray, dt: float) -> np.ndarray:
@@ -316,7 +350,7 @@ class TeleopBridge(TopicNode):
     def _on_parameters(self, params):
         names = {'force_scale': 'force_scale', 'moment_scale': 'moment_scale',
                  'feedback_torque_limit_nm': 'limit_nm', 'link_timeout_s': 'link_timeout_s',
-                 'passivity': 'passivity_on'}
+                 'passivity': 'passivity_on', 'leader_rate_hz': 'leader_rate_hz'}
         for p in params:
             if p.name in names:
                 setattr(self, names[p.name], p.value)

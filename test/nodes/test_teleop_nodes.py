@@ -70,10 +70,31 @@ def clock(monkeypatch):
 
 @pytest.fixture
 def bridge(ros):
-    node = make(TeleopBridge, passivity=False, force_scale=0.5,
+    node = make(TeleopBridge, passivity=False, force_scale=0.5, leader_rate_hz=0.0,
                 feedback_torque_limit_nm=20.0, follower_rotation_rpy=[0.0, 0.0, math.pi / 2])
     node.sent = capture(node, 'joints', 'pose', 'torque', 'passivity')
     yield node
+    node.destroy_node()
+
+
+def test_leader_outputs_at_leader_rate_hz_and_the_feedback_at_every_sample(ros):
+    node = make(TeleopBridge, leader_rate_hz=250.0)
+    sent = capture(node, 'joints', 'pose', 'torque', 'passivity')
+    rng = np.random.default_rng(3)
+    # 1 kHz samples with +-0.2 ms of stamp jitter, then a 20 ms gap, then 1 kHz again
+    times = [1.0 + 0.001 * k + rng.uniform(-2e-4, 2e-4) for k in range(40)]
+    times += [1.060 + 0.001 * k for k in range(12)]
+    leader_at = []
+    for t in times:
+        CLOCK.t = 100.0 + t
+        before = len(sent['pose'])
+        node._on_joint_state(joint_state(stamp(t), Q, [0.0] * 4, [0.0] * 4))
+        if len(sent['pose']) > before:
+            leader_at.append(round((t - 1.0) * 1e3))
+    assert len(sent['torque']) == len(times)  # the haptic feedback: every sample
+    assert len(sent['joints']) == len(sent['pose'])
+    # every 4th sample (4 ms), and right away after the gap, then every 4th again
+    assert leader_at == list(range(0, 40, 4)) + [60, 64, 68]
     node.destroy_node()
 
 
