@@ -522,8 +522,11 @@ PHASES = {
 
 def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]) -> dict:
     """One session of the campaign: inject its faults for duration_s; its result."""
+    import shutil
+
     import rclpy
-    out.mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(out, ignore_errors=True)  # this bench's own output of an earlier run
+    out.mkdir(parents=True)
     spec = PHASES[phase]
     config, children, argv, envs = start_session(
         out, [*spec['settings'], *settings], spec['outside'])

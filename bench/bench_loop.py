@@ -36,14 +36,16 @@ def cpu_s(pid: int) -> float:
 
 
 def children(pid: int) -> dict[int, str]:
-    """Direct children of pid: {pid: label} (from their command lines)."""
+    """Every descendant of pid: {pid: label} (the module of its command line: compose,
+    mock_hardware, remote_sim; the loop's teleop_link and bag writer `process`)."""
     out = {}
     for task in Path(f'/proc/{pid}/task').iterdir():
         for child in (task / 'children').read_text().split():
             cmd = Path(f'/proc/{child}/cmdline').read_bytes().split(b'\0')
             label = next((c.decode().rsplit('.', 1)[1] for c in cmd
-                          if c.startswith(b'exo_teleop.nodes.')), '?')
+                          if c.startswith(b'exo_teleop.')), '?')
             out[int(child)] = label
+            out.update(children(int(child)))
     return out
 
 
@@ -194,6 +196,8 @@ def main() -> int:
                     ('loop events, SCHED_FIFO 50 (default)', []),
                     ('loop single, SCHED_FIFO 50', ['--executor', 'single']),
                     ('default, record inprocess (default)', ['--record', str(tmp / 'bag_in')]),
+                    ('default, record inprocess, teleop (the fault campaign\'s)',
+                     ['--record', str(tmp / 'bag_tel'), '--teleop']),
                     ('default, record inprocess, normal', ['--record', str(tmp / 'bag_nn'),
                                                            *normal]),
                     ('default, record dds', ['--record', str(tmp / 'bag_dds'),
