@@ -189,19 +189,8 @@ class World:
                        k.split('/')[1].startswith(word))
 
     def trigger(self, service: str, timeout_s=5.0):
-        from std_srvs.srv import Trigger
-        client = self.node.create_client(Trigger, service)
-        try:
-            if not client.wait_for_service(timeout_sec=timeout_s):
-                return False, 'not available'
-            future = client.call_async(Trigger.Request())
-            end = time.monotonic() + timeout_s
-            while not future.done() and time.monotonic() < end:
-                time.sleep(0.01)
-            return (future.result().success, future.result().message) if future.done() \
-                else (False, 'no answer')
-        finally:
-            self.node.destroy_client(client)
+        from exo_teleop.nodes.common import call_trigger
+        return call_trigger(self.node, service, timeout_s)
 
     def set_params(self, node_name: str, values: dict, timeout_s=5.0):
         """[(successful, reason)] per parameter (common.set_remote_parameters: no client

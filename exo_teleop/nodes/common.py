@@ -166,12 +166,42 @@ def set_remote_parameters(node, target: str, values: dict, timeout_s: float = 5.
             return f'{target}: parameter services not available'
         future = client.call_async(SetParameters.Request(parameters=[
             Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]))
-        deadline = time.monotonic() + timeout_s
-        while not future.done() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        if not future.done():
+        if not wait_for(future, timeout_s):
             return f'{target}: no answer in {timeout_s:g} s'
         return [(r.successful, r.reason) for r in future.result().results]
+    finally:
+        node.destroy_client(client)
+
+
+def wait_for(future, timeout_s: float, spin=None) -> bool:
+    """Wait until `future` is done, at most timeout_s [s]; between looks call spin() (a
+    spin_once of a node that nothing else spins), else sleep 10 ms (an executor spins it
+    elsewhere). Whether it is done."""
+    deadline = time.monotonic() + timeout_s
+    while not future.done() and time.monotonic() < deadline:
+        if spin is None:
+            time.sleep(0.01)
+        else:
+            spin()
+    return future.done()
+
+
+def call_trigger(node, service: str, timeout_s: float = 5.0, attempts: int = 1
+                 ) -> tuple[bool, str]:
+    """Call a std_srvs/Trigger service from `node` (whose executor spins elsewhere);
+    (success, message). The request is sent up to `attempts` times, timeout_s / attempts
+    apart (DDS can drop the response to a client that is not matched yet). One client,
+    destroyed after the call."""
+    from std_srvs.srv import Trigger
+    client = node.create_client(Trigger, service)
+    try:
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            return False, f'{service}: not available'
+        for _ in range(attempts):
+            future = client.call_async(Trigger.Request())
+            if wait_for(future, timeout_s / attempts):
+                return future.result().success, future.result().message
+        return False, f'{service}: no answer in {timeout_s:g} s'
     finally:
         node.destroy_client(client)
 

@@ -425,24 +425,10 @@ class Supervisor:
             pass
 
     def trigger(self, service: str, timeout_s: float = 5.0) -> tuple[bool, str]:
-        """Call a std_srvs/Trigger service; (success, message)."""
-        from std_srvs.srv import Trigger
-        client = self.node.create_client(Trigger, service)
-        try:
-            if not client.wait_for_service(timeout_sec=timeout_s):
-                return False, f'{service}: not available'
-            # sent again once: DDS can drop the response to a client that is not matched yet
-            for _ in range(2):
-                future = client.call_async(Trigger.Request())
-                deadline = time.monotonic() + timeout_s / 2
-                while not future.done() and time.monotonic() < deadline:
-                    time.sleep(0.01)
-                if future.done():
-                    result = future.result()
-                    return result.success, result.message
-            return False, f'{service}: no answer in {timeout_s:g} s'
-        finally:
-            self.node.destroy_client(client)
+        """Call a std_srvs/Trigger service; (success, message) (sent again once if no
+        answer comes in half the time)."""
+        from ..nodes.common import call_trigger
+        return call_trigger(self.node, service, timeout_s, attempts=2)
 
     def set_parameter(self, node_name: str, name: str, value, timeout_s: float = 5.0) -> str:
         """Set one parameter of another node; '' on success, else the reason."""

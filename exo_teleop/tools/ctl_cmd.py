@@ -63,10 +63,9 @@ class Session:
             self.rclpy.shutdown()
 
     def _wait(self, future, what: str):
-        end = time.monotonic() + self.timeout_s
-        while not future.done() and time.monotonic() < end:
-            self.rclpy.spin_once(self.node, timeout_sec=0.05)
-        if not future.done():
+        from ..nodes.common import wait_for
+        if not wait_for(future, self.timeout_s,
+                        lambda: self.rclpy.spin_once(self.node, timeout_sec=0.05)):
             raise CtlError(f'{what}: no answer in {self.timeout_s:g} s')
         return future.result()
 

@@ -3,7 +3,7 @@
 import rclpy
 from ros_helpers import Graph
 
-from exo_teleop.nodes.common import set_remote_parameters
+from exo_teleop.nodes.common import call_trigger, set_remote_parameters, wait_for
 
 
 def test_set_remote_parameters_sets_answers_and_leaves_no_client(ros):
@@ -23,3 +23,50 @@ def test_set_remote_parameters_sets_answers_and_leaves_no_client(ros):
         assert isinstance(missing, str) and 'no_such_node' in missing
     finally:
         graph.close()
+
+
+def test_call_trigger_returns_the_answer_and_leaves_no_client(ros):
+    from std_srvs.srv import Trigger
+    target = rclpy.create_node('trigger_target')
+    calls = []
+
+    def on_call(request, response):
+        calls.append(1)
+        response.success, response.message = len(calls) % 2 == 1, f'call {len(calls)}'
+        return response
+
+    target.create_service(Trigger, '~/go', on_call)
+    caller = rclpy.create_node('trigger_caller')
+    graph = Graph(target, caller)
+    try:
+        assert call_trigger(caller, '/trigger_target/go', attempts=2) == (True, 'call 1')
+        assert call_trigger(caller, '/trigger_target/go') == (False, 'call 2')
+        assert list(caller.clients) == []
+        assert call_trigger(caller, '/nobody/go', timeout_s=0.3) == \
+            (False, '/nobody/go: not available')
+        assert len(calls) == 2  # one request per answered call
+    finally:
+        graph.close()
+
+
+def test_wait_for_spins_until_done_and_gives_up_after_the_timeout():
+    import time
+
+    class Future:
+        def __init__(self, done_after: int):
+            self.looks, self.done_after = 0, done_after
+
+        def done(self):
+            return self.looks >= self.done_after
+
+    future = Future(3)
+    spins = []
+
+    def spin():
+        spins.append(1)
+        future.looks += 1
+
+    assert wait_for(future, 5.0, spin) is True and len(spins) == 3
+    start = time.monotonic()
+    assert wait_for(Future(10**9), 0.2) is False  # sleeps 10 ms between looks
+    assert 0.2 <= time.monotonic() - start < 5.0
