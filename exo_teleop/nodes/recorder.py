@@ -138,11 +138,11 @@ class Recorder(TopicNode):
 
     def _writer_for(self, topic: str, stamped: bool):
         def on_message(data: bytes) -> None:
+            self.received[topic] += 1
             if self.bag is None:
                 self.lost += 1
                 return
             self._queue.append((topic, data, self.now_ns(), stamped))
-            self.received[topic] += 1
         return on_message
 
     def _write_queued(self) -> None:
@@ -174,8 +174,9 @@ class Recorder(TopicNode):
 
     def _on_stop(self, request, response):
         self.close()
-        response.success = True
-        response.message = f'bag closed: {sum(self.received.values())} messages'
+        response.success = not self.lost
+        response.message = (f'bag closed: {sum(self.received.values())} messages received, '
+                            f'{self.lost} lost')
         return response
 
     def close(self) -> None:
@@ -195,6 +196,8 @@ class Recorder(TopicNode):
                 return
         self.get_logger().info(f'closed {bag.directory}: {summary["messages"]} messages '
                                f'written of {sum(self.received.values())} received')
+        if summary['truncated']:
+            self.get_logger().error(f'{bag.directory}: the last message sent was cut off')
 
 
 def main(args=None):

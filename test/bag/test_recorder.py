@@ -143,3 +143,29 @@ def test_unwritable_output_is_refused_at_start(ros, tmp_path):
     blocker.write_text('x')
     with pytest.raises(ParameterError, match='output'):
         Recorder(parameter_overrides=[Parameter('output', value=str(blocker / 'bag'))])
+
+
+def test_a_dead_bag_writer_stops_the_recording_with_an_error_and_a_count(ros, tmp_path):
+    """The writer process killed under the recorder: no exception reaches the callbacks,
+    every message from then on is counted as lost, and close() still returns."""
+    import os
+    import signal
+    source = rclpy.create_node('bag_source_dead_writer')
+    pub = source.create_publisher(JointState, '/exo/joint_states', 1000)
+    recorder = Recorder(parameter_overrides=[Parameter('output', value=str(tmp_path / 'b')),
+                                             Parameter('discovery_period_s', value=0.1)])
+    graph = Graph(source, recorder)
+    try:
+        assert wait_for(lambda: '/exo/joint_states' in recorder.received, 10.0)
+        time.sleep(0.5)
+        os.kill(recorder.bag.pid, signal.SIGKILL)
+        for k in range(300):
+            pub.publish(joint_state(k))
+            time.sleep(0.002)
+        assert wait_for(lambda: recorder.bag is None, 5.0)  # the writer thread saw EPIPE
+        received = recorder.received['/exo/joint_states']
+        assert received > 0 and recorder.lost > 0
+        assert recorder.lost <= received  # lost ones were received ones (none invented)
+        recorder.close()
+    finally:
+        graph.close()
