@@ -1,6 +1,7 @@
-"""CDR bytes of the loop's hot message types, exactly as rclpy's `serialize_message` writes
-them, at a fraction of its cost (the in-process recorder serializes every message the loop
-publishes, about ten per 1 ms cycle).
+"""CDR bytes of the loop's hot message types, as rclpy's `serialize_message` writes them (but
+with the alignment padding zeroed, which rclpy leaves uninitialised), at a third of its cost
+(the in-process recorder serializes every message the loop publishes, about ten per 1 ms
+cycle).
 
 Encoding: the 4-byte encapsulation header CDR_LE (00 01 00 00), then the fields in order,
 little endian, each primitive aligned to its own size counted from the end of that header
@@ -10,8 +11,8 @@ the elements of an empty one).
 
 `serialize(msg, fallback)` handles sensor_msgs/JointState, geometry_msgs/WrenchStamped and
 geometry_msgs/PoseStamped by duck typing (no ROS type is imported here) and hands every other
-message to `fallback` (rclpy's serialize_message). test/bag/test_cdr.py compares both
-byte for byte.
+message to `fallback` (rclpy's serialize_message). test/bag/test_cdr.py compares them
+byte for byte outside the padding and reads ours back with rclpy and with rosbags.
 """
 
 import array

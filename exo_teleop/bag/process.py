@@ -4,7 +4,8 @@ The recording process (the real-time loop's, with the in-process recorder) pays 
 header per message and one write per batch; the MCAP work (records, indexes, compression,
 metadata) runs on the child's interpreter. In the same process that work held the loop's
 GIL for about a millisecond every 10 ms batch, and the loop, which must take turns with a
-thread that wants the GIL, lost 80-120 cycles a second (docs/node-graph.md, "Recording").
+thread that wants the GIL, lost about 100 cycles a second (docs/node-graph.md, "The recorded
+teleoperation session").
 
 Frames on the pipe (little endian):
 - topic:   b'T', u32 length, JSON {"name", "type", "qos"}
