@@ -29,6 +29,8 @@ TOPICS = {LEADER_JOINTS: '/teleop/leader/joint_states', LEADER_POSE: '/teleop/le
 MAX_DATAGRAM = 65507
 HELLO_EVERY_S = 0.5  # the link says hello this often; the bridge notices when it stops
 BRIDGE_SILENT_EXIT_S = 5.0  # the link exits when the bridge has been silent this long
+LINK_EXECUTOR = 'events'  # the follower's wrench at 500 Hz: with 'single' the process took 19 %
+# of a core against 9 % (a 20 s recorded teleoperation session, docs/teleoperation.md)
 
 
 class LinkError(ValueError):
@@ -148,10 +150,12 @@ def _relay_to_remote(end: LinkEnd, publishers: dict, stop: threading.Event) -> N
 def main(argv=None) -> int:
     import rclpy
     from geometry_msgs.msg import PoseStamped, WrenchStamped
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
     from rclpy.parameter import Parameter
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
+
+    from .common import make_executor, spin_once
 
     p = argparse.ArgumentParser(prog='teleop_link', description=__doc__.split('\n')[0])
     p.add_argument('--bridge-port', type=int, required=True)
@@ -174,11 +178,11 @@ def main(argv=None) -> int:
     relay = threading.Thread(target=_relay_to_remote, args=(end, publishers, stop),
                              daemon=True)
     relay.start()
-    executor = SingleThreadedExecutor()
+    executor = make_executor(LINK_EXECUTOR)
     executor.add_node(node)
     try:
-        while rclpy.ok() and not stop.is_set():
-            executor.spin_once(timeout_sec=0.2)
+        while not stop.is_set() and spin_once(executor, 0.2):
+            pass
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
