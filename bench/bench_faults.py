@@ -61,19 +61,20 @@ def fault_list(config: dict) -> list[dict]:
     step = PLANT_STEP_S
     # the silent motor stops on its own CAN timeout, the others when the driver faults
     can_timeout = config['mock_hardware'].get('motor_can_timeout_s', 0.1)
-    # each bound is a function of the driver's cycle [s]: the documented one at rate_hz, and
-    # the same rule at the cycle the loop actually ran when the fault came (zero_times)
-    def silent_bound(cycle):
-        return max(driver['silent_timeout_s'] + cycle, can_timeout) + step
+    # each bound is a function of the driver's cycle and the emulator's plant step [s]: the
+    # documented one at rate_hz and the mock's 1 kHz, and the same rule at the cycle the loop
+    # and the step the plant actually kept when the fault came (score)
+    def silent_bound(cycle, plant_step=step):
+        return max(driver['silent_timeout_s'] + cycle, can_timeout) + plant_step
 
-    def error_bound(cycle):  # the reply with the code, read the next cycle, zeros sent
-        return 2 * cycle + step
+    def error_bound(cycle, plant_step=step):  # the reply with the code, read the next cycle,
+        return 2 * cycle + plant_step  # zeros sent
 
-    def watchdog_bound(cycle):  # the last command, published before the kill, may arrive
-        return driver['command_timeout_s'] + 2 * cycle + step  # a cycle after it
+    def watchdog_bound(cycle, plant_step=step):  # the last command, published before the
+        return driver['command_timeout_s'] + 2 * cycle + plant_step  # kill, a cycle after it
 
-    def link_bound(cycle):  # the bridge's timeout and fade, from the joint state after
-        return config['teleop_bridge'].get('link_timeout_s', 0.1) + 0.05 + 2 * cycle
+    def link_bound(cycle, plant_step=step):  # the bridge's timeout and fade, from the joint
+        return config['teleop_bridge'].get('link_timeout_s', 0.1) + 0.05 + 2 * cycle  # state
     faults = [{'name': f'silent motor {m}', 'mock': {'fault_silent_motor': m},
                'clear': {'fault_silent_motor': 0}, 'detect': ('driver_error', 'silent'),
                'zero_bound_s': silent_bound(period), 'bound_of': silent_bound, 'latched': True}
@@ -128,6 +129,7 @@ class World:
         self.truth = []  # (stamp s, max |tau|)
         self.torque_off_s = set()  # the mock's plant steps at which the torque stopped
         self.loop_gaps = []  # (receipt s, the loop's or driver's worst cycle gap [ms])
+        self.plant_gaps = []  # (receipt s, the mock plant's worst step gap [ms])
         self.loop_rates = []  # (receipt s, the loop's or driver's rate in its window [Hz])
         self.diag = {}  # status name -> (level, message, values)
         self.errors = []  # (stamp s, 'name: message') of each new motor_driver ERROR
@@ -172,6 +174,8 @@ class World:
                         if float(values.get(key, 0.0)) > 0.0:
                             self.loop_rates.append((now, float(values[key])))
                 if st.name == 'mock_hardware: plant':
+                    if 'plant_window_max_gap_ms' in values:
+                        self.plant_gaps.append((now, float(values['plant_window_max_gap_ms'])))
                     self.torque_off_s.update(float(t) for t in
                                              values.get('torque_off_at_s', '').split())
                 if st.name.startswith('motor_driver'):
@@ -229,6 +233,12 @@ class World:
         reported between since and until + 1.2 s (its 1 s window ends after the event)."""
         with self.lock:
             return max((g for t, g in self.loop_gaps if since <= t <= until + 1.2), default=None)
+
+    def worst_plant_gap_ms(self, since: float, until: float) -> float | None:
+        """The longest step gap of the mock's plant reported over the same time."""
+        with self.lock:
+            return max((g for t, g in self.plant_gaps if since <= t <= until + 1.2),
+                       default=None)
 
     def slowest_cycle_s(self, since: float, until: float) -> float | None:
         """The mean cycle [s] of the slowest loop window reported over the same time."""
@@ -404,19 +414,27 @@ def cycle_bounds(world: World, records: list[dict], faults: list[dict], period: 
         if r.get('zero_s') is not None:
             end = r['t_s'] + r['zero_s']
             r['loop_gap_ms'] = world.worst_loop_gap_ms(r['t_s'], end)
+            r['plant_gap_ms'] = world.worst_plant_gap_ms(r['t_s'], end)
             r['cycle_ms'] = 1e3 * (world.slowest_cycle_s(r['t_s'], end) or period)
     score(records, faults, period)
 
 
 def score(records: list[dict], faults: list[dict], period: float) -> None:
-    """Each timed injection's bound at the schedule the loop kept: a rule reacts at its next
-    check(s), and a check comes one cycle later, or one gap later when the loop stalled; so
-    the documented bound with its cycle replaced by the longest gap reported around it."""
+    """Each timed injection's bound at the schedule the loop and the emulator kept: a rule
+    reacts at its next check(s), and a check comes one cycle later, or one gap later when the
+    loop stalled; the zero torque shows at the plant's next step, or one gap later when the
+    emulator stalled. So the documented bound with its cycle and its plant step replaced by
+    the longest gaps reported around it (records without a plant gap: one step)."""
     bound_of = {f['name']: f['bound_of'] for f in faults if 'bound_of' in f}
     for r in records:
         if r['fault'] in bound_of and r.get('zero_s') is not None:
             cycle = max(period, 1e-3 * r.get('cycle_ms', 0.0), 1e-3 * (r['loop_gap_ms'] or 0.0))
-            r['bound_at_cycle_s'] = bound_of[r['fault']](cycle)
+            step = max(PLANT_STEP_S, 1e-3 * (r.get('plant_gap_ms') or 0.0))
+            r['bound_at_cycle_s'] = bound_of[r['fault']](cycle, step)
+
+
+def gap_text(gap_ms) -> str:
+    return '?' if gap_ms is None else f'{gap_ms:.0f}'
 
 
 def summarize(records: list[dict], faults: list[dict]) -> list[dict]:
@@ -440,7 +458,9 @@ def summarize(records: list[dict], faults: list[dict]) -> list[dict]:
             if cycles:
                 row['slowest_cycle_ms'] = max(cycles)
             row['over_bound'] = len(over)
+            row['within_nominal'] = sum(z <= bound_s + 1e-9 for z in zeros)
             row['over_bound_loop_gaps_ms'] = [r.get('loop_gap_ms') for r in over]
+            row['over_bound_plant_gaps_ms'] = [r.get('plant_gap_ms') for r in over]
             counted = [r['silent_counted_ms'] for r in mine if r.get('silent_counted_ms')]
             if counted:
                 row['silent_counted_max_ms'] = max(counted)
@@ -587,8 +607,8 @@ def print_table(results: list[dict], seed: int) -> None:
                      f'{sum(r["injections"] for r in results)} injections '
                      f'({"rescored" if seed is None else f"seed {seed}"})\n\n'
                      '| session | fault | injected | detected | zero torque p50 / max ms '
-                     '(bound; timed of injected; slowest cycle ms; over its bound at that '
-                     'cycle: loop gap ms) | recovered |\n'
+                     '(bound; timed of injected; within the bound as stated; slowest cycle ms; '
+                     'over its bound at the schedule kept: loop / plant gap ms) | recovered |\n'
                      '|---|---|---|---|---|---|\n')
     for result in results:
         session = f'{result["phase"]} ({result["rate_hz"]:.0f} Hz)'
@@ -598,9 +618,12 @@ def print_table(results: list[dict], seed: int) -> None:
                 zero = (f'{r.get("zero_p50_ms", math.nan):.0f} / '
                         f'{r.get("zero_max_ms", math.nan):.0f} ({r["zero_bound_ms"]:.0f}; '
                         f'{r["zero_n"]} of {r["injected"]}; '
+                        f'{r.get("within_nominal", "?")} of {r["zero_n"]}; '
                         f'{r.get("slowest_cycle_ms", math.nan):.2f}; over: {r["over_bound"]}'
-                        + ''.join(f' {g:.0f}' if g is not None else ' ?'
-                                  for g in r['over_bound_loop_gaps_ms']) + ')')
+                        + ''.join(f' {gap_text(g)}/{gap_text(h)}' for g, h in zip(
+                            r['over_bound_loop_gaps_ms'],
+                            r.get('over_bound_plant_gaps_ms', [None] * r['over_bound']),
+                            strict=True)) + ')')
             if 'silent_counted_max_ms' in r:
                 zero += f'; driver counted {r["silent_counted_max_ms"]} ms of silence (max)'
             sys.stdout.write(f'| {session} | {r["fault"]} | {r["injected"]} | {r["detected"]} '

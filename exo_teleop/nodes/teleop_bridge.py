@@ -294,9 +294,10 @@ class TeleopBridge(TopicNode):
         if not self.leader_rate_hz:
             return True
         period = 1.0 / self.leader_rate_hz
-        if t < self._next_leader_s - LEADER_TOLERANCE * period:
+        ahead_s = self._next_leader_s - t  # > a period only after the clock jumped back
+        if LEADER_TOLERANCE * period < ahead_s <= period:
             return False
-        # the next one a period later; after a gap (or a clock jump back) from this sample
+        # the next one a period later; after a gap or a clock jump back, from this sample
         self._next_leader_s += period
         if not t - period < self._next_leader_s <= t + period:
             self._next_leader_s = t + period

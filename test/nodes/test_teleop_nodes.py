@@ -84,6 +84,7 @@ def test_leader_outputs_at_leader_rate_hz_and_the_feedback_at_every_sample(ros):
     # 1 kHz samples with +-0.2 ms of stamp jitter, then a 20 ms gap, then 1 kHz again
     times = [1.0 + 0.001 * k + rng.uniform(-2e-4, 2e-4) for k in range(40)]
     times += [1.060 + 0.001 * k for k in range(12)]
+    times += [0.500 + 0.001 * k for k in range(5)]  # the clock jumps back (a restarted sim)
     leader_at = []
     for t in times:
         CLOCK.t = 100.0 + t
@@ -93,8 +94,9 @@ def test_leader_outputs_at_leader_rate_hz_and_the_feedback_at_every_sample(ros):
             leader_at.append(round((t - 1.0) * 1e3))
     assert len(sent['torque']) == len(times)  # the haptic feedback: every sample
     assert len(sent['joints']) == len(sent['pose'])
-    # every 4th sample (4 ms), and right away after the gap, then every 4th again
-    assert leader_at == list(range(0, 40, 4)) + [60, 64, 68]
+    # every 4th sample (4 ms), and right away after the gap, then every 4th again; right
+    # away after the jump back too
+    assert leader_at == list(range(0, 40, 4)) + [60, 64, 68] + [-500, -496]
     node.destroy_node()
 
 
