@@ -178,15 +178,12 @@ class TopicNode(Node):
     """rclpy Node whose topics go through the process's hub when one is active."""
 
     def now_s(self) -> float:
-        """The node's clock [s]: /clock with use_sim_time, else the system time (what the
-        node's ROS clock then returns, at a tenth of the cost of Clock.now())."""
-        clock = self.get_clock()
-        if clock.ros_time_is_active:
-            return clock.now().nanoseconds * 1e-9
-        return time.time()
+        """The node's clock [s] (now_ns)."""
+        return self.now_ns() * 1e-9
 
     def now_ns(self) -> int:
-        """The node's clock [ns] (as now_s)."""
+        """The node's clock [ns]: /clock with use_sim_time, else the system time (what the
+        node's ROS clock then returns, at a tenth of the cost of Clock.now())."""
         clock = self.get_clock()
         if clock.ros_time_is_active:
             return clock.now().nanoseconds
