@@ -279,9 +279,10 @@ class TeleopBridge(TopicNode):
             self.workspace.engage(st.frame_pose('hand')[:3, 3])
         if self._leader_due(t):
             self._publish_leader(msg.header.stamp, q, qd, st.frame_pose('hand'))
+        now = self.now_s()
         if self.link is not None:
-            self._drain_link(self.now_s())
-        tau = self._feedback(st.frame_jacobian('hand'), qd, dt)
+            self._drain_link(now)
+        tau = self._feedback(st.frame_jacobian('hand'), qd, dt, now)
         self.pubs['torque'].publish(joint_state(msg.header.stamp, effort=tau))
         self.counts['samples'] += 1
         if self.counts['samples'] % PASSIVITY_EVERY == 0:
@@ -316,9 +317,10 @@ class TeleopBridge(TopicNode):
                             (teleop_link.LEADER_POSE, leader_pose))
 
     # -- the feedback -------------------------------------------------------------------
-    def _feedback(self, J_hand: np.ndarray, qd: np.ndarray, dt: float) -> np.ndarray:
+    def _feedback(self, J_hand: np.ndarray, qd: np.ndarray, dt: float, now: float
+                  ) -> np.ndarray:
         """tau [N m]: faded on link loss, passive, limited (module docstring)."""
-        fresh = self.wrench_age.fresh(self.now_s(), self.link_timeout_s) and \
+        fresh = self.wrench_age.fresh(now, self.link_timeout_s) and \
             self.workspace.engaged
         if fresh != self.link_up:
             self.link_up = fresh
