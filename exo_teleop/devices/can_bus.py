@@ -19,8 +19,9 @@ def open_bus(interface: str, channel: str, host: str = '127.0.0.1',
         raise DeviceConfigError('can_channel: must not be empty')
     try:
         if interface == 'socketcand':
-            # python-can warns on every TCP read that splits a frame (normal on a stream)
-            logging.getLogger('can.interfaces.socketcand.socketcand').setLevel(logging.ERROR)
+            # python-can warns on every TCP read that splits a frame (normal on a stream), and
+            # logs a traceback for a failed receive that MitMotorChain reports in one line
+            logging.getLogger('can.interfaces.socketcand.socketcand').setLevel(logging.CRITICAL)
             return can.Bus(interface='socketcand', channel=channel, host=host, port=int(port),
                            tcp_tune=True)
         if interface == 'virtual':

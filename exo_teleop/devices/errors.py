@@ -15,3 +15,8 @@ class MalformedFrameError(DeviceError, ValueError):
 
 class DeviceTimeoutError(DeviceError, TimeoutError):
     """A device did not answer in time."""
+
+
+class DeviceIOError(DeviceError, OSError):
+    """A transport failed under a running device (a CAN bus or a socket gone); the message
+    names the channel."""

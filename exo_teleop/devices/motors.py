@@ -15,9 +15,15 @@ import can
 
 from . import mit
 from .can_bus import send_all
-from .errors import DeviceConfigError, MalformedFrameError
+from .errors import DeviceConfigError, DeviceIOError, MalformedFrameError
 
 LOST_AFTER_S = 0.05  # a command unanswered this long is counted lost
+
+
+def _first_line(err: Exception) -> str:
+    """The error in one line (python-can's socketcand puts a whole traceback in its text)."""
+    text = str(err).strip()
+    return f'{type(err).__name__}: {text.splitlines()[0]}' if text else repr(err)
 
 
 @dataclass(frozen=True)
@@ -89,6 +95,7 @@ class MitMotorChain:
         self.unknown_id_frames = 0  # data[0] is none of our motors
         self.frames_sent = {ch: 0 for ch in buses}
         self.frames_received = {ch: 0 for ch in buses}
+        self.send_errors = {ch: 0 for ch in buses}  # sends the transport refused
         self.latency_samples = collections.deque(maxlen=20000)  # reply latencies [s]
         self._outgoing = {}  # channel -> frames of this call, in motor order
         self._messages = [can.Message(arbitration_id=c.motor_id, is_extended_id=False,
@@ -120,9 +127,19 @@ class MitMotorChain:
         self.frames_sent[cfg.channel] += 1
 
     def _flush(self) -> None:
+        """Send the queued frames, every bus even when one fails; then DeviceIOError names
+        the first that failed."""
         outgoing, self._outgoing = self._outgoing, {}
+        failed = None
         for channel, messages in outgoing.items():
-            send_all(self.buses[channel], messages)
+            try:
+                send_all(self.buses[channel], messages)
+            except (OSError, can.CanError) as err:
+                self.send_errors[channel] += 1
+                failed = failed or DeviceIOError(f'CAN channel {channel!r}: send failed '
+                                                 f'({_first_line(err)})')
+        if failed is not None:
+            raise failed
 
     def send_torques(self, tau_joint_nm) -> None:
         """One torque-mode command per motor (joint torques [N m] in chain order)."""
@@ -165,7 +182,11 @@ class MitMotorChain:
                     if cfg.channel == channel]
             while True:
                 waiting = any(st.in_flight for st in mine)
-                msg = bus.recv(max(0.0, deadline - time.monotonic()) if waiting else 0.0)
+                try:
+                    msg = bus.recv(max(0.0, deadline - time.monotonic()) if waiting else 0.0)
+                except (OSError, can.CanError) as err:
+                    raise DeviceIOError(f'CAN channel {channel!r}: receive failed '
+                                        f'({_first_line(err)})') from err
                 if msg is None:
                     break
                 self.frames_received[channel] += 1

@@ -27,7 +27,7 @@ from ..core.safety import MotorImpedance, SafetyParams, SilenceDetector, TorqueS
 from ..core.tables import JOINT_NAMES, JointLimits, default_limits
 from ..devices import mit
 from ..devices.can_bus import INTERFACES, open_bus
-from ..devices.errors import DeviceConfigError
+from ..devices.errors import DeviceConfigError, DeviceIOError
 from ..devices.motors import MitMotorChain, MotorConfig
 from ..realtime import try_promote_thread
 from .common import ParameterError, accept, declare, joint_vector, reject, run_node
@@ -197,6 +197,7 @@ class MotorDriver(TopicNode):
         self.period_s = 1.0 / self.p['rate_hz']
         self.enabled = False
         self.fault = ''  # reason, empty when healthy
+        self.bus_errors = 0  # sends and reads the CAN transport refused
         self.stale = True
         self.command = None  # joint torques [N m]
         self.command_position = None  # q_des of the firmware gains [rad]; None = none
@@ -389,7 +390,12 @@ class MotorDriver(TopicNode):
                 st.in_flight.clear()
                 st.unanswered = 0
             self.silence.reset()
-            self.chain.send_special(mit.ENTER_MOTOR_MODE)
+            try:
+                self.chain.send_special(mit.ENTER_MOTOR_MODE)
+            except DeviceIOError as err:
+                self._bus_failed(err)
+                response.success, response.message = False, f'{err}: not enabled'
+                return response
             self.enabled = True
         response.success, response.message = True, 'motors in motor mode'
         self.get_logger().info('enabled')
@@ -399,8 +405,13 @@ class MotorDriver(TopicNode):
         self.enabled = False  # the loop sends zero torque from its next cycle on, lock or not
         with self._bus() as free:
             if free:
-                self.chain.send_torques([0.0] * len(self.configs))
-                self.chain.send_special(mit.EXIT_MOTOR_MODE)
+                try:
+                    self.chain.send_torques([0.0] * len(self.configs))
+                    self.chain.send_special(mit.EXIT_MOTOR_MODE)
+                except DeviceIOError as err:
+                    self._bus_failed(err)
+                    response.success, response.message = False, f'{err}: exit frame not sent'
+                    return response
         response.success, response.message = True, 'motors out of motor mode'
         self.get_logger().info('disabled')
         return response
@@ -413,7 +424,12 @@ class MotorDriver(TopicNode):
             if not free:
                 response.success, response.message = False, BUS_BUSY
                 return response
-            self.chain.send_special(mit.SET_ZERO)
+            try:
+                self.chain.send_special(mit.SET_ZERO)
+            except DeviceIOError as err:
+                self._bus_failed(err)
+                response.success, response.message = False, f'{err}: zero not set'
+                return response
         response.success = True
         response.message = 'zero set at the current position (motors pause ~1 s)'
         return response
@@ -439,7 +455,17 @@ class MotorDriver(TopicNode):
             self._set_fault(reason)
         self.last_torque = [0.0] * len(self.configs)
         with self._bus_lock:
-            self.chain.send_torques(self.last_torque)
+            try:
+                self.chain.send_torques(self.last_torque)
+            except DeviceIOError as err:
+                self._bus_failed(err)
+
+    def _bus_failed(self, err: DeviceIOError) -> None:
+        """A bus refused a frame or a read: fault (zero torque from now on, latched until
+        ~/enable), said once; every later failure only counts (`bus_errors`)."""
+        self.bus_errors += 1
+        if not self.fault:
+            self._set_fault(str(err))
 
     def _set_fault(self, reason: str) -> None:
         self.fault = reason
@@ -505,7 +531,10 @@ class MotorDriver(TopicNode):
         when it was measured.
         """
         with self._bus_lock:
-            self.chain.poll(self.p['reply_wait_s'])
+            try:
+                self.chain.poll(self.p['reply_wait_s'])
+            except DeviceIOError as err:
+                self._bus_failed(err)
         self._publish_state()
 
     def write_stage(self, t_s: float = 0.0, period_s: float = 0.0) -> None:
@@ -517,7 +546,10 @@ class MotorDriver(TopicNode):
                     self.cycles_no_new_command += 1
             self._commands_seen = self.commands_received
             self.last_torque = self._torque()
-            self._send_cycle()
+            try:
+                self._send_cycle()
+            except DeviceIOError as err:
+                self._bus_failed(err)  # the next cycles send zero torque, in case it is back
             newest = max(s.reply_time_s for s in self.chain.states)
             self.state_age_s = self.now_s() - newest if newest else None
             self.cycles += 1
@@ -624,7 +656,8 @@ class MotorDriver(TopicNode):
                        KeyValue(key='cycles_no_new_command',
                                 value=str(self.cycles_no_new_command)),
                        KeyValue(key='frames_lost',
-                                value=str(sum(st.frames_lost for st in self.chain.states)))]
+                                value=str(sum(st.frames_lost for st in self.chain.states))),
+                       KeyValue(key='bus_errors', value=str(self.bus_errors))]
         array.status.append(loop)
         for ch, load in self.bus_load().items():
             status = DiagnosticStatus(name=f'motor_driver: bus {ch}', hardware_id=ch)
@@ -635,6 +668,8 @@ class MotorDriver(TopicNode):
                                       value=str(self.chain.malformed_frames)),
                              KeyValue(key='unknown_id_frames',
                                       value=str(self.chain.unknown_id_frames)),
+                             KeyValue(key='send_errors',
+                                      value=str(self.chain.send_errors[ch])),
                              KeyValue(key='commands_rejected', value=str(self.commands_rejected)),
                              KeyValue(key='commands_stale', value=str(self.commands_stale)),
                              KeyValue(key='stale_cycles', value=str(self.stale_cycles))]

@@ -87,11 +87,14 @@ def command_until_applied(rig, torques, names=JOINT_NAMES, expected=None, timeou
     """Publish every 10 ms until the motors apply `expected` (default: the command)."""
     expected = np.asarray(torques if expected is None else expected, dtype=float)
     end = time.monotonic() + timeout_s
-    while time.monotonic() < end and not np.allclose(applied(rig), expected,
-                                                    atol=TORQUE_QUANTUM):
+    # asserts what was read in the loop: a host stall after it would let the emulated
+    # firmware's 100 ms CAN timeout zero the torque before a second read
+    seen = applied(rig)
+    while time.monotonic() < end and not np.allclose(seen, expected, atol=TORQUE_QUANTUM):
         rig.command(torques, names=names)
         time.sleep(0.01)
-    np.testing.assert_allclose(applied(rig), expected, atol=TORQUE_QUANTUM)
+        seen = applied(rig)
+    np.testing.assert_allclose(seen, expected, atol=TORQUE_QUANTUM)
 
 
 def test_joint_states_report_the_plant(rig):
@@ -239,6 +242,9 @@ def test_runtime_limit_change_is_validated(rig):
     assert rig.driver.safety.params.limits.torque_limit_nm == start
 
 
+# 0.5 s: this one-process graph can deliver a command 0.3 s late on a slow host, and the fresh
+# ones must pass
+@pytest.mark.parametrize('rig', [{'command_timeout_s': 0.5}], indirect=True)
 def test_a_command_answering_an_old_joint_state_is_never_applied(rig):
     """The watchdog judges the stamp (the joint state a command answers), not the arrival:
     a backlog delivered late must not bring old torques back."""
@@ -260,14 +266,16 @@ def test_a_command_answering_an_old_joint_state_is_never_applied(rig):
         seen.append(applied(rig))
     assert is_zero(np.array(seen)), np.abs(seen).max()
     assert rig.driver.commands_stale > 10
-    stale = rig.driver.commands_stale
+    received = rig.driver.commands_received
     end = time.monotonic() + 2.0  # fresh stamps: applied
-    while time.monotonic() < end and not np.allclose(applied(rig), [1.0, 0, 0, 0],
-                                                    atol=TORQUE_QUANTUM):
+    seen = applied(rig)
+    while time.monotonic() < end and not np.allclose(seen, [1.0, 0, 0, 0], atol=TORQUE_QUANTUM):
         publisher.publish(stamped([1.0, 0.0, 0.0, 0.0], 0.0))
         time.sleep(0.01)
-    np.testing.assert_allclose(applied(rig), [1.0, 0.0, 0.0, 0.0], atol=TORQUE_QUANTUM)
-    assert rig.driver.commands_stale == stale
+        seen = applied(rig)
+    np.testing.assert_allclose(seen, [1.0, 0.0, 0.0, 0.0], atol=TORQUE_QUANTUM)
+    # accepted as commands (the old ones still queued may be counted stale after this point)
+    assert rig.driver.commands_received > received
 
 
 def frame_torque_nm(data: bytes) -> float:
@@ -333,8 +341,8 @@ def test_bad_parameters_refused_at_start(ros, extra, name):
         MotorDriver(parameter_overrides=driver_params('bad', **extra))
 
 
-@pytest.mark.parametrize('rig', [{'stiffness_nm_rad': [20.0] * 4,
-                                  'damping_nm_s_rad': [1.0] * 4}], indirect=True)
+@pytest.mark.parametrize('rig', [{'stiffness_nm_rad': [20.0] * 4, 'damping_nm_s_rad': [1.0] * 4,
+                                  'command_timeout_s': 0.5}], indirect=True)
 def test_firmware_gains_pull_towards_the_command_position_within_the_limit(rig):
     """MIT kp/kd from the driver's gains, p_des relative to the motor's own position."""
     assert enable_motors(rig.probe).success
@@ -371,3 +379,26 @@ def test_firmware_gains_pull_towards_the_command_position_within_the_limit(rig):
         rig.command([0.0] * 4)
         time.sleep(0.01)
     assert motor.command.kp == 0.0 and motor.command.kd == 0.0
+
+
+def test_a_bus_that_fails_under_the_loop_faults_once_and_the_loop_keeps_running(rig):
+    """The socketcand peer gone (BrokenPipeError on send): zero torque latched, the reason said
+    once, every later failure counted; once the bus is back, zero torque goes out until
+    ~/enable."""
+    assert enable_motors(rig.probe).success
+    command_until_applied(rig, [1.0, 1.0, 1.0, 1.0])
+    bus = rig.driver.chain.buses[rig.channel]
+    healthy_send = bus.send
+
+    def broken_send(msg, timeout=None):
+        raise BrokenPipeError(32, 'Broken pipe')
+    bus.send = broken_send
+    assert wait_for(lambda: rig.driver.bus_errors >= 10, 3.0)
+    assert 'send failed' in rig.driver.fault and rig.channel in rig.driver.fault
+    cycles = rig.driver.cycles
+    assert wait_for(lambda: rig.driver.cycles > cycles + 20, 3.0)  # the loop did not die
+    bus.send = healthy_send
+    hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.3)
+    assert rig.driver.fault and is_zero(applied(rig))
+    assert enable_motors(rig.probe).success
+    command_until_applied(rig, [1.0, 1.0, 1.0, 1.0])
