@@ -13,6 +13,9 @@ under an active `IntraProcess` hub (`nodes/compose.py --topology loop`):
   robot, /clock from outside, a test probe) is subscribed on DDS as usual.
 - A raw subscription (the recorder) gets the serialized bytes, serialized once per publish
   (bag/cdr.py for the hot types: a third of rclpy's cost).
+- A subscription made with `from_dds=True` takes its topic from DDS only, from every publisher
+  in this process and outside it, never by hand-off: for a topic that many processes publish
+  (/diagnostics: the mock's, the teleop link's), which the recorder must not lose.
 
 Delivered messages are shared, not copied: subscribers must not modify what they receive (no
 node here does). An exception in one subscriber is logged and counted; the publisher and the
@@ -48,9 +51,9 @@ class LocalSubscription:
     """One composed subscription: its node, callback, whether it wants bytes."""
 
     def __init__(self, node, topic: str, msg_type, callback, raw: bool, args: tuple,
-                 kwargs: dict):
+                 kwargs: dict, from_dds: bool = False):
         self.node, self.topic, self.msg_type = node, topic, msg_type
-        self.callback, self.raw = callback, raw
+        self.callback, self.raw, self.from_dds = callback, raw, from_dds
         self.args, self.kwargs = args, kwargs  # for a DDS subscription, made if needed
         self.dds = None  # the rclpy Subscription when the topic is taken from DDS
         self.active = True
@@ -81,7 +84,7 @@ class IntraPublisher:
         Counted once delivered: a message that ROS's shutdown cut off mid-delivery is not."""
         data = None
         for sub in self._local:
-            if not sub.active:
+            if not sub.active or sub.from_dds:
                 continue
             try:
                 if sub.raw:
@@ -104,7 +107,8 @@ class IntraPublisher:
 
     def get_subscription_count(self) -> int:
         """Subscriptions matched on DDS plus the composed ones."""
-        return self._publisher.get_subscription_count() + sum(s.active for s in self._local)
+        return self._publisher.get_subscription_count() + sum(
+            s.active and not s.from_dds for s in self._local)
 
     def __getattr__(self, name):
         return getattr(self._publisher, name)
@@ -158,7 +162,7 @@ class IntraProcess:
         self._pending.clear()
 
     def _connect(self, sub: LocalSubscription) -> None:
-        if sub.topic in self._publishers or not sub.active:
+        if (sub.topic in self._publishers and not sub.from_dds) or not sub.active:
             return
         sub.dds = Node.create_subscription(sub.node, sub.msg_type, sub.topic, sub.callback,
                                            *sub.args, raw=sub.raw, **sub.kwargs)
@@ -195,13 +199,15 @@ class TopicNode(Node):
         return publisher if hub is None else hub.add_publisher(self, publisher)
 
     def create_subscription(self, msg_type, topic, callback, qos_profile, *, raw=False,
-                            **kwargs):
+                            from_dds=False, **kwargs):
+        """rclpy's create_subscription; composed, `from_dds` takes the topic from DDS only
+        (the module docstring)."""
         hub = active_hub()
         if hub is None:
             return super().create_subscription(msg_type, topic, callback, qos_profile,
                                                raw=raw, **kwargs)
         sub = LocalSubscription(self, self.resolve_topic_name(topic), msg_type, callback, raw,
-                                (qos_profile,), kwargs)
+                                (qos_profile,), kwargs, from_dds=from_dds)
         hub.add_subscription(sub)
         return sub
 

@@ -29,6 +29,10 @@ from .intra import TopicNode
 
 DEFAULT_PREFIXES = ('/exo', '/teleop', '/mock', '/diagnostics')
 QUEUE_DEPTH = 1000
+# composed (one process with the loop): topics that other processes publish too, taken from DDS
+# so that theirs are recorded as well (nodes/intra.py `from_dds`); the loop's own topics come
+# by hand-off, and nothing outside can inject into them
+FROM_DDS_TOPICS = ('/diagnostics',)
 
 
 def message_class(type_name: str):
@@ -133,7 +137,8 @@ class Recorder(TopicNode):
                          durability=DurabilityPolicy.VOLATILE)
         self.received[topic] = 0
         self._raw_subscriptions[topic] = self.create_subscription(
-            msg_type, topic, self._writer_for(topic, stamped), qos, raw=True)
+            msg_type, topic, self._writer_for(topic, stamped), qos, raw=True,
+            from_dds=topic in FROM_DDS_TOPICS)
         self.get_logger().info(f'recording {topic} [{type_name}]')
 
     def _writer_for(self, topic: str, stamped: bool):

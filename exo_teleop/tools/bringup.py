@@ -569,12 +569,19 @@ def supervise(args, supervisor: Supervisor, children: list[Child], stop: StopReq
     if not ok:
         say(f'enable failed: {message}')
         return 1
-    if args.reference == 'trajectory':
-        _, started = supervisor.trigger('/trajectory/start')
-        say(f'trajectory start: {started}')
-    else:  # the model starts now, at rest at this posture (no reference drifted meanwhile)
-        _, started = supervisor.trigger('/admittance/enable')
-        say(f'admittance enable: {started}')
+    # the trajectory, or the admittance model at rest at this posture (no reference drifted
+    # meanwhile); without it every controller but zero gives zero torque: not the session asked
+    service = '/trajectory/start' if args.reference == 'trajectory' else '/admittance/enable'
+    for _ in range(ENABLE_ATTEMPTS):
+        started, reason = supervisor.trigger(service)
+        if started or stop:
+            break
+        say(f'{service} refused ({reason}); retrying')
+        time.sleep(0.5)
+    say(f'{service}: {reason}')
+    if not started and not stop:
+        say(f'{service} failed: stopping (the motors are disabled on the way out)')
+        return 1
     timeline['enabled_unix_s'] = time.time()
     say(f'motors enabled ({message}); {"Ctrl-C to stop" if not args.duration else ""}'
         f'{f"running {args.duration:g} s" if args.duration else ""}')

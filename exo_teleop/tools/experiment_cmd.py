@@ -27,6 +27,8 @@ HARDWARE = ('mock', 'lockstep', 'real')
 CONTROLLERS = ('pd', 'pd_mo', 'rbf')
 DEFAULT_DURATION_S = {'tracking': 20.0, 'estimation': 20.0, 'transparency': 12.0}
 SETTLE_S = 2.0  # transparency: skip the first seconds after engaging (the sim: none)
+VALID_COMMANDED = 0.9  # a controller session commands torque in at least this of its window
+VALID_PLANT_DROPPED = 0.01  # the mock drops at most this fraction of its plant steps
 APPROACH_S = 2.0  # tracking: trajectory.approach_s, then the circle (its 1 s ramp included)
 CLAIMS = {
     'tracking': ('Fig. 8: PD + MO and RBF track the circle better than PD',
@@ -140,6 +142,8 @@ def run_session(args, label: str, extra: list[str], out: Path, duration_s: float
         proc.wait(timeout=60)
         raise
     reader.join(timeout=5)
+    logs.mkdir(parents=True, exist_ok=True)
+    (logs / 'bringup.log').write_text('\n'.join(found['lines']) + '\n')
     if code != 0:
         tail = '\n'.join(found['lines'][-15:])
         raise RuntimeError(f'session {label}: bringup exited with code {code}:\n{tail}')
@@ -152,24 +156,44 @@ def run_session(args, label: str, extra: list[str], out: Path, duration_s: float
 
 
 # -- metrics --------------------------------------------------------------------------------
-def diagnostics_of(bag: str) -> list[dict]:
-    """The 'rt_loop: loop' key/values of a bag."""
+def read_diagnostics(bag: str, start_s: float, end_s: float
+                     ) -> tuple[list[dict], list[str], float | None]:
+    """(the 'rt_loop: loop' key/values of the bag, the distinct motor_driver ERROR messages
+    stamped within [start_s, end_s) (the faults of the session's window), the fraction of
+    plant steps the mock dropped in that window (it fell behind real time; None: no mock))."""
+    from diagnostic_msgs.msg import DiagnosticStatus
     from rclpy.serialization import deserialize_message
 
     from ..bag.reader import read_messages
     from ..nodes.recorder import message_class
-    out = []
+    loop, faults, plant = [], [], []
     for m in read_messages(bag):
         if m.topic != '/diagnostics':
             continue
         msg = deserialize_message(m.data, message_class(m.type))
-        out += [{kv.key: kv.value for kv in s.values} for s in msg.status
-                if s.name == 'rt_loop: loop']
-    return out
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        for s in msg.status:
+            if s.name == 'rt_loop: loop':
+                loop.append({kv.key: kv.value for kv in s.values})
+            elif s.name == 'mock_hardware: plant' and start_s <= stamp < end_s:
+                values = {kv.key: kv.value for kv in s.values}
+                plant.append((int(values['steps']), int(values['dropped_steps'])))
+            elif s.name.startswith('motor_driver') and s.level == DiagnosticStatus.ERROR and \
+                    start_s <= stamp < end_s and s.message not in faults:
+                faults.append(s.message)
+    dropped = None
+    if len(plant) >= 2:
+        steps, drops = plant[-1][0] - plant[0][0], plant[-1][1] - plant[0][1]
+        dropped = drops / max(steps + drops, 1)
+    return loop, faults, dropped
 
 
-def session_metrics(experiment: str, session: dict) -> tuple[dict, dict, dict]:
-    """(metrics, loop figures, series) of one recorded session."""
+def session_metrics(experiment: str, session: dict, label: str) -> tuple[dict, dict, dict,
+                                                                         dict]:
+    """(metrics, loop figures, health, series) of one recorded session. Health: the motor
+    faults in the window and the fraction of it that commanded torque; `valid` is False when
+    the session did not run as asked (a fault, a controller that commanded torque less than
+    VALID_COMMANDED of the time, or a mock plant that fell behind real time)."""
     from ..core.model import ExoModel
     from . import experiment_metrics as em
     from .report_cmd import load_series
@@ -181,7 +205,17 @@ def session_metrics(experiment: str, session: dict) -> tuple[dict, dict, dict]:
         metrics = em.estimation(series, start, end)
     else:
         metrics = em.transparency(series, start + SETTLE_S, end)
-    return metrics, em.loop_stats(diagnostics_of(session['bag'])), series
+    loop, faults, dropped = read_diagnostics(session['bag'], start, end)
+    commanded = em.commanded_fraction(series, start, end)
+    problems = [f'fault: {f}' for f in faults]
+    if label != 'zero' and (commanded or 0.0) < VALID_COMMANDED:
+        problems.append(f'torque commanded in {100 * (commanded or 0.0):.0f} % of the window')
+    if dropped is not None and dropped > VALID_PLANT_DROPPED:
+        problems.append(f'the mock plant fell behind real time ({100 * dropped:.1f} % of its '
+                        'steps dropped: the host is too slow for the simulation)')
+    health = {'faults': faults, 'commanded_fraction': commanded,
+              'plant_dropped_fraction': dropped, 'valid': not problems, 'problems': problems}
+    return metrics, em.loop_stats(loop), health, series
 
 
 def collect(experiment: str, per_session: dict) -> dict:
@@ -239,20 +273,38 @@ def graph_rbf_centres(args) -> int:
     return int(value)
 
 
-def verdicts(experiment: str, metrics: dict) -> list[tuple[str, str, bool | None]]:
-    """(what, value, holds) per check of the paper's claim."""
+def verdicts(experiment: str, metrics: dict, health: dict | None = None
+             ) -> list[tuple[str, str, bool | None]]:
+    """(what, value, holds) per check of the paper's claim; a check that involves a session
+    that did not run as asked (health[label]['valid'] False) is not judged (holds None)."""
+    checks = _checks(experiment, metrics)
+    invalid = [c for c, h in (health or {}).items() if not h['valid']]
+    if not invalid:
+        return checks
+    out = []
+    for what, value, holds, labels in checks:
+        bad = [c for c in labels if c in invalid]
+        if bad:
+            value, holds = f'{value} (session {", ".join(bad)} did not run as asked)', None
+        out.append((what, value, holds))
+    return out
+
+
+def _checks(experiment: str, metrics: dict) -> list[tuple[str, str, bool | None, tuple]]:
+    """(what, value, holds, the sessions it involves) per check of the paper's claim."""
     out = []
     if experiment == 'tracking':
         rms = metrics['task_rms_last5_m']
         for other in ('pd_mo', 'rbf'):
             if 'pd' in rms and other in rms:
                 ratio = rms['pd'] / rms[other]
-                out.append((f'PD / {other} task RMS (last 5 s)', f'{ratio:.2f}x', ratio >= 2.0))
+                out.append((f'PD / {other} task RMS (last 5 s)', f'{ratio:.2f}x', ratio >= 2.0,
+                            ('pd', other)))
     elif experiment == 'estimation':
         t10 = metrics['t10_s']
         mo, rbf = t10.get('mo'), t10.get('rbf')
         holds = None if mo is None else (rbf is None or mo < rbf)
-        out.append(('t10 MO / RBF', f'{_num(mo)} / {_num(rbf)} s', holds))
+        out.append(('t10 MO / RBF', f'{_num(mo)} / {_num(rbf)} s', holds, ('rbf',)))
     else:
         for key, name in (('interaction_torque_rms_Nm', 'interaction torque'),
                           ('interaction_force_rms_N', 'cuff force')):
@@ -261,7 +313,7 @@ def verdicts(experiment: str, metrics: dict) -> list[tuple[str, str, bool | None
                 if c == 'zero' or v is None or not values.get('zero'):
                     continue
                 ratio = v / values['zero']
-                out.append((f'{name} {c} / zero', f'{ratio:.2f}x', ratio <= 0.6))
+                out.append((f'{name} {c} / zero', f'{ratio:.2f}x', ratio <= 0.6, (c, 'zero')))
     return out
 
 
@@ -345,12 +397,17 @@ def markdown(result: dict, sim: dict, sim_wire: dict, checks: list, written: lis
                 continue
             lines.append(f'| {key} | {c} | {_num(v)} | {_num(sim.get(key, {}).get(c))} | '
                          f'{_num(sim_wire.get(key, {}).get(c))} |')
-    lines += ['', '| session | loop rate [Hz] | state age p50 / p99 [ms] | bag |',
-              '|---|---|---|---|']
+    lines += ['', '| session | loop rate [Hz] | state age p50 / p99 [ms] | torque commanded '
+              '[% of the window] | ran as asked | bag |', '|---|---|---|---|---|---|']
     for c, loop in result['loop'].items():
+        health = result['health'][c]
+        commanded = health['commanded_fraction']
+        asked = 'yes' if health['valid'] else 'no: ' + '; '.join(health['problems'])
         lines.append(f'| {c} | {_num(loop["rate_hz"], ".0f")} | '
                      f'{_num(loop["state_age_ms_p50"], ".2f")} / '
-                     f'{_num(loop["state_age_ms_p99"], ".2f")} | {result["bags"][c]} |')
+                     f'{_num(loop["state_age_ms_p99"], ".2f")} | '
+                     f'{_num(None if commanded is None else 100 * commanded, ".0f")} | {asked} | '
+                     f'{result["bags"][c]} |')
     lines += [''] + [f'![{name}]({name})' for name in written]
     return '\n'.join(lines) + '\n'
 
@@ -374,14 +431,16 @@ def run(args) -> int:
     if args.hardware == 'real':
         from .bringup import load_config
         config = load_config(args.config)
-    info, per_session, series, loops = {}, {}, {}, {}
+    info, per_session, series, loops, health = {}, {}, {}, {}, {}
     for k, (label, extra) in enumerate(planned):
         if args.hardware == 'real':
             safety_checklist(args, config, label, first=k == 0)
         say(args, f'session {label} ({duration_s:g} s, {args.hardware})')
         info[label] = run_session(args, label, extra, out, duration_s)
-        per_session[label], loops[label], series[label] = session_metrics(args.experiment,
-                                                                          info[label])
+        per_session[label], loops[label], health[label], series[label] = session_metrics(
+            args.experiment, info[label], label)
+        for problem in health[label]['problems']:
+            say(args, f'session {label} did not run as asked: {problem}')
     labels = list(per_session)
     n_centres = graph_rbf_centres(args)
     sim = simulation(args.experiment, labels, duration_s, args.seed, False, n_centres)
@@ -391,15 +450,15 @@ def run(args) -> int:
               'config': {'file': args.config, 'duration_s': duration_s, 'seed': args.seed,
                          'controllers': labels, 'set': args.set, 'rbf_centres': n_centres},
               'metrics': metrics, 'bags': {c: i['bag'] for c, i in info.items()},
-              'loop': loops, 'simulation': sim, 'simulation_wire': sim_wire}
-    checks = verdicts(args.experiment, metrics)
+              'loop': loops, 'health': health, 'simulation': sim, 'simulation_wire': sim_wire}
+    checks = verdicts(args.experiment, metrics, health)
     result['verdicts'] = [{'check': w, 'value': v, 'holds': h} for w, v, h in checks]
     written = figures(args.experiment, per_session, series, info, out)
     (out / 'report.md').write_text(markdown(result, sim, sim_wire, checks, written))
     (out / 'result.json').write_text(json.dumps(result, indent=1))
     if args.json:
         print(json.dumps({k: result[k] for k in ('experiment', 'hardware', 'config', 'metrics',
-                                                 'bags', 'loop')}))
+                                                 'bags', 'loop', 'health')}))
     else:
         print((out / 'report.md').read_text().split('\n![')[0])
         print(f'report: {out / "report.md"}')

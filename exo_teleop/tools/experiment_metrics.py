@@ -22,6 +22,7 @@ from ..core.model import ExoModel
 from ..core.sim import convergence_time
 
 WINDOW_S = 0.5  # t10 window (core/sim.py estimation_metrics)
+COMMANDED_NM = 0.05  # a /exo/command with any |effort| above this commands torque
 
 
 def _mask(entry: dict, start_s: float, end_s: float) -> np.ndarray:
@@ -107,6 +108,18 @@ def transparency(series: dict, start_s: float, end_s: float) -> dict:
         n = min(len(f) for f in forces)
         out[key] = _rms_norm(np.hstack([forces[0][:n], forces[1][:n]]))
     return out
+
+
+def commanded_fraction(series: dict, start_s: float, end_s: float) -> float | None:
+    """Fraction of the window's /exo/command samples that command torque (any joint above
+    COMMANDED_NM): a controller session that ran as asked is near 1 (zero torque: near 0)."""
+    entry = series.get('/exo/command')
+    if entry is None or 'effort' not in entry['values']:
+        return None
+    effort = entry['values']['effort'][_mask(entry, start_s, end_s)]
+    if not len(effort):
+        return None
+    return float(np.mean(np.abs(effort).max(axis=1) > COMMANDED_NM))
 
 
 def loop_stats(diagnostics: list[dict]) -> dict:

@@ -174,3 +174,61 @@ def test_an_outside_subscriber_receives_every_message_of_every_topic(composed):
         thread.join(timeout=2.0)
         outside.destroy_node()
         rclpy.shutdown(context=context)
+
+
+def test_a_from_dds_subscription_gets_every_publisher_once_inside_and_outside(ros):
+    """/diagnostics as the recorder takes it composed: the loop's own status (published in
+    this process) and another process's (the mock's) each arrive once, none by hand-off."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    hub = IntraProcess().__enter__()
+    inside = TopicNode('inside_publisher')
+    recorder = TopicNode('from_dds_recorder')
+    got = []
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    recorder.create_subscription(DiagnosticArray, '/diagnostics', got.append, qos, raw=True,
+                                 from_dds=True)
+    hand_off = []  # a plain composed subscription beside it still gets the hand-off
+    recorder.create_subscription(DiagnosticArray, '/diagnostics', hand_off.append, qos)
+    pub_inside = inside.create_publisher(DiagnosticArray, '/diagnostics', qos)
+    hub.finalize()
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    outside = rclpy.create_node('outside_publisher', context=context)
+    pub_outside = outside.create_publisher(DiagnosticArray, '/diagnostics', qos)
+    executor = SingleThreadedExecutor()
+    executor.add_node(recorder)
+    stop = threading.Event()
+    thread = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.05)
+                                              for _ in iter(stop.is_set, True)], daemon=True)
+    thread.start()
+
+    def status(source: str, k: int) -> DiagnosticArray:
+        return DiagnosticArray(status=[DiagnosticStatus(name=source, hardware_id=str(k))])
+    try:
+        deadline = time.monotonic() + 20.0
+        while pub_outside.get_subscription_count() == 0 or \
+                pub_inside.get_subscription_count() < 2:  # the DDS reader + the hand-off
+            assert time.monotonic() < deadline, 'never matched'
+            time.sleep(0.05)
+        time.sleep(0.5)  # matched on the writer's side first: let the reader's side follow
+        for k in range(20):
+            pub_inside.publish(status('inside', k))
+            pub_outside.publish(status('outside', k))
+            time.sleep(0.01)
+        while len(got) < 40 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.3)  # a duplicate would arrive by now
+        from rclpy.serialization import deserialize_message
+        seen = [deserialize_message(data, DiagnosticArray).status[0] for data in got]
+        for source in ('inside', 'outside'):
+            ids = [int(s.hardware_id) for s in seen if s.name == source]
+            assert ids == list(range(20)), (source, ids)
+        assert [m.status[0].hardware_id for m in hand_off] == [str(k) for k in range(20)]
+    finally:
+        stop.set()
+        thread.join(timeout=2.0)
+        outside.destroy_node()
+        rclpy.shutdown(context=context)
+        recorder.destroy_node()
+        inside.destroy_node()
+        hub.__exit__(None, None, None)

@@ -98,8 +98,8 @@ def interaction_torque_rms(series: dict, start_s: float, end_s: float) -> float:
 def loop_held(bag: Path) -> bool:
     """Whether the loop held 1 kHz by the node-graph docs rule: median rate >= 950 Hz and median
     state age p99 <= 5 ms over the session's 'rt_loop: loop' diagnostics."""
-    from exo_teleop.tools.experiment_cmd import diagnostics_of
-    stats = diagnostics_of(str(bag))[2:]  # after start-up
+    from exo_teleop.tools.experiment_cmd import read_diagnostics
+    stats = read_diagnostics(str(bag), 0.0, 0.0)[0][2:]  # after start-up
     rates = [float(d['rate_hz']) for d in stats]
     ages = [float(d['state_age_p99_ms']) for d in stats]
     return bool(rates) and np.median(rates) >= 950.0 and np.median(ages) <= 5.0

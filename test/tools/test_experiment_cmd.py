@@ -22,7 +22,7 @@ def experiment(tmp_path, name: str, *args: str, timeout_s: float = 600.0) -> dic
                             text=True, timeout=timeout_s)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-4000:]
     data = json.loads(result.stdout)
-    assert set(data) == {'experiment', 'hardware', 'config', 'metrics', 'bags', 'loop'}
+    assert set(data) == {'experiment', 'hardware', 'config', 'metrics', 'bags', 'loop', 'health'}
     assert (out / 'report.md').exists()
     return data
 
@@ -91,13 +91,23 @@ def test_transparency_in_real_time_pd_mo_against_zero(tmp_path):
     for item in ports:
         args += ['--set', item]
     data = experiment(tmp_path, 'rt', *args)
+    health = data['health']
+    # on any host: no motor fault, and pd_mo commanded torque (the session ran as asked)
+    for label in ('zero', 'pd_mo'):
+        assert not health[label]['faults'], (label, health[label])
+    assert health['pd_mo']['commanded_fraction'] >= 0.9, health['pd_mo']
+    report = (tmp_path / 'rt' / 'report.md').read_text()
+    assert 'loop rate [Hz]' in report and 'ran as asked' in report
+    # the paper's claim is judged where the host held the loop (docs: >= 950 Hz, state age
+    # p99 <= 5 ms) and the mock's plant kept real time; control quality on a slower host is
+    # judged in lockstep (test above), the report says why this run was not
     loop = data['loop']['pd_mo']
-    # <= 0.6x where the host held the loop (docs: >= 950 Hz, state age p99 <= 5 ms), else
-    # <= 0.85x (a loaded host; the report shows its rate and state age)
-    held = loop['rate_hz'] >= 950.0 and loop['state_age_ms_p99'] <= 5.0
-    for key in ('interaction_torque_rms_Nm', 'interaction_force_rms_N'):
-        values = data['metrics'][key]
-        assert values['pd_mo'] <= (0.6 if held else 0.85) * values['zero'], (key, values, loop)
+    held = loop['rate_hz'] >= 950.0 and loop['state_age_ms_p99'] <= 5.0 and \
+        all(h['valid'] for h in health.values())
+    if held:
+        for key in ('interaction_torque_rms_Nm', 'interaction_force_rms_N'):
+            values = data['metrics'][key]
+            assert values['pd_mo'] <= 0.6 * values['zero'], (key, values, loop)
 
 
 def test_real_hardware_needs_a_socketcan_config(tmp_path):
