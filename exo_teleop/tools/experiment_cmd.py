@@ -279,8 +279,6 @@ def verdicts(experiment: str, metrics: dict, health: dict | None = None
     that did not run as asked (health[label]['valid'] False) is not judged (holds None)."""
     checks = _checks(experiment, metrics)
     invalid = [c for c, h in (health or {}).items() if not h['valid']]
-    if not invalid:
-        return checks
     out = []
     for what, value, holds, labels in checks:
         bad = [c for c in labels if c in invalid]

@@ -64,3 +64,29 @@ def test_estimation_t10_of_an_exponential_convergence():
     assert m['t10_s']['mo'] == pytest.approx(expected, abs=0.002)
     assert m['t10_s']['rbf'] is None
     assert m['rms_error_Nm']['rbf'] == pytest.approx(1.0, rel=1e-3)
+
+
+def test_commanded_fraction_counts_the_window_samples_that_command_torque():
+    t = np.arange(0.0, 10.0, 0.01)  # 1000 samples; window [2, 8): 600
+    effort = np.zeros((len(t), 4))
+    effort[(t >= 3.0) & (t < 6.0), 2] = 0.2  # 300 samples with 0.2 N m on one joint
+    effort[(t >= 6.0) & (t < 7.0), 1] = 0.01  # 100 below the 0.05 N m threshold
+    series = {'/exo/command': entry(t, effort=effort)}
+    assert em.commanded_fraction(series, 2.0, 8.0) == pytest.approx(300 / 600)
+    assert em.commanded_fraction({}, 2.0, 8.0) is None
+
+
+def test_a_check_on_a_session_that_did_not_run_as_asked_is_not_judged():
+    from exo_teleop.tools.experiment_cmd import verdicts
+    metrics = {'interaction_torque_rms_Nm': {'zero': 3.0, 'pd': 1.2, 'pd_mo': 1.5},
+               'interaction_force_rms_N': {'zero': 10.0, 'pd': 5.0, 'pd_mo': 7.0}}
+    healthy = {'valid': True}
+    checks = verdicts('transparency', metrics, {'zero': healthy, 'pd': healthy,
+                                                'pd_mo': {'valid': False}})
+    assert checks == [('interaction torque pd / zero', '0.40x', True),
+                      ('interaction torque pd_mo / zero',
+                       '0.50x (session pd_mo did not run as asked)', None),
+                      ('cuff force pd / zero', '0.50x', True),
+                      ('cuff force pd_mo / zero', '0.70x (session pd_mo did not run as asked)',
+                       None)]
+    assert verdicts('transparency', metrics)[3] == ('cuff force pd_mo / zero', '0.70x', False)
