@@ -124,6 +124,7 @@ class IntraProcess:
         self.finalized = False
         self.errors = 0
         self.loop = None  # the RealTimeLoop that owns the devices, if any
+        self.clock_ns = None  # lockstep: the simulated time the loop last put on /clock [ns]
 
     def __enter__(self):
         global _HUB
@@ -190,6 +191,9 @@ class TopicNode(Node):
         node's ROS clock then returns, at a tenth of the cost of Clock.now())."""
         clock = self.get_clock()
         if clock.ros_time_is_active:
+            hub = _HUB
+            if hub is not None and hub.clock_ns is not None:
+                return hub.clock_ns  # lockstep: the /clock just handed to every node's clock
             return clock.now().nanoseconds
         return time.time_ns()
 

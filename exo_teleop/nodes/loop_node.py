@@ -53,13 +53,19 @@ class LoopNode(TopicNode):
                                  context_ok=self.context.ok, log_error=self._log_error)
         self.last_stats = {}
         hub.loop = self.loop
+        self._hub = hub
         self.get_logger().info(
             f'{"lockstep" if lockstep else "real-time"} loop at {params.rate_hz:g} Hz'
             + (f', {speed:g}x' if lockstep and speed else ', as fast as it goes'
                if lockstep else ''))
 
     def _publish_clock(self, t_s: float) -> None:
-        self.clock_pub.publish(Clock(clock=Time(nanoseconds=round(t_s * 1e9)).to_msg()))
+        """The simulated time to every node's clock; the hub keeps it too, so that now_ns()
+        of a node on sim time reads it without rclpy's Clock.now() (a tenth of a lockstep
+        cycle)."""
+        ns = round(t_s * 1e9)
+        self._hub.clock_ns = ns
+        self.clock_pub.publish(Clock(clock=Time(nanoseconds=ns).to_msg()))
 
     def _log_error(self, text: str) -> None:
         self.get_logger().error(text, throttle_duration_sec=1.0)

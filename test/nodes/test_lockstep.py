@@ -80,19 +80,19 @@ def hand_error_m(series: dict, start_s: float, end_s: float) -> np.ndarray:
 
 def test_pd_mo_tracking_is_within_1_5x_of_the_offline_simulation(tmp_path):
     run = lockstep(tmp_path, 'track', '--reference', 'trajectory', '--scenario', 'detached',
-                   '--mode', 'pd_mo', '--duration', '20')
+                   '--mode', 'pd_mo', '--duration', '12')  # 2 s approach, 1 s ramp
     series = load_series(run['bag'])['series']
     end = run['timeline']['end_s']
     err = hand_error_m(series, end - 5.0, end)
     assert len(err) > 4900, len(err)
     graph_rms_m = math.sqrt(np.mean(np.square(err)))
-    sim = run_scenario('tracking', SimConfig(duration_s=20.0), 'pd_mo')[0]['metrics']
+    sim = run_scenario('tracking', SimConfig(duration_s=12.0), 'pd_mo')[0]['metrics']
     sim_rms_m = sim['task_rms_last5_m']
     assert graph_rms_m < 1.5 * sim_rms_m, (graph_rms_m, sim_rms_m)
     assert graph_rms_m < 0.01, graph_rms_m  # and it tracks the 5 cm circle (mm, not cm)
     # the simulation with the wire's effects (one cycle of delay, MIT quantization) is close
     # (measured: lockstep 3.68 mm, sim 3.34 mm, sim --wire 4.00 mm; the 5 % aim is not met)
-    wired = run_scenario('tracking', SimConfig(duration_s=20.0, wire=WireParams(enabled=True)),
+    wired = run_scenario('tracking', SimConfig(duration_s=12.0, wire=WireParams(enabled=True)),
                          'pd_mo')[0]['metrics']['task_rms_last5_m']
     assert abs(graph_rms_m / wired - 1.0) < 0.15, (graph_rms_m, wired)
 

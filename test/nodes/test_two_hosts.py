@@ -109,10 +109,15 @@ THIRD_PARTY = textwrap.dedent("""
     def others(endpoints):
         return [e for e in endpoints if e.node_name != 'third_party']
 
+    def visible():
+        return {t: types for t, types in node.get_topic_names_and_types()
+                if others(node.get_publishers_info_by_topic(t))
+                or others(node.get_subscriptions_info_by_topic(t))}
     run(5.0, False)  # discovery, and forged commands only
-    seen = {t: types for t, types in node.get_topic_names_and_types()
-            if others(node.get_publishers_info_by_topic(t))
-            or others(node.get_subscriptions_info_by_topic(t))}
+    seen, waited = visible(), time.monotonic() + 10.0
+    while '/teleop/leader/pose' not in seen and time.monotonic() < waited:
+        run(1.0, False)  # a slow host discovers later (2026-12-17: nothing after 5 s)
+        seen = visible()
     services = [s for s, _ in node.get_service_names_and_types()
                 if not s.startswith('/third_party')]
     params = AsyncParameterClient(node, 'motor_driver').wait_for_services(timeout_sec=2.0)
@@ -146,7 +151,7 @@ def test_a_third_party_on_the_network_reaches_only_the_teleop_topics(two_hosts, 
     from exo_teleop.tools.report_cmd import load_series
     bag = tmp_path / 'bag'
     limit_nm = 5.0
-    leader = in_ns('leader', leader_argv(bag, tmp_path / 'logs', 14.0, '--mode', 'zero',
+    leader = in_ns('leader', leader_argv(bag, tmp_path / 'logs', 24.0, '--mode', 'zero',
                                          '--set', f'teleop_bridge.feedback_torque_limit_nm='
                                          f'{limit_nm}'))
     client = None

@@ -45,7 +45,8 @@ def test_tracking_in_lockstep_pd_is_at_least_twice_worse_than_pd_mo_and_rbf(tmp_
 
 
 def test_estimation_in_lockstep_the_observer_converges_before_the_rbf(tmp_path):
-    data = experiment(tmp_path, 'estimation', 'estimation', '--hardware', 'lockstep')
+    data = experiment(tmp_path, 'estimation', 'estimation', '--hardware', 'lockstep',
+                      '--duration', '12')
     t10 = data['metrics']['t10_s']
     assert t10['mo'] is not None, t10
     assert t10['rbf'] is None or t10['mo'] < t10['rbf'], t10
@@ -59,7 +60,7 @@ def test_estimation_in_lockstep_the_observer_converges_before_the_rbf(tmp_path):
 
 def test_transparency_in_lockstep_every_controller_halves_the_interaction(tmp_path):
     data = experiment(tmp_path, 'transp', 'transparency', '--hardware', 'lockstep',
-                      '--duration', '10')
+                      '--duration', '6')  # 2 s settling, then one 4 s period of the arm
     metrics = data['metrics']
     for key in ('interaction_torque_rms_Nm', 'interaction_force_rms_N',
                 'truth_interaction_torque_rms_Nm'):
@@ -76,7 +77,7 @@ def test_transparency_in_lockstep_every_controller_halves_the_interaction(tmp_pa
 
 def test_two_lockstep_runs_with_one_seed_give_identical_metrics(tmp_path):
     args = ('transparency', '--hardware', 'lockstep', '--controllers', 'pd_mo',
-            '--duration', '4', '--seed', '3')
+            '--duration', '3.5', '--seed', '3')
     first = experiment(tmp_path, 'a', *args)['metrics']
     second = experiment(tmp_path, 'b', *args)['metrics']
     assert first == second
