@@ -13,6 +13,7 @@ metrics come from the bags (tools/experiment_metrics.py); DIR/report.md and DIR/
 """
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -59,6 +60,9 @@ def add_parser(sub, name: str) -> None:
                    help='passed to every bringup')
     p.add_argument('--out', required=True, help='output directory (bags, report.md, figures)')
     p.add_argument('--json', action='store_true', help='only the result JSON on stdout')
+    p.add_argument('--jobs', type=int, default=1,
+                   help='lockstep only: sessions run at once, each on a ROS domain of its own '
+                        '(ROS_DOMAIN_ID, +1, ...); default 1')
     p.set_defaults(run=run)
 
 
@@ -114,8 +118,10 @@ def safety_checklist(args, config: dict, label: str, first: bool) -> None:
         time.sleep(1.0)
 
 
-def run_session(args, label: str, extra: list[str], out: Path, duration_s: float) -> dict:
-    """One bringup; returns its bag, enable time [s on the bag's clock] and end time."""
+def run_session(args, label: str, extra: list[str], out: Path, duration_s: float,
+                domain_id: int | None = None) -> dict:
+    """One bringup (on ROS domain `domain_id`, default the environment's); returns its bag,
+    enable time [s on the bag's clock] and end time."""
     bag, logs = out / 'bags' / label, out / 'logs' / label
     argv = [sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup', '--config', args.config,
             '--duration', f'{duration_s:g}', '--record', str(bag), '--log-dir', str(logs),
@@ -125,7 +131,9 @@ def run_session(args, label: str, extra: list[str], out: Path, duration_s: float
         argv += ['--lockstep', '--rate', '0']
     for item in args.set:
         argv += ['--set', item]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    env = None if domain_id is None else {**os.environ, 'ROS_DOMAIN_ID': str(domain_id)}
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=env)
     found = {'lines': [], 'enabled': None}
 
     def read():
@@ -410,6 +418,30 @@ def markdown(result: dict, sim: dict, sim_wire: dict, checks: list, written: lis
     return '\n'.join(lines) + '\n'
 
 
+def run_parallel(args, planned: list, out: Path, duration_s: float) -> dict:
+    """Lockstep sessions `args.jobs` at a time (simulated time: what one session computes does
+    not depend on what runs beside it), job k on ROS domain ROS_DOMAIN_ID + k (mod 100), so
+    that no two share DDS; returns run_session's result per label."""
+    from concurrent.futures import ThreadPoolExecutor
+    base = int(os.environ.get('ROS_DOMAIN_ID', '0'))
+    free = list(range(min(args.jobs, len(planned))))
+    lock = threading.Lock()
+
+    def one(label: str, extra: list[str]) -> dict:
+        with lock:
+            slot = free.pop(0)
+        try:
+            say(args, f'session {label} ({duration_s:g} s, lockstep, domain '
+                      f'{(base + slot) % 100})')
+            return run_session(args, label, extra, out, duration_s, (base + slot) % 100)
+        finally:
+            with lock:
+                free.append(slot)
+    with ThreadPoolExecutor(max_workers=len(free)) as pool:
+        futures = {label: pool.submit(one, label, extra) for label, extra in planned}
+        return {label: future.result() for label, future in futures.items()}
+
+
 def say(args, text: str) -> None:
     stream = sys.stderr if args.json else sys.stdout
     stream.write(f'experiment: {text}\n')
@@ -419,6 +451,9 @@ def say(args, text: str) -> None:
 def run(args) -> int:
     """Run every session, compute, write the report (see the module docstring)."""
     check_hardware(args)
+    if args.jobs < 1 or (args.jobs > 1 and args.hardware != 'lockstep'):
+        raise ValueError(f'--jobs: must be >= 1, and more than 1 only with --hardware lockstep '
+                         f'(real-time sessions must not share the host), got {args.jobs}')
     planned = sessions(args)
     duration_s = args.duration or DEFAULT_DURATION_S[args.experiment]
     if duration_s <= (APPROACH_S + 5.0 if args.experiment != 'transparency' else SETTLE_S + 1):
@@ -430,11 +465,14 @@ def run(args) -> int:
         from .bringup import load_config
         config = load_config(args.config)
     info, per_session, series, loops, health = {}, {}, {}, {}, {}
+    if args.jobs > 1 and args.hardware == 'lockstep':
+        info = run_parallel(args, planned, out, duration_s)
     for k, (label, extra) in enumerate(planned):
-        if args.hardware == 'real':
-            safety_checklist(args, config, label, first=k == 0)
-        say(args, f'session {label} ({duration_s:g} s, {args.hardware})')
-        info[label] = run_session(args, label, extra, out, duration_s)
+        if label not in info:
+            if args.hardware == 'real':
+                safety_checklist(args, config, label, first=k == 0)
+            say(args, f'session {label} ({duration_s:g} s, {args.hardware})')
+            info[label] = run_session(args, label, extra, out, duration_s)
         per_session[label], loops[label], health[label], series[label] = session_metrics(
             args.experiment, info[label], label)
         for problem in health[label]['problems']:

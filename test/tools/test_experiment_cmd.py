@@ -28,8 +28,9 @@ def experiment(tmp_path, name: str, *args: str, timeout_s: float = 600.0) -> dic
 
 
 def test_tracking_in_lockstep_pd_is_at_least_twice_worse_than_pd_mo_and_rbf(tmp_path):
+    # 2 s approach, 1 s ramp, 11 s on the circle; two sessions at once
     data = experiment(tmp_path, 'tracking', 'tracking', '--hardware', 'lockstep',
-                      '--duration', '14')  # 2 s approach, 1 s ramp, 11 s on the circle
+                      '--jobs', '2', '--duration', '14')
     rms = data['metrics']['task_rms_last5_m']
     assert rms['pd'] >= 2.0 * rms['pd_mo'], rms
     assert rms['pd'] >= 2.0 * rms['rbf'], rms
@@ -59,8 +60,9 @@ def test_estimation_in_lockstep_the_observer_converges_before_the_rbf(tmp_path):
 
 
 def test_transparency_in_lockstep_every_controller_halves_the_interaction(tmp_path):
+    # 2 s settling, then one 4 s period of the arm; two sessions at once
     data = experiment(tmp_path, 'transp', 'transparency', '--hardware', 'lockstep',
-                      '--duration', '6')  # 2 s settling, then one 4 s period of the arm
+                      '--jobs', '2', '--duration', '6')
     metrics = data['metrics']
     for key in ('interaction_torque_rms_Nm', 'interaction_force_rms_N',
                 'truth_interaction_torque_rms_Nm'):
@@ -79,7 +81,7 @@ def test_two_lockstep_runs_with_one_seed_give_identical_metrics(tmp_path):
     args = ('transparency', '--hardware', 'lockstep', '--controllers', 'pd_mo',
             '--duration', '3.5', '--seed', '3')
     first = experiment(tmp_path, 'a', *args)['metrics']
-    second = experiment(tmp_path, 'b', *args)['metrics']
+    second = experiment(tmp_path, 'b', *args, '--jobs', '2')['metrics']  # both sessions at once
     assert first == second
 
 
@@ -116,3 +118,11 @@ def test_real_hardware_needs_a_socketcan_config(tmp_path):
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert 'socketcan' in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_parallel_sessions_are_refused_in_real_time(tmp_path):
+    result = subprocess.run([*CLI, 'transparency', '--hardware', 'mock', '--jobs', '2',
+                             '--out', str(tmp_path)], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 2
+    assert '--jobs' in result.stderr and len(result.stderr.strip().splitlines()) == 1
