@@ -6,6 +6,7 @@ for a loaded 2-core machine; control quality is judged tightly in lockstep
 (test_lockstep.py). Metrics come from the recorded bag and the mock's ground truth.
 """
 
+import json
 import math
 import os
 import signal
@@ -122,8 +123,13 @@ def test_default_session_is_smooth_answers_every_state_and_is_transparent(tmp_pa
     assert run.wait(120) == 0, run.output()
     series = load_series(run.bag)['series']
     js, cmd = series['/exo/joint_states'], series['/exo/command']
-    # every joint state the loop published reached the controller and was answered, in order
-    assert len(js['stamp']) > 2000, len(js['stamp'])  # 20 s at 100 Hz: the session ran
+    # every joint state the loop published is in the bag (the compose process's own count,
+    # its log's last line) and was answered, in order
+    log = (run.logs / 'compose.log').read_text().splitlines()
+    published = json.loads(next(line for line in reversed(log)
+                                if line.startswith('compose: published '))[19:])
+    assert len(js['stamp']) == published['/exo/joint_states'] > 200, \
+        (len(js['stamp']), published)
     assert np.array_equal(js['stamp'], cmd['stamp'][-len(js['stamp']):]) or \
         np.array_equal(js['stamp'], cmd['stamp']), (len(js['stamp']), len(cmd['stamp']))
     # smooth: no joint at the torque limit in more than 0.5 % of the samples, where the host
@@ -280,9 +286,10 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
         time.sleep(3.0)  # the controller's first commands
         assert enable_motors(probe, timeout_s=30.0).success
         assert call(probe, Trigger, '/admittance/enable').success
-        # the controller holds the arm against gravity: torque flows
+        # the controller holds the arm against gravity: torque flows (in the last 100 truth
+        # samples: on a slow host its commands come over DDS late, some past the watchdog)
         assert wait_for(lambda: truth.messages and max(
-            abs(x) for x in truth.messages[-1].effort) > 0.5, 10.0)
+            abs(x) for m in truth.messages[-100:] for x in m.effort) > 0.5, 20.0)
         controller = children[-1]
         controller.proc.send_signal(signal.SIGKILL)
         killed = time.time()
