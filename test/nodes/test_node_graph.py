@@ -256,7 +256,10 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
     # the emulated devices as hardware (SCHED_FIFO, as mock_hardware.yaml and the load test):
     # at the bringup's normal scheduling, beside a busy process, the starved emulator and
     # controller sometimes never got torque flowing (1 of 17 runs) before the kill
-    bringup.apply_overrides(config, [*port_settings(), 'mock_hardware.thread_priority=60'])
+    # a 0.3 s watchdog: the controller's commands come over DDS, on a slow host 130-270 ms
+    # late (2026-12-17), and torque must flow before the kill; the bound below follows it
+    bringup.apply_overrides(config, [*port_settings(), 'mock_hardware.thread_priority=60',
+                                     'motor_driver.command_timeout_s=0.3'])
     args = Namespace(mode='pd_mo', scenario='sinusoid', record=None, compose=False,
                      executor=None, reference='admittance', teleop=None, lockstep=False,
                      topology='loop', recorder='inprocess', at=[])
