@@ -390,11 +390,8 @@ class MotorDriver(TopicNode):
                 st.in_flight.clear()
                 st.unanswered = 0
             self.silence.reset()
-            try:
-                self.chain.send_special(mit.ENTER_MOTOR_MODE)
-            except DeviceIOError as err:
-                self._bus_failed(err)
-                response.success, response.message = False, f'{err}: not enabled'
+            if not self._sent(response, 'not enabled', self.chain.send_special,
+                              mit.ENTER_MOTOR_MODE):
                 return response
             self.enabled = True
         response.success, response.message = True, 'motors in motor mode'
@@ -404,17 +401,26 @@ class MotorDriver(TopicNode):
     def _on_disable(self, request, response):
         self.enabled = False  # the loop sends zero torque from its next cycle on, lock or not
         with self._bus() as free:
-            if free:
-                try:
-                    self.chain.send_torques([0.0] * len(self.configs))
-                    self.chain.send_special(mit.EXIT_MOTOR_MODE)
-                except DeviceIOError as err:
-                    self._bus_failed(err)
-                    response.success, response.message = False, f'{err}: exit frame not sent'
-                    return response
+            if free and not (
+                    self._sent(response, 'zero torque not sent', self.chain.send_torques,
+                               [0.0] * len(self.configs))
+                    and self._sent(response, 'exit frame not sent', self.chain.send_special,
+                                   mit.EXIT_MOTOR_MODE)):
+                return response
         response.success, response.message = True, 'motors out of motor mode'
         self.get_logger().info('disabled')
         return response
+
+    def _sent(self, response, refusal: str, send, *args) -> bool:
+        """send(*args) for a service; a failed bus faults (_bus_failed) and the response says
+        `refusal` with the reason (success false)."""
+        try:
+            send(*args)
+            return True
+        except DeviceIOError as err:
+            self._bus_failed(err)
+            response.success, response.message = False, f'{err}: {refusal}'
+            return False
 
     def _on_zero(self, request, response):
         if self.enabled:
@@ -424,11 +430,7 @@ class MotorDriver(TopicNode):
             if not free:
                 response.success, response.message = False, BUS_BUSY
                 return response
-            try:
-                self.chain.send_special(mit.SET_ZERO)
-            except DeviceIOError as err:
-                self._bus_failed(err)
-                response.success, response.message = False, f'{err}: zero not set'
+            if not self._sent(response, 'zero not set', self.chain.send_special, mit.SET_ZERO):
                 return response
         response.success = True
         response.message = 'zero set at the current position (motors pause ~1 s)'

@@ -397,6 +397,10 @@ def test_a_bus_that_fails_under_the_loop_faults_once_and_the_loop_keeps_running(
     assert 'send failed' in rig.driver.fault and rig.channel in rig.driver.fault
     cycles = rig.driver.cycles
     assert wait_for(lambda: rig.driver.cycles > cycles + 20, 3.0)  # the loop did not die
+    refused = call(rig.probe, Trigger, '/motor_driver/disable')  # a service says why
+    assert not refused.success and 'send failed' in refused.message \
+        and 'not sent' in refused.message, refused.message
+    assert not rig.driver.enabled
     bus.send = healthy_send
     hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.3)
     assert rig.driver.fault and is_zero(applied(rig))
