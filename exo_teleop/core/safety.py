@@ -118,6 +118,16 @@ class MotorImpedance:
         return kp_out, kd_out, qd_out, vd_out
 
 
+def command_fresh(now_s: float, arrival_s: float, stamp_s: float, timeout_s: float) -> bool:
+    """Whether a command may still be applied at now_s: it arrived at most timeout_s ago and
+    the joint state it answers (stamp_s, the same clock; 0 = unstamped, judged by arrival
+    alone) is at most timeout_s old. A controller that dies thus stops moving the arm within
+    timeout_s of the last state it saw, however late its last commands are delivered."""
+    if now_s - arrival_s > timeout_s:
+        return False
+    return stamp_s <= 0.0 or now_s - stamp_s <= timeout_s
+
+
 # event-driven judges (a node that checks an input at each joint state) credit at most this
 # fraction of the input's timeout per check: a stall of their host alone never trips them
 ON_SCHEDULE_FRACTION = 0.25

@@ -5,8 +5,10 @@ velocity, effort = measured joint torque; stamp = reply time), decide the torque
 torque-mode frame per motor.
 
 Always enforced, whatever arrives on /exo/command: torque limit, speed limit, joint limits
-(core.safety). Watchdog: no fresh command for command_timeout_s -> zero torque and a WARN;
-a command stamped more than command_timeout_s from now is rejected (commands_stale).
+(core.safety). Watchdog: a command is applied only while it arrived within command_timeout_s
+and the joint state it answers (its stamp) is at most command_timeout_s old, else zero torque
+and a WARN (core.safety.command_fresh); one stamped more than command_timeout_s from now is
+rejected on arrival (commands_stale).
 Fault, while enabled (a motor silent for silent_timeout_s = 20 ms of the driver's own on-schedule
 time, or a reply error
 code) -> zero torque to every motor and ERROR on /diagnostics until `~/enable` is called.
@@ -23,7 +25,13 @@ from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from ..core.safety import MotorImpedance, SafetyParams, SilenceDetector, TorqueSafety
+from ..core.safety import (
+    MotorImpedance,
+    SafetyParams,
+    SilenceDetector,
+    TorqueSafety,
+    command_fresh,
+)
 from ..core.tables import JOINT_NAMES, JointLimits, default_limits
 from ..devices import mit
 from ..devices.can_bus import INTERFACES, open_bus
@@ -202,7 +210,8 @@ class MotorDriver(TopicNode):
         self.command = None  # joint torques [N m]
         self.command_position = None  # q_des of the firmware gains [rad]; None = none
         self.command_velocity = None  # v_des of the firmware gains [rad/s]
-        self.command_time = 0.0
+        self.command_time = 0.0  # arrival [s]
+        self.command_stamp_s = 0.0  # the joint state it answers [s]; 0 = unstamped
         self.commands_rejected = 0
         self.commands_stale = 0  # stamped with a joint state older than command_timeout_s
         self.max_gap_s = 0.0  # the longest time between two cycles of its own thread
@@ -307,7 +316,7 @@ class MotorDriver(TopicNode):
             return
         self.command = command
         self.command_position, self.command_velocity = position, velocity
-        self.command_time = now
+        self.command_time, self.command_stamp_s = now, stamp_s
         self.commands_received += 1
         if stamp_s > 0.0:  # stamped with a joint-state stamp (0 = unstamped, by hand)
             self.command_latency_s.append(latency)
@@ -477,8 +486,8 @@ class MotorDriver(TopicNode):
         n = len(self.configs)
         if self.fault or not self.enabled:
             return [0.0] * n
-        fresh = self.command is not None and \
-            self.now_s() - self.command_time <= self.p['command_timeout_s']
+        fresh = self.command is not None and command_fresh(
+            self.now_s(), self.command_time, self.command_stamp_s, self.p['command_timeout_s'])
         if not fresh:
             if not self.stale:
                 self.get_logger().warn(f'no fresh /exo/command for '

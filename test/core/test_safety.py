@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from exo_teleop.core.safety import SafetyParams, TorqueSafety
+from exo_teleop.core.safety import SafetyParams, TorqueSafety, command_fresh
 
 HOME = [0.0, 0.3, 0.0, 0.6]
 
@@ -113,3 +113,17 @@ def test_silence_detector_refuses_bad_periods():
     from exo_teleop.core.safety import SilenceDetector
     with pytest.raises(ValueError, match='timeout_s'):
         SilenceDetector(4, period_s=0.001, timeout_s=0.0)
+
+
+def test_a_command_is_fresh_only_while_its_arrival_and_its_state_are_recent():
+    timeout_s = 0.1
+    # arrived 0.02 s ago, answering a state 0.05 s old: applied
+    assert command_fresh(10.0, 9.98, 9.95, timeout_s)
+    # arrived 0.02 s ago but answering a state 0.12 s old (delivered late): zero torque,
+    # where an arrival-only watchdog would apply it until 10.08
+    assert not command_fresh(10.0, 9.98, 9.88, timeout_s)
+    # answering a fresh state but arrived 0.15 s ago (nothing since): zero torque
+    assert not command_fresh(10.0, 9.85, 9.99, timeout_s)
+    # unstamped (by hand): arrival alone
+    assert command_fresh(10.0, 9.95, 0.0, timeout_s)
+    assert not command_fresh(10.0, 9.85, 0.0, timeout_s)
