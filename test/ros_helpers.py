@@ -112,8 +112,28 @@ def free_port(kind=None):
         return s.getsockname()[1]
 
 
+def start_logged(argv, log_path=None, **kwargs):
+    """Popen with stdout and stderr to a file (`proc.log_path`; a temporary one by default),
+    never to a pipe nobody reads: a full 64 kB pipe blocks the child in mid-line, and then it
+    cannot even stop (a CI run kept a whole mock session alive for 30 min that way)."""
+    import subprocess
+    import tempfile
+    if log_path is None:
+        handle, log_path = tempfile.mkstemp(prefix='exo_test_', suffix='.log')
+        os.close(handle)
+    with open(log_path, 'w') as out:
+        proc = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, text=True, **kwargs)
+    proc.log_path = Path(log_path)
+    return proc
+
+
+def output_of(proc) -> str:
+    """What a start_logged child has printed so far."""
+    return proc.log_path.read_text(errors='replace')
+
+
 def stop_process(proc, timeout_s=5.0):
-    """SIGINT, then SIGKILL after timeout_s; returns its captured output (if piped)."""
+    """SIGINT, then SIGKILL after timeout_s; returns its output (logged or piped)."""
     import signal
     import subprocess
     if proc.poll() is None:
@@ -123,6 +143,8 @@ def stop_process(proc, timeout_s=5.0):
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+    if getattr(proc, 'log_path', None) is not None:
+        return output_of(proc)
     return proc.stdout.read() if proc.stdout else ''
 
 

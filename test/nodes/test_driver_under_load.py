@@ -19,7 +19,16 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from ros_helpers import Graph, Recorder, call, enable_motors, free_port, stop_process, wait_for
+from ros_helpers import (
+    Graph,
+    Recorder,
+    call,
+    enable_motors,
+    free_port,
+    start_logged,
+    stop_process,
+    wait_for,
+)
 from sensor_msgs.msg import JointState
 
 BIN = Path(sys.executable).parent
@@ -34,7 +43,7 @@ def start(exe, *params):
     args = [str(BIN / exe), '--ros-args', '--params-file', str(CONFIG / f'{exe}.yaml')]
     for p in params:
         args += ['-p', p]
-    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return start_logged(args)
 
 
 def hog() -> subprocess.Popen:

@@ -8,6 +8,7 @@ import sys
 import time
 
 import pytest
+from ros_helpers import output_of, start_logged, wait_for
 
 CLI = [sys.executable, '-m', 'exo_teleop.tools.cli']
 
@@ -20,19 +21,19 @@ def ctl(*args, timeout_s=5.0):
 @pytest.fixture(scope='module')
 def session(tmp_path_factory):
     logs = tmp_path_factory.mktemp('ctl_session')
-    proc = subprocess.Popen([*CLI, 'bringup', '--teleop', '--duration', '120', '--log-dir',
-                             str(logs)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True)
-    lines, end = [], time.monotonic() + 90.0
-    while time.monotonic() < end:
-        line = proc.stdout.readline()
-        lines.append(line)
-        if 'motors enabled' in line or not line:
-            break
-    assert 'motors enabled' in lines[-1], ''.join(lines)
+    proc = start_logged([*CLI, 'bringup', '--teleop', '--duration', '120', '--log-dir',
+                         str(logs)], logs / 'bringup.out')
+    assert wait_for(lambda: 'motors enabled' in output_of(proc) or proc.poll() is not None,
+                    90.0, 0.1), output_of(proc)[-3000:]
+    assert 'motors enabled' in output_of(proc), output_of(proc)[-3000:]
     yield proc
     proc.terminate()
-    proc.wait(timeout=60)
+    try:
+        proc.wait(timeout=60)
+    except subprocess.TimeoutExpired:  # its children die with it (PR_SET_PDEATHSIG)
+        proc.kill()
+        proc.wait()
+        raise
 
 
 @pytest.fixture(scope='module')
