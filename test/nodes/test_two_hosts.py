@@ -14,6 +14,7 @@ Everything created here is deleted at the end.
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -124,6 +125,9 @@ THIRD_PARTY = textwrap.dedent("""
     disable = node.create_client(Trigger, '/motor_driver/disable').wait_for_service(
         timeout_sec=1.0)
     forged_end = time.time()
+    waited = time.monotonic() + 10.0  # the link's wrench subscription, discovered
+    while wrench.get_subscription_count() == 0 and time.monotonic() < waited:
+        run(0.5, False)
     run(4.0, True)  # and a 10 kN follower wrench
     print(json.dumps({'topics': sorted(seen), 'services': services,
                       'nodes': node.get_node_names(), 'motor_driver_parameters': params,
@@ -151,14 +155,18 @@ def test_a_third_party_on_the_network_reaches_only_the_teleop_topics(two_hosts, 
     from exo_teleop.tools.report_cmd import load_series
     bag = tmp_path / 'bag'
     limit_nm = 5.0
-    leader = in_ns('leader', leader_argv(bag, tmp_path / 'logs', 24.0, '--mode', 'zero',
+    # a long session, stopped (SIGINT) a second after the client is done: a slow host's
+    # discovery must not push the forged wrench past the end of the recording (2026-12-17)
+    leader = in_ns('leader', leader_argv(bag, tmp_path / 'logs', 120.0, '--mode', 'zero',
                                          '--set', f'teleop_bridge.feedback_torque_limit_nm='
                                          f'{limit_nm}'))
     client = None
     try:
         lines = wait_for_line(leader, 'motors enabled', 90.0)
         client = in_ns('follower', [sys.executable, '-c', THIRD_PARTY])
-        seen, _ = client.communicate(timeout=60)
+        seen, _ = client.communicate(timeout=90)
+        time.sleep(1.0)
+        leader.send_signal(signal.SIGINT)
         out, _ = leader.communicate(timeout=60)
     finally:
         for proc in (leader, client):
