@@ -324,7 +324,8 @@ class Child:
         return self.proc.returncode
 
     def tail(self, lines: int = 15) -> str:
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         text = self.log_path.read_text(encoding='utf-8', errors='replace').splitlines()
         return '\n'.join(text[-lines:])
 
@@ -474,6 +475,10 @@ def run(args) -> int:
         raise ValueError('--report needs --record BAG')
     if args.duration < 0 or (args.switch_off is not None and args.switch_off < 0):
         raise ValueError('--duration and --switch-off must be >= 0')
+    record = Path(args.record) if args.record else None
+    if record and record.exists() and (not record.is_dir() or any(record.iterdir())):
+        raise ValueError(f'--record {args.record}: exists and is not empty (a bag is never '
+                         'overwritten)')
     config = load_config(args.config)
     apply_overrides(config, args.set)
     names = plan(args, config)

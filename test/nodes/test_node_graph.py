@@ -387,7 +387,8 @@ def test_bringup_refuses_bad_options_in_one_line(tmp_path):
                          (['--report', str(tmp_path / 'r')], '--record'),
                          (['--at', '1:enable'], '--at'),
                          (['--lockstep', '--teleop'], '--lockstep'),
-                         (['--lockstep', '--at', 'soon:enable'], '--at')):
+                         (['--lockstep', '--at', 'soon:enable'], '--at'),
+                         (['--record', str(REPO)], 'not empty')):
         result = subprocess.run(cli + extra, capture_output=True, text=True, timeout=60)
         assert result.returncode == 2, result
         assert words in result.stderr and len(result.stderr.strip().splitlines()) == 1, \

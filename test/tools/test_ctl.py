@@ -66,6 +66,28 @@ def count_messages(s, topic: str, seconds=1.5) -> int:
     return len(got)
 
 
+# first, before the session: beside its real-time threads every process here is slower
+@pytest.mark.parametrize('args,words', [
+    (('mode', 'fast'), 'mode: must be one of'),
+    (('param', 'set', 'controller'), 'usage'),
+    (('admittance', 'maybe'), 'on or off'),
+    (('clutch',), 'usage'),
+])
+def test_bad_input_is_one_line_and_exit_2(args, words):
+    out = ctl(*args, timeout_s=1.0)
+    assert out.returncode == 2 and words in out.stderr, out
+    assert len(out.stderr.strip().splitlines()) == 1 and 'Traceback' not in out.stderr
+
+
+def test_no_session_fails_cleanly(tmp_path):
+    env = dict(os.environ, ROS_DOMAIN_ID='231')  # nobody there
+    for args in (('status',), ('enable',), ('param', 'get', 'controller', 'mode')):
+        out = subprocess.run([*CLI, 'ctl', '--timeout', '1', *args], capture_output=True,
+                             text=True, timeout=60, env=env)
+        assert out.returncode == 2 and 'is a session running' in out.stderr, out
+        assert 'Traceback' not in out.stderr
+
+
 def test_the_command_line_status_and_a_refusal(session):
     # ctl is a normal process beside the real-time loop, emulator and link on 2 cores: a
     # starved one can miss a node's once-a-second diagnostics, so up to three tries
@@ -113,24 +135,3 @@ def test_param_set_get_list(ctl_session):
     assert listing['mode'] == 'pd_mo' and 'kp_nm_rad' in listing
     with pytest.raises(CtlError, match='mode: expected str'):
         do(s, 'param', 'set', 'controller', 'mode', '3')
-
-
-@pytest.mark.parametrize('args,words', [
-    (('mode', 'fast'), 'mode: must be one of'),
-    (('param', 'set', 'controller'), 'usage'),
-    (('admittance', 'maybe'), 'on or off'),
-    (('clutch',), 'usage'),
-])
-def test_bad_input_is_one_line_and_exit_2(args, words):
-    out = ctl(*args, timeout_s=1.0)
-    assert out.returncode == 2 and words in out.stderr, out
-    assert len(out.stderr.strip().splitlines()) == 1 and 'Traceback' not in out.stderr
-
-
-def test_no_session_fails_cleanly(tmp_path):
-    env = dict(os.environ, ROS_DOMAIN_ID='231')  # nobody there
-    for args in (('status',), ('enable',), ('param', 'get', 'controller', 'mode')):
-        out = subprocess.run([*CLI, 'ctl', '--timeout', '1', *args], capture_output=True,
-                             text=True, timeout=60, env=env)
-        assert out.returncode == 2 and 'is a session running' in out.stderr, out
-        assert 'Traceback' not in out.stderr
