@@ -195,7 +195,15 @@ def test_a_third_party_on_the_network_reaches_only_the_teleop_topics(two_hosts, 
     feedback = np.array(series['/teleop/feedback_torque']['values']['effort'])
     assert np.abs(feedback).max() <= limit_nm + 1e-9
     assert np.abs(feedback).max() > 0.9 * limit_nm  # it did arrive, through the link
-    assert np.abs(applied).max() <= limit_nm + 0.2  # +0.2: MIT torque quantization
+    command = np.array(series['/exo/command']['values']['effort'])  # mode zero + feedback
+    assert np.abs(command).max() <= limit_nm + 1e-9
+    # applied: that command, plus only what the driver's own safety adds where the free arm,
+    # pushed at 5 N m, overspeeds or reaches a joint limit: damping, which opposes the motion
+    # (+0.2: MIT torque quantization)
+    velocity = np.array(truth['values']['velocity'])
+    above = np.abs(applied) > limit_nm + 0.2
+    assert np.all(applied[above] * velocity[above] < 0.0), (
+        applied[above], velocity[above])
 
 
 def test_a_mock_session_sends_nothing_on_the_network_with_the_variables_unset(two_hosts,
