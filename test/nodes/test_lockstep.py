@@ -1,23 +1,20 @@
 """The graph in lockstep (`exo-teleop bringup --lockstep`): the mock stepped inside the loop,
 simulated time, deterministic. Control quality is judged here, tightly.
 
-Metrics come from the recorded bag with the test's own kinematics (reference_model) and the
-mock's ground truth; the offline simulation is run here for the comparison.
+Determinism and a bumpless mode switch, from the recorded bag. Tracking against the offline
+simulation is judged by the tracking experiment (test/tools/test_experiment_cmd.py), which
+runs the same sessions for every controller.
 """
 
 import json
-import math
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 from rclpy.serialization import deserialize_message
-from reference_model import point
 
 from exo_teleop.bag.reader import read_messages
-from exo_teleop.core.sim import SimConfig, run_scenario
-from exo_teleop.core.wire import WireParams
 from exo_teleop.nodes.recorder import message_class
 from exo_teleop.tools.report_cmd import load_series
 
@@ -66,35 +63,6 @@ def test_two_runs_with_one_seed_give_the_same_messages(tmp_path):
     assert len(first['/exo/joint_states']) == len(first['/exo/command']) == 2499
     # and the seed matters: another arm motion gives other states
     assert first['/exo/joint_states'] != other['/exo/joint_states']
-
-
-def hand_error_m(series: dict, start_s: float, end_s: float) -> np.ndarray:
-    js, ref = series['/exo/joint_states'], series['/exo/reference']
-    mask = (js['stamp'] >= start_s) & (js['stamp'] < end_s)
-    q = js['values']['position'][mask]
-    q_ref = np.column_stack([np.interp(js['stamp'][mask], ref['stamp'],
-                                       ref['values']['position'][:, j]) for j in range(4)])
-    return np.array([np.linalg.norm(point(a, 'hand') - point(b, 'hand'))
-                     for a, b in zip(q, q_ref, strict=True)])
-
-
-def test_pd_mo_tracking_is_within_1_5x_of_the_offline_simulation(tmp_path):
-    run = lockstep(tmp_path, 'track', '--reference', 'trajectory', '--scenario', 'detached',
-                   '--mode', 'pd_mo', '--duration', '12')  # 2 s approach, 1 s ramp
-    series = load_series(run['bag'])['series']
-    end = run['timeline']['end_s']
-    err = hand_error_m(series, end - 5.0, end)
-    assert len(err) > 4900, len(err)
-    graph_rms_m = math.sqrt(np.mean(np.square(err)))
-    sim = run_scenario('tracking', SimConfig(duration_s=12.0), 'pd_mo')[0]['metrics']
-    sim_rms_m = sim['task_rms_last5_m']
-    assert graph_rms_m < 1.5 * sim_rms_m, (graph_rms_m, sim_rms_m)
-    assert graph_rms_m < 0.01, graph_rms_m  # and it tracks the 5 cm circle (mm, not cm)
-    # the simulation with the wire's effects (one cycle of delay, MIT quantization) is close
-    # (measured: lockstep 3.68 mm, sim 3.34 mm, sim --wire 4.00 mm; the 5 % aim is not met)
-    wired = run_scenario('tracking', SimConfig(duration_s=12.0, wire=WireParams(enabled=True)),
-                         'pd_mo')[0]['metrics']['task_rms_last5_m']
-    assert abs(graph_rms_m / wired - 1.0) < 0.15, (graph_rms_m, wired)
 
 
 def test_mode_switch_in_lockstep_is_bumpless(tmp_path):

@@ -28,10 +28,12 @@ def experiment(tmp_path, name: str, *args: str, timeout_s: float = 600.0) -> dic
 
 
 def test_tracking_in_lockstep_pd_is_at_least_twice_worse_than_pd_mo_and_rbf(tmp_path):
-    # 2 s approach, 1 s ramp, 11 s on the circle; two sessions at once
+    # 2 s approach, 1 s ramp, 11 s on the circle; the three sessions at once (simulated time:
+    # the same numbers however many share the host)
     data = experiment(tmp_path, 'tracking', 'tracking', '--hardware', 'lockstep',
-                      '--jobs', '2', '--duration', '14')
+                      '--jobs', '3', '--duration', '14')
     rms = data['metrics']['task_rms_last5_m']
+    assert rms['pd_mo'] < 0.01, rms  # it tracks the 5 cm circle (mm, not cm)
     assert rms['pd'] >= 2.0 * rms['pd_mo'], rms
     assert rms['pd'] >= 2.0 * rms['rbf'], rms
     full = json.loads((tmp_path / 'tracking' / 'result.json').read_text())
