@@ -127,6 +127,17 @@ def start_logged(argv, log_path=None, **kwargs):
     return proc
 
 
+def start_node(exe: str, *params: str):
+    """A console-script node of this venv with its config/<exe>.yaml plus `-p` overrides,
+    logged (start_logged)."""
+    from repo_paths import REPO
+    argv = [str(Path(sys.executable).parent / exe), '--ros-args', '--params-file',
+            str(REPO / 'config' / f'{exe}.yaml')]
+    for p in params:
+        argv += ['-p', p]
+    return start_logged(argv)
+
+
 def output_of(proc) -> str:
     """What a start_logged child has printed so far."""
     return proc.log_path.read_text(errors='replace')

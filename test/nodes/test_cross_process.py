@@ -21,7 +21,7 @@ from ros_helpers import (
     call,
     enable_motors,
     free_port,
-    start_logged,
+    start_node,
     stop_process,
     wait_for,
 )
@@ -33,15 +33,8 @@ TORQUE_QUANTUM = 130.0 / 4095
 
 
 
-CONFIG = Path(__file__).resolve().parents[2] / 'config'
 
 
-def start(exe, *params):
-    """Start an executable with its config/<exe>.yaml parameter file plus overrides."""
-    args = [str(BIN / exe), '--ros-args', '--params-file', str(CONFIG / f'{exe}.yaml')]
-    for p in params:
-        args += ['-p', p]
-    return start_logged(args)
 
 
 
@@ -49,14 +42,16 @@ def start(exe, *params):
 def processes(ros):
     can_port, elbow, hand = free_port(), free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM)
     # rates below the production 1 kHz: four Python processes share 2 cores with this test
-    mock = start('mock_hardware', 'can_interface:=socketcand', f'socketcand_port:={can_port}',
-                 f'elbow.port:={elbow}', f'hand.port:={hand}', 'scenario:=sinusoid',
-                 'rate_hz:=500.0', 'ft_rate_hz:=250.0')
+    mock = start_node('mock_hardware', 'can_interface:=socketcand',
+                      f'socketcand_port:={can_port}', f'elbow.port:={elbow}',
+                      f'hand.port:={hand}', 'scenario:=sinusoid', 'rate_hz:=500.0',
+                      'ft_rate_hz:=250.0')
     time.sleep(1.5)  # the socketcand server must listen before the driver connects
     # the emulated firmware shares a 2-core VM with 100 ms stalls: allow 50 ms of silence
-    driver = start('motor_driver', 'can_interface:=socketcand', f'socketcand_port:={can_port}',
-                   'silent_timeout_s:=0.2', 'rate_hz:=250.0', 'command_timeout_s:=0.1')
-    ft = start('ft_sensor', f'elbow.port:={elbow}', f'hand.port:={hand}')
+    driver = start_node('motor_driver', 'can_interface:=socketcand',
+                        f'socketcand_port:={can_port}', 'silent_timeout_s:=0.2',
+                        'rate_hz:=250.0', 'command_timeout_s:=0.1')
+    ft = start_node('ft_sensor', f'elbow.port:={elbow}', f'hand.port:={hand}')
     probe = rclpy.create_node('xproc_probe')
     graph = Graph(probe)
     rec = {

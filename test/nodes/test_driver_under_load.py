@@ -12,7 +12,6 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -25,25 +24,18 @@ from ros_helpers import (
     call,
     enable_motors,
     free_port,
-    start_logged,
+    start_node,
     stop_process,
     wait_for,
 )
 from sensor_msgs.msg import JointState
 
-BIN = Path(sys.executable).parent
-CONFIG = Path(__file__).resolve().parents[2] / 'config'
 # the suite runs 15 s (CI time); EXO_LOAD_TEST_S=60 is the faults issue's acceptance run
 RUN_S = float(os.environ.get('EXO_LOAD_TEST_S', '15'))
 SILENT_TIMEOUT_S = 0.02  # config/motor_driver.yaml
 PERIOD_S = 0.001
 
 
-def start(exe, *params):
-    args = [str(BIN / exe), '--ros-args', '--params-file', str(CONFIG / f'{exe}.yaml')]
-    for p in params:
-        args += ['-p', p]
-    return start_logged(args)
 
 
 def hog() -> subprocess.Popen:
@@ -60,10 +52,10 @@ def faults(diagnostics: Recorder) -> list[str]:
 
 def test_no_false_fault_under_load_and_a_silent_motor_faults_in_time(ros):
     port, elbow, hand = free_port(), free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM)
-    mock = start('mock_hardware', 'can_interface:=socketcand', f'socketcand_port:={port}',
-                 f'elbow.port:={elbow}', f'hand.port:={hand}', 'scenario:=idle')
+    mock = start_node('mock_hardware', 'can_interface:=socketcand', f'socketcand_port:={port}',
+                      f'elbow.port:={elbow}', f'hand.port:={hand}', 'scenario:=idle')
     time.sleep(1.5)  # the socketcand server listens before the driver connects
-    driver = start('motor_driver', 'can_interface:=socketcand', f'socketcand_port:={port}')
+    driver = start_node('motor_driver', 'can_interface:=socketcand', f'socketcand_port:={port}')
     probe = rclpy.create_node('load_probe')
     graph = Graph(probe)
     diagnostics = Recorder(probe, DiagnosticArray, '/diagnostics', 100)
