@@ -15,6 +15,7 @@ import can
 
 from ..realtime import try_promote_thread
 from .mit_firmware import MotorBank
+from .timing import GapMeter
 
 SEND_QUEUE_FRAMES = 4096  # per client; beyond this a client that does not read loses frames
 
@@ -28,6 +29,7 @@ class VirtualCanServer:
         self.bank = bank
         self.thread_priority = thread_priority
         self.scheduling_errors = []
+        self.reply_gaps = GapMeter()  # real time between two answers to the bus
         self.bus = can.Bus(interface='virtual', channel=channel, receive_own_messages=False)
         self._stop = threading.Event()
         self._thread = None
@@ -52,7 +54,10 @@ class VirtualCanServer:
         return n
 
     def _answer(self, msg) -> None:
-        for arb_id, data in self.bank.handle_frame(msg.arbitration_id, bytes(msg.data)):
+        replies = self.bank.handle_frame(msg.arbitration_id, bytes(msg.data))
+        if replies:
+            self.reply_gaps.note()
+        for arb_id, data in replies:
             self.send(arb_id, data)
 
     def send(self, arbitration_id: int, data: bytes) -> None:
@@ -95,6 +100,7 @@ class SocketcandServer:
         self.channel = channel
         self.thread_priority = thread_priority  # of the threads that answer (like firmware)
         self.scheduling_errors = []
+        self.reply_gaps = GapMeter()  # real time between two answers to a client
         self._listener = socket.create_server((host, port), reuse_port=False)
         self._listener.settimeout(0.2)
         self.port = self._listener.getsockname()[1]
@@ -176,6 +182,7 @@ class SocketcandServer:
         one write from this thread (like a motor answering at once), and queued for every
         other client (they hear the bus too)."""
         stamp = time.time()
+        self.reply_gaps.note()
         packet = b''.join(format_frame(arb_id, data, stamp) for arb_id, data in replies)
         with self._send_locks[conn]:
             conn.sendall(packet)

@@ -44,6 +44,7 @@ from ..devices.motors import MotorConfig
 from ..mock.can_servers import SocketcandServer, VirtualCanServer
 from ..mock.mit_firmware import MotorBank
 from ..mock.rdt_sensor import RdtSensorServer
+from ..mock.timing import GapMeter
 from ..realtime import try_promote_thread
 from .common import (
     ParameterError,
@@ -119,8 +120,7 @@ class MockHardware(TopicNode):
         self.steps = 0
         self.fault_changed_at_s = 0.0  # wall clock of the last fault_* change (0: none)
         self.dropped_steps = 0
-        self.plant_max_gap_s = 0.0  # the longest time between two plant steps (real time)
-        self.plant_window_gap_s = 0.0  # the same since the last diagnostics
+        self.plant_gaps = GapMeter()  # the longest real time between two plant steps
         self.applied_torque = np.zeros(N_JOINTS)
         # wall clock of each plant step at which the applied torque went to zero on every
         # joint ('off') or away from it ('on'): a campaign times its faults by the plant's own
@@ -320,10 +320,14 @@ class MockHardware(TopicNode):
     def _publish_diagnostics(self) -> None:
         """The emulated devices' own timing (real time; the benchmarks read it)."""
         errors = self.scheduling_errors + self.can.scheduling_errors
-        window_gap_s, self.plant_window_gap_s = self.plant_window_gap_s, 0.0
         values = {'steps': self.steps, 'dropped_steps': self.dropped_steps,
-                  'plant_max_gap_ms': f'{self.plant_max_gap_s * 1e3:.2f}',
-                  'plant_window_max_gap_ms': f'{window_gap_s * 1e3:.2f}',
+                  'plant_max_gap_ms': f'{self.plant_gaps.max_s * 1e3:.2f}',
+                  'plant_window_max_gap_ms': f'{self.plant_gaps.take_window() * 1e3:.2f}',
+                  # the longest time the emulated motors gave no reply (real time): a motor
+                  # 'silent' this long was silent, the host starved the emulation
+                  'can_reply_max_gap_ms': f'{self.can.reply_gaps.max_s * 1e3:.2f}',
+                  'can_reply_window_max_gap_ms':
+                      f'{self.can.reply_gaps.take_window() * 1e3:.2f}',
                   'fault_changed_at_s': f'{self.fault_changed_at_s:.6f}',
                   'torque_on': str(self.torque_on).lower(),
                   **{f'torque_{kind}_at_s': ' '.join(f'{t:.6f}' for t in list(edges))
@@ -356,12 +360,9 @@ class MockHardware(TopicNode):
         MAX_CATCH_UP_STEPS steps and drops the rest (plant time then lags wall time).
         """
         try_promote_thread(self.thread_priority, self.scheduling_errors)
-        next_deadline = last = time.monotonic()
+        next_deadline = time.monotonic()
         while not self._stop.is_set():
-            start = time.monotonic()
-            gap, last = start - last, start
-            self.plant_max_gap_s = max(self.plant_max_gap_s, gap)
-            self.plant_window_gap_s = max(self.plant_window_gap_s, gap)
+            self.plant_gaps.note()
             self._step_plant()
             self._send_records(time.monotonic())
             next_deadline += self.dt

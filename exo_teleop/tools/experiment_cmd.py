@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 from ..paths import config_path
+from .session_diagnostics import read_session_diagnostics
 
 EXPERIMENTS = ('tracking', 'estimation', 'transparency')
 HARDWARE = ('mock', 'lockstep', 'real')
@@ -164,38 +165,6 @@ def run_session(args, label: str, extra: list[str], out: Path, duration_s: float
 
 
 # -- metrics --------------------------------------------------------------------------------
-def read_diagnostics(bag: str, start_s: float, end_s: float
-                     ) -> tuple[list[dict], list[str], float | None]:
-    """(the 'rt_loop: loop' key/values of the bag, the distinct motor_driver ERROR messages
-    stamped within [start_s, end_s) (the faults of the session's window), the fraction of
-    plant steps the mock dropped in that window (it fell behind real time; None: no mock))."""
-    from diagnostic_msgs.msg import DiagnosticStatus
-    from rclpy.serialization import deserialize_message
-
-    from ..bag.reader import read_messages
-    from ..nodes.recorder import message_class
-    loop, faults, plant = [], [], []
-    for m in read_messages(bag):
-        if m.topic != '/diagnostics':
-            continue
-        msg = deserialize_message(m.data, message_class(m.type))
-        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        for s in msg.status:
-            if s.name == 'rt_loop: loop':
-                loop.append({kv.key: kv.value for kv in s.values})
-            elif s.name == 'mock_hardware: plant' and start_s <= stamp < end_s:
-                values = {kv.key: kv.value for kv in s.values}
-                plant.append((int(values['steps']), int(values['dropped_steps'])))
-            elif s.name.startswith('motor_driver') and s.level == DiagnosticStatus.ERROR and \
-                    start_s <= stamp < end_s and s.message not in faults:
-                faults.append(s.message)
-    dropped = None
-    if len(plant) >= 2:
-        steps, drops = plant[-1][0] - plant[0][0], plant[-1][1] - plant[0][1]
-        dropped = drops / max(steps + drops, 1)
-    return loop, faults, dropped
-
-
 def session_metrics(experiment: str, session: dict, label: str) -> tuple[dict, dict, dict,
                                                                          dict]:
     """(metrics, loop figures, health, series) of one recorded session. Health: the motor
@@ -213,17 +182,21 @@ def session_metrics(experiment: str, session: dict, label: str) -> tuple[dict, d
         metrics = em.estimation(series, start, end)
     else:
         metrics = em.transparency(series, start + SETTLE_S, end)
-    loop, faults, dropped = read_diagnostics(session['bag'], start, end)
+    diag = read_session_diagnostics(session['bag'], start, end)
+    dropped, starved = diag.plant_dropped, diag.starved_faults()
     commanded = em.commanded_fraction(series, start, end)
-    problems = [f'fault: {f}' for f in faults]
+    problems = [f'fault: {f}' + (f' (the emulated motors gave no reply for '
+                                 f'{diag.reply_gap_ms:.0f} ms: the host starved the mock)'
+                                 if f in starved else '') for f in diag.faults]
     if label != 'zero' and (commanded or 0.0) < VALID_COMMANDED:
         problems.append(f'torque commanded in {100 * (commanded or 0.0):.0f} % of the window')
     if dropped is not None and dropped > VALID_PLANT_DROPPED:
         problems.append(f'the mock plant fell behind real time ({100 * dropped:.1f} % of its '
                         'steps dropped: the host is too slow for the simulation)')
-    health = {'faults': faults, 'commanded_fraction': commanded,
+    health = {'faults': diag.faults, 'driver_faults': diag.driver_faults(),
+              'commanded_fraction': commanded,
               'plant_dropped_fraction': dropped, 'valid': not problems, 'problems': problems}
-    return metrics, em.loop_stats(loop), health, series
+    return metrics, em.loop_stats(diag.loop), health, series
 
 
 def collect(experiment: str, per_session: dict) -> dict:

@@ -31,6 +31,11 @@ from std_srvs.srv import Trigger
 
 from exo_teleop.tools import bringup
 from exo_teleop.tools.report_cmd import load_series
+from exo_teleop.tools.session_diagnostics import (
+    SILENT_FAULT,
+    SessionDiagnostics,
+    read_session_diagnostics,
+)
 
 BRINGUP = REPO / 'config' / 'bringup.yaml'
 DEMO = REPO / 'config' / 'demo.yaml'
@@ -96,51 +101,20 @@ def interaction_torque_rms(series: dict, start_s: float, end_s: float) -> float:
     return math.sqrt(np.mean(np.sum(tau ** 2, axis=1)))
 
 
-def loop_held(bag: Path) -> bool:
+def loop_held(diag: SessionDiagnostics) -> bool:
     """Whether the loop held 1 kHz by the node-graph docs rule: median rate >= 950 Hz and median
-    state age p99 <= 5 ms over the session's 'rt_loop: loop' diagnostics."""
-    from exo_teleop.tools.experiment_cmd import read_diagnostics
-    stats = read_diagnostics(str(bag), 0.0, 0.0)[0][2:]  # after start-up
+    state age p99 <= 5 ms over the session's 'rt_loop: loop' diagnostics (after start-up)."""
+    stats = diag.loop[2:]
     rates = [float(d['rate_hz']) for d in stats]
     ages = [float(d['state_age_p99_ms']) for d in stats]
     return bool(rates) and np.median(rates) >= 950.0 and np.median(ages) <= 5.0
 
 
-def mock_kept_real_time(bag: Path) -> bool:
-    """Whether mock_hardware's plant kept real time: at most 1 % of its steps dropped over the
-    session (its diagnostics in the bag). A host too slow for it (2026-12-17: 8-21 % dropped)
-    measures the simulator, not the controller: control quality is then not judged here."""
-    from exo_teleop.tools.experiment_cmd import read_diagnostics
-    dropped = read_diagnostics(str(bag), 0.0, math.inf)[2]
-    return dropped is not None and dropped <= 0.01
-
-
-def driver_stale_fraction(bag: Path, start_s: float, end_s: float) -> float:
-    """The fraction of motor_driver's cycles in [start_s, end_s) that had no fresh command (its
-    own stale_cycles counter over its own loop rate, from its diagnostics in the bag). High:
-    the controller's commands did not reach the driver in time (a host too slow for the
-    graph), and the arm got zero torque instead of the controller's."""
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.serialization import deserialize_message
-
-    from exo_teleop.bag.reader import read_messages
-    stale, rates = [], []
-    for m in read_messages(str(bag)):
-        if m.topic != '/diagnostics':
-            continue
-        msg = deserialize_message(m.data, DiagnosticArray)
-        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        if not start_s <= t < end_s:
-            continue
-        for status in msg.status:
-            values = {kv.key: kv.value for kv in status.values}
-            if status.name.startswith('motor_driver: bus'):
-                stale.append((t, int(values['stale_cycles'])))
-            elif status.name == 'motor_driver: loop':
-                rates.append(float(values['loop_rate_hz']))
-    assert len(stale) >= 2 and rates, 'no motor_driver diagnostics in the window'
-    cycles = np.mean(rates) * (stale[-1][0] - stale[0][0])
-    return (stale[-1][1] - stale[0][1]) / max(cycles, 1.0)
+def mock_kept_real_time(diag: SessionDiagnostics) -> bool:
+    """Whether mock_hardware's plant kept real time: at most 1 % of its steps dropped (its
+    diagnostics in the bag). A host too slow for it (2026-12-17: 8-21 % dropped) measures the
+    simulator, not the controller: control quality is then not judged here."""
+    return diag.plant_dropped is not None and diag.plant_dropped <= 0.01
 
 
 def test_default_session_is_smooth_answers_every_state_and_is_transparent(tmp_path):
@@ -167,13 +141,15 @@ def test_default_session_is_smooth_answers_every_state_and_is_transparent(tmp_pa
     # fallback, and there only sustained saturation (> 5 %) fails; where the mock itself fell
     # behind real time, the physics is not the arm's and quality is not judged. On any host:
     # no motor fault (a false trip by a slow host is a bug)
-    from exo_teleop.tools.experiment_cmd import read_diagnostics
-    assert read_diagnostics(str(run.bag), 0.0, math.inf)[1] == []
-    if not mock_kept_real_time(run.bag):
+    # (a silence of the emulated motors themselves, the mock starved by the host, is not the
+    # driver's: session_diagnostics)
+    diag = read_session_diagnostics(run.bag)
+    assert diag.driver_faults() == [], (diag.faults, diag.reply_gap_ms)
+    if diag.faults or not mock_kept_real_time(diag):
         return
     tau = np.abs(js['values']['effort'])
     at_limit = np.mean(tau >= 0.99 * TORQUE_LIMIT_NM, axis=0)
-    held = loop_held(run.bag)
+    held = loop_held(diag)
     assert at_limit.max() <= (0.005 if held else 0.05), (at_limit, held)
     # no jolt: the first second after engaging within 1.5x of the steady seconds after it
     engaged = run.enabled_unix_s
@@ -196,10 +172,15 @@ def test_separate_processes_fallback_still_lowers_the_interaction_force(tmp_path
                   '--switch-off', '8', config=DEMO)
     run.wait_enabled()
     assert run.wait(90) == 0, run.output()
-    if not mock_kept_real_time(run.bag):
-        pytest.skip('the mock fell behind real time: not the arm\'s physics')
     switch = run.enabled_unix_s + 8.0
-    stale = driver_stale_fraction(run.bag, run.enabled_unix_s + 2.0, switch)
+    diag = read_session_diagnostics(run.bag, run.enabled_unix_s + 2.0, switch)
+    assert diag.driver_faults() == [], (diag.faults, diag.reply_gap_ms)
+    if not mock_kept_real_time(read_session_diagnostics(run.bag)):
+        pytest.skip('the mock fell behind real time: not the arm\'s physics')
+    if diag.faults:
+        pytest.skip(f'the host starved the emulated motors: {diag.faults[0]}')
+    stale = diag.driver_stale
+    assert stale is not None, 'no motor_driver diagnostics in the window'
     if stale > 0.05:  # the arm got zero torque, not the controller's: not its physics
         pytest.skip(f'{100 * stale:.0f} % of the driver\'s cycles had no fresh command: '
                     'this host cannot run even the fallback graph')
@@ -378,6 +359,10 @@ def test_a_silent_motor_faults_the_loop_to_zero_torque(ros, tmp_path):
     finally:
         graph.close()
     assert run.wait(60) == 0, run.output()
+    # the recorded fault names the motor, in the words the session tools read
+    faults = read_session_diagnostics(run.bag).faults
+    assert any(f.startswith('motor 2 (shoulder_2)') and SILENT_FAULT.search(f)
+               for f in faults), faults
 
 
 def test_bringup_refuses_bad_options_in_one_line(tmp_path):

@@ -97,10 +97,13 @@ def test_transparency_in_real_time_pd_mo_against_zero(tmp_path):
         args += ['--set', item]
     data = experiment(tmp_path, 'rt', *args)
     health = data['health']
-    # on any host: no motor fault, and pd_mo commanded torque (the session ran as asked)
+    # on any host: no fault of the driver (a silence of the emulated motors themselves, the
+    # mock starved by the host, is told apart: session_diagnostics), and pd_mo commanded
+    # torque (the session ran as asked) unless the emulation was starved
     for label in ('zero', 'pd_mo'):
-        assert not health[label]['faults'], (label, health[label])
-    assert health['pd_mo']['commanded_fraction'] >= 0.9, health['pd_mo']
+        assert not health[label]['driver_faults'], (label, health[label])
+    if not health['pd_mo']['faults']:
+        assert health['pd_mo']['commanded_fraction'] >= 0.9, health['pd_mo']
     report = (tmp_path / 'rt' / 'report.md').read_text()
     assert 'loop rate [Hz]' in report and 'ran as asked' in report
     # the paper's claim is judged where the host held the loop (docs: >= 950 Hz, state age

@@ -56,8 +56,9 @@ def test_session_bag_has_the_graph_and_an_independent_reader_agrees(session):
     truth = [m for m in messages if m.topic == '/mock/truth/joint_states']
     assert len(truth) >= 150  # 5 s, less the time discovery took for this topic
     span_s = (truth[-1].log_time_ns - truth[0].log_time_ns) * 1e-9
-    # the mock's 100 Hz truth timer: never faster, slower only when the 2 cores are saturated
-    assert 50.0 < (len(truth) - 1) / span_s < 110.0
+    # the mock's 100 Hz truth timer is never faster (slower where the host starves it: a
+    # 2-core CI VM gave 50 Hz, so how much slower is not a fact of the code)
+    assert (len(truth) - 1) / span_s < 110.0
     from rosbags.highlevel import AnyReader
     with AnyReader([session]) as reader:
         counts = {}
@@ -75,8 +76,16 @@ def test_report_writes_figures_metrics_and_summary(session, tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     metrics = json.loads((tmp_path / 'r' / 'metrics.json').read_text())
-    assert 80 < metrics['joint_states_rate_hz'] < 220  # driver at 200 Hz on a loaded VM
-    assert 4.0 < metrics['duration_s'] < 6.0
+    # the report's figures against the bag read here: rate over the topic's own span
+    # (receive times), duration from the first message to the last of any topic
+    messages = read_messages(session)
+    states = [m.log_time_ns for m in messages if m.topic == '/exo/joint_states']
+    rate_hz = (len(states) - 1) / ((states[-1] - states[0]) * 1e-9)
+    assert metrics['joint_states_rate_hz'] == pytest.approx(rate_hz, rel=1e-6)
+    assert rate_hz < 220.0  # the driver at 200 Hz is never faster
+    duration_s = (max(m.log_time_ns for m in messages) - messages[0].log_time_ns) * 1e-9
+    assert metrics['duration_s'] == pytest.approx(duration_s, rel=1e-6)
+    assert 4.0 < duration_s < 6.0  # `record --duration 5`
     report = (tmp_path / 'r' / 'report.md').read_text()
     for png in ('joint_tracking.png', 'motor_torques.png', 'friction.png', 'loop_period.png'):
         assert f']({png})' in report
