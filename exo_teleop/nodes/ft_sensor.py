@@ -2,7 +2,9 @@
 
 One RDT client per sensor (a receive thread each): start request, records decoded and
 converted with the sensor's counts per force/torque, out-of-order records dropped, lost ones
-counted, malformed packets counted and ignored. `~/bias` tares every sensor in software (also
+counted, malformed packets counted and ignored. Each wake-up publishes the newest record
+queued (the others counted as superseded): a reader that fell behind its 1 kHz stream never
+publishes a backlog of old records stamped now. `~/bias` tares every sensor in software (also
 at start when bias_on_start). Status bits, saturation and stale data (no record for
 stale_timeout_s) go to /diagnostics. Optional first-order low-pass (lowpass_hz > 0).
 The wrench is the one the arm applies on the exoskeleton, in the sensor frame (frame_id).
@@ -31,9 +33,10 @@ READER_IDLE_S = 1.0  # the reader (thread or loop stage) has not looked for this
 class RdtClient:
     """One sensor's RDT stream; each accepted record goes to `on_record(values, status)`.
 
-    Alone, `start_thread()` receives in a thread of its own (every record published). In the
-    real-time loop, `drain(now_s)` is called once a cycle: it reads what is queued and passes
-    on only the newest record. `clock()` [s] is the node's clock (staleness, start retries).
+    Alone, `start_thread()` receives in a thread of its own (every record published unless a
+    newer one is already queued). In the real-time loop, `drain(now_s)` is called once a
+    cycle: it reads what is queued and passes on only the newest record. `clock()` [s] is the
+    node's clock (staleness, start retries).
     """
 
     def __init__(self, name: str, endpoint, target: tuple, cpf: float, cpt: float,
@@ -48,6 +51,7 @@ class RdtClient:
         self.lost = 0
         self.out_of_order = 0
         self.malformed = 0
+        self.superseded = 0  # valid records not published: a newer one was already queued
         self.last_status = 0
         self.last_receipt = 0.0  # clock() of the newest record, 0 = none yet
         # the newest record's age in the reader's on-schedule time (core.safety.OnScheduleAge):
@@ -79,16 +83,18 @@ class RdtClient:
                 packet = self.endpoint.recv(min(0.05, self.age.max_step_s))
             except OSError:
                 continue
-            self.age.check(self.clock())
-            if packet is not None:
-                record = self._accept(packet[0])
-                if record is not None:
-                    self._deliver(record)
+            newest = self._accept(packet[0]) if packet is not None else None
+            self._deliver_newest(newest)
 
     def drain(self, now_s: float) -> None:
         """Loop stage: read every queued packet, deliver the newest valid record."""
         self._request_start(now_s)
-        newest = None
+        self._deliver_newest(None)
+
+    def _deliver_newest(self, newest) -> None:
+        """Read what else is queued now and deliver only the newest valid record: a reader
+        that fell behind (a stalled host) skips to the present instead of publishing ever
+        older records stamped now (counted as superseded, never silently)."""
         while True:
             try:
                 packet = self.endpoint.recv(0.0)
@@ -96,7 +102,10 @@ class RdtClient:
                 break
             if packet is None:
                 break
-            newest = self._accept(packet[0]) or newest
+            record = self._accept(packet[0])
+            if record is not None:
+                self.superseded += newest is not None
+                newest = record
         self.age.check(self.clock())
         if newest is not None:
             self._deliver(newest)
@@ -294,6 +303,7 @@ class FtSensor(TopicNode):
             status.values = [KeyValue(key=k, value=str(v)) for k, v in (
                 ('received', client.received), ('lost', client.lost),
                 ('out_of_order', client.out_of_order), ('malformed', client.malformed),
+                ('superseded', client.superseded),
                 ('status', f'{client.last_status:#010x}'), ('age_s', f'{age:.4f}'))]
             array.status.append(status)
         self.diag_pub.publish(array)

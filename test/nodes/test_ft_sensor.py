@@ -148,3 +148,32 @@ def test_bias_on_start_and_lowpass(ros):
     finally:
         graph.close()
         server.close()
+
+
+def test_a_reader_behind_its_stream_publishes_the_newest_record_not_the_backlog():
+    """50 records queued before the reader looks (a stalled host): it delivers record 50,
+    the 49 older ones counted as superseded, none lost (hand-made RDT packets)."""
+    import socket
+
+    from exo_teleop.devices import rdt
+    from exo_teleop.devices.datagram import open_endpoint
+    from exo_teleop.nodes.ft_sensor import RdtClient
+    delivered = []
+    with open_endpoint('udp', ('127.0.0.1', 0)) as endpoint, \
+            socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sensor:
+        sensor.bind(('127.0.0.1', 0))
+        address = endpoint.sock.getsockname()
+        for seq in range(1, 51):  # Fx = seq N at 1e6 counts per newton
+            sensor.sendto(rdt.encode_record(seq, seq, 0, (seq * 1_000_000, 0, 0, 0, 0, 0)),
+                          address)
+        client = RdtClient('hand', endpoint, sensor.getsockname(), 1e6, 1e6,
+                           lambda values, status: delivered.append(values[0]),
+                           stale_timeout_s=0.05)
+        client.start_thread()
+        try:
+            assert wait_for(lambda: delivered, 2.0)
+            time.sleep(0.1)  # nothing else is queued: nothing else comes
+        finally:
+            client.close()
+    assert delivered == [50.0]
+    assert (client.received, client.superseded, client.lost) == (50, 49, 0)
