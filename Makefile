@@ -54,9 +54,13 @@ browser-deps:
 	then echo "browser-deps: installed $(BROWSER_PACKAGES)"; \
 	else echo "browser-deps: could not install $(BROWSER_PACKAGES); the browser test is skipped"; fi
 
+# the deterministic tests on two workers (lockstep sessions first), then the real-time ones
+# alone, one at a time (they judge timing: nothing else may load the host meanwhile)
 test: $(STAMP) browser-deps
 	$(RUN) ruff check exo_teleop test bench
-	$(RUN) python -m pytest -q
+	$(RUN) python -m pytest -q -m 'not realtime' -n 2 --dist loadgroup; deterministic=$$?; \
+		python -m pytest -q -m realtime; realtime=$$?; \
+		test $$deterministic = 0 -a $$realtime = 0
 
 bench: $(STAMP)
 	$(RUN) python bench/bench_sim.py

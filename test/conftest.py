@@ -9,9 +9,19 @@ import pytest
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(10 + os.getpid() % 80))
+WORKER = os.environ.get('PYTEST_XDIST_WORKER')  # gw0, gw1, ... under `pytest -n N`
+if WORKER:  # a domain of its own per worker (an experiment's job k adds k: room for 9)
+    os.environ['ROS_DOMAIN_ID'] = str(
+        (int(os.environ['ROS_DOMAIN_ID']) + 10 * (1 + int(WORKER[2:]))) % 100)
 os.environ.setdefault('MPLBACKEND', 'Agg')
 sys.path.insert(0, str(Path(__file__).parent))
 
+
+
+def pytest_collection_modifyitems(config, items):
+    """Lockstep sessions first (the longest tests: workers of `pytest -n` share them out
+    before the short ones fill the gaps)."""
+    items.sort(key=lambda item: item.get_closest_marker('lockstep') is None)
 
 
 @pytest.fixture

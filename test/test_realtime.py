@@ -8,8 +8,9 @@ import pytest
 
 from exo_teleop.realtime import fifo_preexec, promote_thread
 
-pytestmark = pytest.mark.skipif(os.geteuid() != 0,
-                                reason='SCHED_FIFO needs root (CAP_SYS_NICE) here')
+pytestmark = [pytest.mark.realtime,  # judged in real time: `make test` runs it alone
+              pytest.mark.skipif(os.geteuid() != 0,
+                                 reason='SCHED_FIFO needs root (CAP_SYS_NICE) here')]
 
 
 def child_policies_from_a_fifo_thread(preexec_fn) -> tuple[int, int]:

@@ -205,7 +205,7 @@ def view_bag(args, rec, keep_serving: bool) -> int:
         messages = read_messages(args.bag, args.topics or None)
     except BagError as err:
         raise ValueError(str(err)) from None
-    logger, decimator = SessionLogger(rec), Decimator(args.hz)
+    logger, decimator = SessionLogger(rec, batch_scalars=True), Decimator(args.hz)
     skipped = set()
     for m in messages:
         receipt_s = m.log_time_ns * 1e-9
@@ -218,6 +218,7 @@ def view_bag(args, rec, keep_serving: bool) -> int:
             continue
         if not feed(logger, m.topic, m.type, msg, receipt_s):
             skipped.add(m.topic)
+    logger.flush()
     rec.flush()
     sys.stdout.write(f'view: {len(messages)} messages of {args.bag}\n{decimator.summary()}\n')
     if skipped:

@@ -13,6 +13,10 @@ Entities:
   per joint (so every recorded /exo topic is there, whether a view shows it or not);
   `plots/<topic>/force|torque/<axis>` for wrenches; `plots/loop/*` the loop's rate and state
   age from /diagnostics; `diagnostics`: WARN and ERROR statuses as text.
+
+A bag is logged with `batch_scalars=True`: the scalar series are kept and sent as columns
+by `flush()` (one `send_columns` per series instead of one `log` per value: a 12 s session
+of ~100k messages took 64 s one value at a time on the 2-core VM).
 """
 
 import numpy as np
@@ -29,6 +33,7 @@ FORCE_COLORS = {'/exo/ft/elbow': (220, 50, 50), '/exo/ft/hand': (200, 40, 160),
 LOOP_STATUSES = ('rt_loop: loop', 'motor_driver: loop')  # the loop topology, else the driver
 LOOP_KEYS = ('rate_hz', 'state_age_p50_ms', 'state_age_p99_ms')
 LEVELS = {1: 'WARN', 2: 'ERROR'}
+BATCH_ROWS = 200_000  # buffered scalar values that trigger a flush (bounded memory)
 
 
 def entity(topic: str) -> str:
@@ -62,8 +67,11 @@ class SessionLogger:
     """Logs the messages of one session to `recording` (see the module docstring)."""
 
     def __init__(self, recording: rr.RecordingStream, exo: ExoModel | None = None,
-                 params: SceneParams | None = None):
+                 params: SceneParams | None = None, batch_scalars: bool = False):
         self.rec = recording
+        self.batch_scalars = batch_scalars
+        self._series: dict[str, tuple[list[float], list[float]]] = {}  # path: (times, values)
+        self._buffered = 0
         self.params = params or SceneParams()
         exo = exo or ExoModel()
         self.exo_pose = Skeleton(exo)
@@ -76,6 +84,26 @@ class SessionLogger:
     def _count(self, topic: str) -> None:
         self.logged[topic] = self.logged.get(topic, 0) + 1
 
+    def _scalar(self, path: str, stamp_s: float, value: float) -> None:
+        """One value of a series at stamp_s (the caller has set the time when not batching)."""
+        if not self.batch_scalars:
+            self.rec.log(path, rr.Scalars(value))
+            return
+        times, values = self._series.setdefault(path, ([], []))
+        times.append(stamp_s)
+        values.append(value)
+        self._buffered += 1
+        if self._buffered >= BATCH_ROWS:
+            self.flush()
+
+    def flush(self) -> None:
+        """Send the buffered scalar series, one column per series (batch_scalars)."""
+        for path, (times, values) in self._series.items():
+            self.rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, timestamp=times)],
+                                  columns=rr.Scalars.columns(scalars=values))
+        self._series.clear()
+        self._buffered = 0
+
     def joint_state(self, topic: str, stamp_s: float, names, position, velocity,
                     effort) -> None:
         self.rec.set_time(TIMELINE, timestamp=stamp_s)
@@ -85,7 +113,7 @@ class SessionLogger:
                               ('effort', effort)):
             if len(values) == len(names):
                 for name, value in zip(names, values, strict=True):
-                    self.rec.log(f'{base}/{field}/{name}', rr.Scalars(float(value)))
+                    self._scalar(f'{base}/{field}/{name}', stamp_s, float(value))
         if topic in ('/exo/joint_states', '/mock/truth/arm_joint_states'):
             q = joint_vector(names, position)
             if q is None:
@@ -106,7 +134,7 @@ class SessionLogger:
         base = f'plots/{entity(topic)}'
         for kind, values in (('force', force), ('torque', torque)):
             for axis, value in zip('xyz', values, strict=True):
-                self.rec.log(f'{base}/{kind}/{axis}', rr.Scalars(float(value)))
+                self._scalar(f'{base}/{kind}/{axis}', stamp_s, float(value))
         if frame_id in ('elbow_ft', 'hand_ft'):
             R, origin = self.exo_pose.sensor_pose(frame_id)
         elif frame_id == 'exo_base' and topic == '/teleop/follower/wrench':
@@ -128,7 +156,7 @@ class SessionLogger:
         self.rec.set_time(TIMELINE, timestamp=stamp_s)
         self._count(topic)
         for i, value in enumerate(data):
-            self.rec.log(f'plots/{entity(topic)}/{i}', rr.Scalars(float(value)))
+            self._scalar(f'plots/{entity(topic)}/{i}', stamp_s, float(value))
 
     def diagnostics(self, topic: str, stamp_s: float, statuses) -> None:
         """statuses: [(name, level 0..3, message, {key: value})]."""
@@ -139,7 +167,7 @@ class SessionLogger:
                 for key in LOOP_KEYS:
                     value = _number(values.get(key))
                     if value is not None:
-                        self.rec.log(f'plots/loop/{key}', rr.Scalars(value))
+                        self._scalar(f'plots/loop/{key}', stamp_s, value)
             if level != self._levels.get(name, 0) and level in LEVELS:
                 self.rec.log('diagnostics', rr.TextLog(f'{name}: {message}',
                                                        level=LEVELS[level]))

@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 
+import pytest
 import yaml
 from mcap.reader import make_reader
 from rclpy.serialization import serialize_message
@@ -15,6 +16,8 @@ from sensor_msgs.msg import JointState
 
 from exo_teleop.bag.process import BagProcess, serve
 from exo_teleop.bag.reader import read_messages
+
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
 
 TOPIC = '/exo/joint_states'
 TYPE = 'sensor_msgs/msg/JointState'

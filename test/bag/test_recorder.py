@@ -15,6 +15,8 @@ from exo_teleop.bag.reader import read_messages
 from exo_teleop.nodes.common import ParameterError
 from exo_teleop.nodes.recorder import Recorder
 
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
 N_MESSAGES = 1000
 
 

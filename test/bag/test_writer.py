@@ -6,6 +6,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import yaml
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
@@ -13,6 +14,8 @@ from sensor_msgs.msg import JointState
 from exo_teleop.bag.msgdefs import field_types, schema_text
 from exo_teleop.bag.reader import read_messages
 from exo_teleop.bag.writer import BagWriter
+
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
 
 
 def test_split_by_size_and_duration(tmp_path):

@@ -9,6 +9,8 @@ import pytest
 
 from exo_teleop.core.sim import SimConfig, convergence_time, override, run_scenario
 
+pytestmark = pytest.mark.xdist_group('sim')  # one worker computes the module's runs once
+
 CFG = SimConfig(seed=0)
 
 

@@ -1,9 +1,12 @@
 """nodes/common.py helpers that talk to other nodes."""
 
+import pytest
 import rclpy
 from ros_helpers import Graph
 
 from exo_teleop.nodes.common import call_trigger, set_remote_parameters, wait_for
+
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
 
 
 def test_set_remote_parameters_sets_answers_and_leaves_no_client(ros):

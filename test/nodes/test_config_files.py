@@ -8,6 +8,8 @@ from repo_paths import REPO
 from exo_teleop.nodes.compose import node_classes
 from exo_teleop.tools.bringup import flatten, load_config
 
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
 CONTROL_NODES = ('momentum_observer', 'controller', 'admittance', 'trajectory')
 HARDWARE_SAFE = {  # overrides so a node can be built here without hardware
     'motor_driver': {'can_interface': 'virtual', 'can_channel': 'config_test'},

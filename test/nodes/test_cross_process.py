@@ -28,6 +28,8 @@ from ros_helpers import (
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
 BIN = Path(sys.executable).parent
 TORQUE_QUANTUM = 130.0 / 4095
 

@@ -19,6 +19,8 @@ from exo_teleop.nodes.dds_scope import (
     remote_env,
 )
 
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
 NS = {'p': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
 NETWORK_ENV = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'ROS_STATIC_PEERS': '10.1.2.3',
                'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4', 'ROS_DOMAIN_ID': '42'}

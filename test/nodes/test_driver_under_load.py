@@ -13,6 +13,7 @@ import sys
 import threading
 import time
 
+import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import Parameter as ParameterMsg
@@ -31,6 +32,8 @@ from ros_helpers import (
 from sensor_msgs.msg import JointState
 
 # the suite runs 15 s (CI time); EXO_LOAD_TEST_S=60 is the faults issue's acceptance run
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
 RUN_S = float(os.environ.get('EXO_LOAD_TEST_S', '15'))
 SILENT_TIMEOUT_S = 0.02  # config/motor_driver.yaml
 PERIOD_S = 0.001

@@ -16,6 +16,8 @@ from exo_teleop.mock.rdt_sensor import RdtSensorServer
 from exo_teleop.nodes.common import ParameterError
 from exo_teleop.nodes.ft_sensor import FtSensor
 
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
 
 class Source:
     """A settable wrench for the emulated sensor."""

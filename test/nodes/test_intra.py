@@ -26,6 +26,8 @@ from exo_teleop.nodes.controller import ControllerNode
 from exo_teleop.nodes.intra import IntraProcess, TopicNode
 from exo_teleop.nodes.momentum_observer import MomentumObserverNode
 
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
 CHAIN = ('/exo/joint_states', '/exo/ft/elbow', '/exo/ft/hand', '/exo/external_torque',
          '/exo/observer/disturbance', '/exo/observer/friction', '/exo/reference',
          '/exo/command')

@@ -12,11 +12,14 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from rclpy.serialization import deserialize_message
 
 from exo_teleop.bag.reader import read_messages
 from exo_teleop.nodes.recorder import message_class
 from exo_teleop.tools.report_cmd import load_series
+
+pytestmark = pytest.mark.lockstep
 
 SETTLE_S = 0.5  # simulated time from the start to enabling (bringup.LOCKSTEP_SETTLE_S)
 START_S = 1.0  # simulated time of the first cycle (rt_loop.LOCKSTEP_START_S)

@@ -9,6 +9,8 @@ from exo_teleop.core.tables import default_limits
 from exo_teleop.nodes.common import ParameterError
 from exo_teleop.nodes.mock_hardware import MockHardware
 
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
 
 def test_random_smooth_motion_is_seeded_bounded_and_starts_at_rest():
     params = HumanArmParams()

@@ -21,6 +21,8 @@ from exo_teleop.nodes.common import ParameterError
 from exo_teleop.nodes.mock_hardware import MockHardware
 from exo_teleop.nodes.motor_driver import MotorDriver
 
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
 TORQUE_QUANTUM = 130.0 / 4095  # AK10-9 torque field resolution [N m]
 _channels = itertools.count()
 

@@ -37,6 +37,8 @@ from exo_teleop.tools.session_diagnostics import (
     read_session_diagnostics,
 )
 
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
 BRINGUP = REPO / 'config' / 'bringup.yaml'
 DEMO = REPO / 'config' / 'demo.yaml'
 ENABLED_TIMEOUT_S = 60.0

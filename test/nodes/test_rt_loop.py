@@ -8,6 +8,8 @@ import pytest
 
 from exo_teleop.nodes.rt_loop import LOCKSTEP_START_S, LoopParams, RealTimeLoop
 
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
 
 def run_until(loop: RealTimeLoop, predicate, timeout_s: float = 10.0) -> None:
     loop.start()

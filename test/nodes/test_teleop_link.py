@@ -7,8 +7,12 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from exo_teleop.nodes import teleop_link
 from exo_teleop.nodes.dds_scope import remote_env
+
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
 
 
 def link_env() -> dict:

@@ -21,8 +21,11 @@ import textwrap
 import time
 from pathlib import Path
 
+import pytest
 from netns import ADDR, NS, VETH, ip
 from repo_paths import REPO
+
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
 
 DOMAIN = 42
 

@@ -10,6 +10,8 @@ import time
 import pytest
 from ros_helpers import output_of, start_logged, wait_for
 
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
 CLI = [sys.executable, '-m', 'exo_teleop.tools.cli']
 
 

@@ -27,6 +27,7 @@ def experiment(tmp_path, name: str, *args: str, timeout_s: float = 600.0) -> dic
     return data
 
 
+@pytest.mark.lockstep
 def test_tracking_in_lockstep_pd_is_at_least_twice_worse_than_pd_mo_and_rbf(tmp_path):
     # 2 s approach, 1 s ramp, 11 s on the circle; the three sessions at once (simulated time:
     # the same numbers however many share the host)
@@ -47,6 +48,7 @@ def test_tracking_in_lockstep_pd_is_at_least_twice_worse_than_pd_mo_and_rbf(tmp_
     assert (tmp_path / 'tracking' / 'tracking.png').exists()
 
 
+@pytest.mark.lockstep
 def test_estimation_in_lockstep_the_observer_converges_before_the_rbf(tmp_path):
     data = experiment(tmp_path, 'estimation', 'estimation', '--hardware', 'lockstep',
                       '--duration', '12')
@@ -61,6 +63,7 @@ def test_estimation_in_lockstep_the_observer_converges_before_the_rbf(tmp_path):
             assert value == pytest.approx(wired, rel=0.1), (key, name, value, wired)
 
 
+@pytest.mark.lockstep
 def test_transparency_in_lockstep_every_controller_halves_the_interaction(tmp_path):
     # 2 s settling, then one 4 s period of the arm; two sessions at once
     data = experiment(tmp_path, 'transp', 'transparency', '--hardware', 'lockstep',
@@ -79,6 +82,7 @@ def test_transparency_in_lockstep_every_controller_halves_the_interaction(tmp_pa
         assert truth == pytest.approx(wired, rel=0.1), (c, truth, wired)
 
 
+@pytest.mark.lockstep
 def test_two_lockstep_runs_with_one_seed_give_identical_metrics(tmp_path):
     args = ('transparency', '--hardware', 'lockstep', '--controllers', 'pd_mo',
             '--duration', '3.5', '--seed', '3')
@@ -87,6 +91,7 @@ def test_two_lockstep_runs_with_one_seed_give_identical_metrics(tmp_path):
     assert first == second
 
 
+@pytest.mark.realtime  # judged in real time: `make test` runs it alone
 def test_transparency_in_real_time_pd_mo_against_zero(tmp_path):
     udp = socket.SOCK_DGRAM
     ports = [f'mock_hardware.socketcand_port={free_port()}',

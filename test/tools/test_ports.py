@@ -5,7 +5,11 @@ import socket
 import subprocess
 import sys
 
+import pytest
+
 from exo_teleop.tools.ports import port_holder, taken
+
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
 
 
 def test_the_holder_of_a_port_is_found_in_proc():

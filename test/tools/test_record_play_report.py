@@ -15,6 +15,8 @@ from sensor_msgs.msg import JointState
 
 from exo_teleop.bag.reader import read_messages
 
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
 BIN = Path(sys.executable).parent
 EXO = [sys.executable, '-m', 'exo_teleop.tools.cli']
 

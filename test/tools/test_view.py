@@ -19,6 +19,8 @@ from exo_teleop.core.model import ExoModel
 from exo_teleop.core.tables import JOINT_NAMES
 from exo_teleop.view.scene import Decimator, Skeleton, force_arrow, joint_vector
 
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
 REPO = Path(__file__).resolve().parents[2]
 EXO = [sys.executable, '-m', 'exo_teleop.tools.cli']
 SESSION_S = 12.0
