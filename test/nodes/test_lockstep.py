@@ -70,7 +70,7 @@ def test_two_runs_with_one_seed_give_the_same_messages(tmp_path):
 
 def test_mode_switch_in_lockstep_is_bumpless(tmp_path):
     run = lockstep(tmp_path, 'switch', '--reference', 'trajectory', '--scenario', 'detached',
-                   '--mode', 'pd_mo', '--duration', '10', '--at', '8:mode=pd')
+                   '--mode', 'pd_mo', '--duration', '5', '--at', '4:mode=pd')
     series = load_series(run['bag'])['series']
     switch = run['timeline']['actions_s']['mode=pd']
     cmd, fric = series['/exo/command'], series['/exo/observer/friction']

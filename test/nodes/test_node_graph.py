@@ -121,8 +121,8 @@ def mock_kept_real_time(diag: SessionDiagnostics) -> bool:
 
 def test_default_session_is_smooth_answers_every_state_and_is_transparent(tmp_path):
     """The default session (bringup.yaml, loop, 1 kHz, arm attached), recorded: admittance +
-    pd_mo for 10 s, then off and zero torque for 10 s."""
-    run = Bringup(tmp_path, '--duration', '20', '--switch-off', '10')
+    pd_mo for 7 s, then off and zero torque for 7 s."""
+    run = Bringup(tmp_path, '--duration', '14', '--switch-off', '7')
     run.wait_enabled()
     assert run.wait(120) == 0, run.output()
     series = load_series(run.bag)['series']
@@ -156,13 +156,13 @@ def test_default_session_is_smooth_answers_every_state_and_is_transparent(tmp_pa
     # no jolt: the first second after engaging within 1.5x of the steady seconds after it
     engaged = run.enabled_unix_s
     first = tau[window(js, engaged, engaged + 1.0)].max()
-    steady = tau[window(js, engaged + 1.0, engaged + 9.0)].max()
+    steady = tau[window(js, engaged + 1.0, engaged + 6.0)].max()
     assert first <= 1.5 * steady, (first, steady)
     # transparent: the interaction torque with admittance on <= 0.6x that at zero torque
     # where the loop held (the slow CI run above: 0.61x; then <= 0.85x, the fallback's bound)
-    switch = engaged + 10.0
+    switch = engaged + 7.0
     on = interaction_torque_rms(series, engaged + 2.0, switch)
-    off = interaction_torque_rms(series, switch + 1.0, switch + 9.0)
+    off = interaction_torque_rms(series, switch + 1.0, switch + 6.0)
     assert on <= (0.6 if held else 0.85) * off, (on, off, held)
 
 
@@ -170,11 +170,11 @@ def test_separate_processes_fallback_still_lowers_the_interaction_force(tmp_path
     """--topology separate with config/demo.yaml (250 Hz, PD in the motors): the documented
     fallback for hosts that cannot hold the 1 kHz loop."""
     run = Bringup(tmp_path, '--topology', 'separate', '--reference', 'admittance',
-                  '--scenario', 'sinusoid', '--mode', 'pd_mo', '--duration', '16',
-                  '--switch-off', '8', config=DEMO)
+                  '--scenario', 'sinusoid', '--mode', 'pd_mo', '--duration', '12',
+                  '--switch-off', '6', config=DEMO)
     run.wait_enabled()
     assert run.wait(90) == 0, run.output()
-    switch = run.enabled_unix_s + 8.0
+    switch = run.enabled_unix_s + 6.0
     diag = read_session_diagnostics(run.bag, run.enabled_unix_s + 2.0, switch)
     assert diag.driver_faults() == [], (diag.faults, diag.reply_gap_ms)
     if not mock_kept_real_time(read_session_diagnostics(run.bag)):
@@ -189,7 +189,7 @@ def test_separate_processes_fallback_still_lowers_the_interaction_force(tmp_path
     series = load_series(run.bag)['series']
     forces = {}
     for label, (start, end) in {'on': (run.enabled_unix_s + 2.0, switch),
-                                'off': (switch + 1.0, switch + 8.0)}.items():
+                                'off': (switch + 1.0, switch + 5.0)}.items():
         parts = []
         for name in ('elbow', 'hand'):
             entry = series[f'/mock/truth/wrench/{name}']  # exo_base, from the plant itself

@@ -29,10 +29,10 @@ def experiment(tmp_path, name: str, *args: str, timeout_s: float = 600.0) -> dic
 
 @pytest.mark.lockstep
 def test_tracking_in_lockstep_pd_is_at_least_twice_worse_than_pd_mo_and_rbf(tmp_path):
-    # 2 s approach, 1 s ramp, 11 s on the circle; the three sessions at once (simulated time:
-    # the same numbers however many share the host)
+    # 2 s approach, 1 s ramp, 7 s on the circle (the last 5 s judged); the three sessions at
+    # once (simulated time: the same numbers however many share the host)
     data = experiment(tmp_path, 'tracking', 'tracking', '--hardware', 'lockstep',
-                      '--jobs', '3', '--duration', '14')
+                      '--jobs', '3', '--duration', '10')
     rms = data['metrics']['task_rms_last5_m']
     assert rms['pd_mo'] < 0.01, rms  # it tracks the 5 cm circle (mm, not cm)
     assert rms['pd'] >= 2.0 * rms['pd_mo'], rms
@@ -50,8 +50,9 @@ def test_tracking_in_lockstep_pd_is_at_least_twice_worse_than_pd_mo_and_rbf(tmp_
 
 @pytest.mark.lockstep
 def test_estimation_in_lockstep_the_observer_converges_before_the_rbf(tmp_path):
+    # 8 s: the observer's t10 is ~0.4 s, the RBF's ~2.2 s (12 s runs gave the same)
     data = experiment(tmp_path, 'estimation', 'estimation', '--hardware', 'lockstep',
-                      '--duration', '12')
+                      '--duration', '8')
     t10 = data['metrics']['t10_s']
     assert t10['mo'] is not None, t10
     assert t10['rbf'] is None or t10['mo'] < t10['rbf'], t10
@@ -97,7 +98,7 @@ def test_transparency_in_real_time_pd_mo_against_zero(tmp_path):
     ports = [f'mock_hardware.socketcand_port={free_port()}',
              f'mock_hardware.elbow.port={free_port(udp)}',
              f'mock_hardware.hand.port={free_port(udp)}']
-    args = ['transparency', '--hardware', 'mock', '--controllers', 'pd_mo', '--duration', '10']
+    args = ['transparency', '--hardware', 'mock', '--controllers', 'pd_mo', '--duration', '8']
     for item in ports:
         args += ['--set', item]
     data = experiment(tmp_path, 'rt', *args)

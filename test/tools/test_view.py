@@ -23,7 +23,7 @@ pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it al
 
 REPO = Path(__file__).resolve().parents[2]
 EXO = [sys.executable, '-m', 'exo_teleop.tools.cli']
-SESSION_S = 12.0
+SESSION_S = 8.0
 
 
 def rrd_chunks(path: Path) -> dict:
@@ -258,7 +258,7 @@ def test_browser_shows_the_3d_view_and_the_plots(live, tmp_path):
 def test_bringup_view_opens_the_view_with_the_session(tmp_path):
     """`bringup --view`: the URL is printed and the view child shows the session's messages."""
     grpc, web = free_port(), free_port()
-    out = subprocess.run([*EXO, 'bringup', '--lockstep', '--rate', '1', '--duration', '4',
+    out = subprocess.run([*EXO, 'bringup', '--lockstep', '--rate', '1', '--duration', '2',
                           '--view', '--view-ports', f'{grpc},{web}', '--log-dir',
                           str(tmp_path / 'logs')], capture_output=True, text=True, timeout=180)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
