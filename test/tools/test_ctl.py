@@ -23,8 +23,12 @@ def ctl(*args, timeout_s=5.0):
 @pytest.fixture(scope='module')
 def session(tmp_path_factory):
     logs = tmp_path_factory.mktemp('ctl_session')
+    # the command line is under test here, not the fault rules: a 0.5 s silence timeout, so
+    # that a VM stalling the emulator's vCPU for 100 ms (a CI run of 2026-12-17 latched
+    # "motor 1 silent for 101 ms" under test_enable_disable) does not fault the session
     proc = start_logged([*CLI, 'bringup', '--teleop', '--duration', '120', '--log-dir',
-                         str(logs)], logs / 'bringup.out')
+                         str(logs), '--set', 'motor_driver.silent_timeout_s=0.5'],
+                        logs / 'bringup.out')
     assert wait_for(lambda: 'motors enabled' in output_of(proc) or proc.poll() is not None,
                     90.0, 0.1), output_of(proc)[-3000:]
     assert 'motors enabled' in output_of(proc), output_of(proc)[-3000:]
