@@ -55,7 +55,7 @@ class VirtualCanServer:
 
     def _answer(self, msg) -> None:
         replies = self.bank.handle_frame(msg.arbitration_id, bytes(msg.data))
-        if replies:
+        if replies and self._thread is not None:  # real time only (lockstep: no wall clock)
             self.reply_gaps.note()
         for arb_id, data in replies:
             self.send(arb_id, data)

@@ -171,10 +171,12 @@ def session_metrics(experiment: str, session: dict, label: str) -> tuple[dict, d
     faults in the window and the fraction of it that commanded torque; `valid` is False when
     the session did not run as asked (a fault, a controller that commanded torque less than
     VALID_COMMANDED of the time, or a mock plant that fell behind real time)."""
+    from ..bag.reader import read_messages
     from ..core.model import ExoModel
     from . import experiment_metrics as em
     from .report_cmd import load_series
-    series = load_series(session['bag'])['series']
+    messages = read_messages(session['bag'])  # once, for the series and the diagnostics
+    series = load_series(session['bag'], messages)['series']
     start, end = session['enabled_s'], session['end_s']
     if experiment == 'tracking':
         metrics = em.tracking(series, start + APPROACH_S, end, ExoModel())
@@ -182,7 +184,7 @@ def session_metrics(experiment: str, session: dict, label: str) -> tuple[dict, d
         metrics = em.estimation(series, start, end)
     else:
         metrics = em.transparency(series, start + SETTLE_S, end)
-    diag = read_session_diagnostics(session['bag'], start, end)
+    diag = read_session_diagnostics(session['bag'], start, end, messages)
     dropped, starved = diag.plant_dropped, diag.starved_faults()
     commanded = em.commanded_fraction(series, start, end)
     problems = [f'fault: {f}' + (f' (the emulated motors gave no reply for '

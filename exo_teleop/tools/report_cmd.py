@@ -30,12 +30,13 @@ def _stamp(msg) -> float:
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
-def load_series(bag) -> dict:
-    """Per topic: t [s since the first message] and arrays (JointState in chain order)."""
+def load_series(bag, messages: list | None = None) -> dict:
+    """Per topic: t [s since the first message] and arrays (JointState in chain order);
+    `messages`: the bag's, already read (read_messages), to read it only once."""
     from rclpy.serialization import deserialize_message
 
     from ..nodes.recorder import message_class
-    messages = read_messages(bag)
+    messages = read_messages(bag) if messages is None else messages
     t0 = messages[0].log_time_ns
     series, classes = {}, {}
     counts = {}

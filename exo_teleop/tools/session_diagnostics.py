@@ -43,16 +43,17 @@ class SessionDiagnostics:
         return [f for f in self.faults if f not in starved]
 
 
-def read_session_diagnostics(bag: str, start_s: float = 0.0,
-                             end_s: float = math.inf) -> SessionDiagnostics:
-    """SessionDiagnostics of `bag` over [start_s, end_s) (the loop's: every message)."""
+def read_session_diagnostics(bag: str, start_s: float = 0.0, end_s: float = math.inf,
+                             messages: list | None = None) -> SessionDiagnostics:
+    """SessionDiagnostics of `bag` over [start_s, end_s) (the loop's: every message);
+    `messages`: the bag's, already read (read_messages), to read it only once."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from rclpy.serialization import deserialize_message
 
     from ..bag.reader import read_messages
     out = SessionDiagnostics()
     plant, gaps, stale, rates = [], [], [], []
-    for m in read_messages(str(bag)):
+    for m in read_messages(str(bag)) if messages is None else messages:
         if m.topic != '/diagnostics':
             continue
         msg = deserialize_message(m.data, DiagnosticArray)
