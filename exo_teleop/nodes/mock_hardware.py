@@ -128,6 +128,10 @@ class MockHardware(TopicNode):
         self.torque_on = False
         self.torque_edges = {'on': collections.deque(maxlen=TORQUE_EDGES_KEPT),
                              'off': collections.deque(maxlen=TORQUE_EDGES_KEPT)}
+        # the same edges in plant time [s] (the emulated firmware's clock: its CAN timeout;
+        # after a stall the plant catches up faster than the wall clock)
+        self.torque_edges_plant = {'on': collections.deque(maxlen=TORQUE_EDGES_KEPT),
+                                   'off': collections.deque(maxlen=TORQUE_EDGES_KEPT)}
         self._plant_lock = threading.Lock()
         self._stop = threading.Event()
         self._truth = {name: self.create_publisher(JointState, f'/mock/truth/{name}', 10)
@@ -413,6 +417,7 @@ class MockHardware(TopicNode):
         if on != self.torque_on:
             self.torque_on = on
             self.torque_edges['on' if on else 'off'].append(time.time())
+            self.torque_edges_plant['on' if on else 'off'].append(self.t_sim)
 
     def _update_sensor_wrenches(self) -> None:
         data, exo = self.plant.state.data, self.plant.exo

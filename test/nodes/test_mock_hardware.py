@@ -53,8 +53,8 @@ def test_bad_parameters_refused(ros, name, value):
 def test_the_plant_times_when_torque_starts_and_stops(ros):
     """One 1 N m frame to motor 1 in motor mode: the plant applies it from its next step, and
     the emulated firmware stops it on its own CAN timeout (motor_can_timeout_s 0.1 s after the
-    frame): one 'on' edge, then one 'off' edge no earlier than 0.1 s minus a plant step after
-    it (wall clock, as on /diagnostics)."""
+    frame): one 'on' edge, then one 'off' edge 0.1 s after it within a plant step or two in
+    plant time (the firmware's clock), and within 0.3 s in wall time (as on /diagnostics)."""
     import time
 
     import can
@@ -78,7 +78,11 @@ def test_the_plant_times_when_torque_starts_and_stops(ros):
         on, off = list(node.torque_edges['on']), list(node.torque_edges['off'])
         assert len(on) == 1 and len(off) == 1, (on, off)
         assert sent_s - 0.001 <= on[0] <= sent_s + 0.2  # a host stall may delay the step
-        assert 0.1 - 0.001 <= off[0] - on[0] <= 0.1 + 0.2
+        assert off[0] - on[0] <= 0.1 + 0.2
+        # the timeout is the firmware's, on plant time (after a stall the plant catches up
+        # faster than the wall clock: a CI run had the wall edges 82 ms apart)
+        plant_on, plant_off = (list(node.torque_edges_plant[k]) for k in ('on', 'off'))
+        assert 0.1 - 0.001 <= plant_off[0] - plant_on[0] <= 0.1 + 0.002, (plant_on, plant_off)
         assert not node.torque_on
     finally:
         node.close()
