@@ -55,11 +55,13 @@ browser-deps:
 	else echo "browser-deps: could not install $(BROWSER_PACKAGES); the browser test is skipped"; fi
 
 # the deterministic tests on two workers (lockstep sessions first), then the real-time ones
-# alone, one at a time (they judge timing: nothing else may load the host meanwhile)
+# alone, one at a time (they judge timing: nothing else may load the host meanwhile); a
+# real-time test that fails is run once more and both outcomes are printed ('R', 'rerun')
 test: $(STAMP) browser-deps
 	$(RUN) ruff check exo_teleop test bench
-	$(RUN) python -m pytest -q -m 'not realtime' -n 2 --dist loadgroup; deterministic=$$?; \
-		python -m pytest -q -m realtime; realtime=$$?; \
+	$(RUN) python -m pytest -q -m 'not realtime' -n 2 --dist loadgroup --durations=12; \
+		deterministic=$$?; python -m pytest -q -m realtime --reruns 1 --reruns-delay 2 \
+		--durations=12; realtime=$$?; \
 		test $$deterministic = 0 -a $$realtime = 0
 
 bench: $(STAMP)

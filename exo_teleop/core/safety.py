@@ -213,3 +213,37 @@ class SilenceDetector:
             else:
                 age.heard(now_s)
         return [i for i, s in enumerate(self.silent_s) if s > self.timeout_s]
+
+
+class ReplyAges:
+    """Age [s] of each motor's newest reply, counted over the caller's on-schedule time
+    (OnScheduleAge per motor): what ~/enable and the 'not answering' diagnostic judge. A
+    driver stalled by its host finds the replies that came meanwhile at its next poll, so
+    the stall adds at most one step (max(`on_schedule_periods` periods, ON_SCHEDULE_FRACTION
+    of `timeout_s`)); a motor that stays silent while the driver runs ages in full."""
+
+    def __init__(self, n_motors: int, period_s: float, timeout_s: float,
+                 on_schedule_periods: float = 1.5):
+        if not (period_s > 0 and timeout_s > 0):
+            raise ValueError(f'period_s and timeout_s must be > 0, got {period_s}, {timeout_s}')
+        self.timeout_s = timeout_s
+        step_s = max(on_schedule_periods * period_s, ON_SCHEDULE_FRACTION * timeout_s)
+        self.ages = [OnScheduleAge(step_s) for _ in range(n_motors)]
+        self._stamps_s = [None] * n_motors
+
+    def note(self, now_s: float, reply_stamps_s: list[float]) -> None:
+        """After a poll: each motor whose newest reply stamp changed is heard, the rest age."""
+        for i, (age, stamp) in enumerate(zip(self.ages, reply_stamps_s, strict=True)):
+            if stamp and stamp != self._stamps_s[i]:
+                self._stamps_s[i] = stamp
+                age.heard(now_s)
+            else:
+                age.check(now_s)
+
+    def age_s(self, i: int, now_s: float) -> float:
+        """Motor i's reply age now [s] (inf: never heard)."""
+        return self.ages[i].check(now_s)
+
+    def stale(self, now_s: float) -> list[int]:
+        """The motors whose reply age exceeds timeout_s now."""
+        return [i for i in range(len(self.ages)) if self.age_s(i, now_s) > self.timeout_s]

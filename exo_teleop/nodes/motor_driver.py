@@ -27,6 +27,7 @@ from std_srvs.srv import Trigger
 
 from ..core.safety import (
     MotorImpedance,
+    ReplyAges,
     SafetyParams,
     SilenceDetector,
     TorqueSafety,
@@ -45,7 +46,7 @@ SILENT_TIMEOUT_S = 0.02  # about a motor firmware's own CAN timeout
 ON_SCHEDULE_PERIODS = 1.5  # a check credits at most this, or 1/4 of silent_timeout_s
 BUS_LOCK_TIMEOUT_S = 1.0  # services give up (and say so) rather than block the executor
 BUS_BUSY = 'CAN bus busy: a send is blocked'
-ENABLE_REPLY_AGE_S = 0.1  # ~/enable needs a reply from every motor this recent
+ENABLE_REPLY_AGE_S = 0.1  # ~/enable needs a reply from every motor this recent (on schedule)
 CAN_BITRATE = 1_000_000
 BUS_LOAD_WARN = 0.8
 RUNTIME_PARAMETERS = ('command_timeout_s', 'torque_limit_nm', 'velocity_limit_rad_s')
@@ -222,6 +223,11 @@ class MotorDriver(TopicNode):
         self.cycles_no_new_command = 0  # enabled cycles with no command since the last one
         self.silence = SilenceDetector(len(self.configs), self.period_s,
                                        self.p['silent_timeout_s'], ON_SCHEDULE_PERIODS)
+        # the newest reply's age per motor over on-schedule time, as `silence`: a driver the
+        # host stalled has not lost its motors (~/enable and the 'not answering' diagnostic)
+        self.reply_ages = ReplyAges(len(self.configs), self.period_s, ENABLE_REPLY_AGE_S,
+                                    ON_SCHEDULE_PERIODS)
+        self._ages_lock = threading.Lock()  # the loop hears, services and diagnostics check
         self._last_state_stamp = 0.0
         self._last_cycle_s = self.now_s()
         self.state_age_s = None  # at the last send: now - the newest reply [s]
@@ -381,10 +387,19 @@ class MotorDriver(TopicNode):
             if free:
                 self._bus_lock.release()
 
+    def _reply_age_s(self, i: int) -> float:
+        """Motor i's newest reply age [s] over the driver's on-schedule time (inf: never)."""
+        with self._ages_lock:
+            return self.reply_ages.age_s(i, self.now_s())
+
+    def _note_replies(self) -> None:
+        """After a poll: a motor with a newer reply is heard, the others age."""
+        with self._ages_lock:
+            self.reply_ages.note(self.now_s(), [st.reply_time_s for st in self.chain.states])
+
     def _on_enable(self, request, response):
-        now = self.now_s()
-        for cfg, st in zip(self.configs, self.chain.states, strict=True):
-            if now - st.reply_time_s > ENABLE_REPLY_AGE_S:
+        for i, cfg in enumerate(self.configs):
+            if self._reply_age_s(i) > ENABLE_REPLY_AGE_S:
                 response.success = False
                 response.message = (f'motor {cfg.motor_id} ({cfg.joint}) has not answered in '
                                     f'the last {ENABLE_REPLY_AGE_S * 1e3:.0f} ms: not enabled')
@@ -546,6 +561,7 @@ class MotorDriver(TopicNode):
                 self.chain.poll(self.p['reply_wait_s'])
             except DeviceIOError as err:
                 self._bus_failed(err)
+            self._note_replies()
         self._publish_state()
 
     def write_stage(self, t_s: float = 0.0, period_s: float = 0.0) -> None:
@@ -615,14 +631,14 @@ class MotorDriver(TopicNode):
     def _publish_diagnostics(self) -> None:
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
-        for cfg, st in zip(self.configs, self.chain.states, strict=True):
+        for i, (cfg, st) in enumerate(zip(self.configs, self.chain.states, strict=True)):
             status = DiagnosticStatus(name=f'motor_driver: {cfg.joint}',
                                       hardware_id=f'can id {cfg.motor_id} on {cfg.channel}')
             if self.fault or st.error:
                 status.level, status.message = DiagnosticStatus.ERROR, self.fault or 'error'
             elif self.enabled and self.stale:
                 status.level, status.message = DiagnosticStatus.WARN, 'stale command: zero torque'
-            elif self.now_s() - st.reply_time_s > ENABLE_REPLY_AGE_S:
+            elif self._reply_age_s(i) > ENABLE_REPLY_AGE_S:
                 status.level, status.message = DiagnosticStatus.WARN, 'not answering'
             else:
                 status.level = DiagnosticStatus.OK

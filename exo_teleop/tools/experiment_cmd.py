@@ -61,6 +61,10 @@ def add_parser(sub, name: str) -> None:
                    help='passed to every bringup')
     p.add_argument('--out', required=True, help='output directory (bags, report.md, figures)')
     p.add_argument('--json', action='store_true', help='only the result JSON on stdout')
+    p.add_argument('--simulation', choices=('both', 'wire', 'none'), default='both',
+                   help='the offline simulation the report compares with: the protocol in '
+                        '`exo-teleop sim` without and with the wire (both, the default), only '
+                        'with it, or none (faster; its columns then say -)')
     p.add_argument('--jobs', type=int, default=1,
                    help='lockstep only: sessions run at once, each on a ROS domain of its own '
                         '(ROS_DOMAIN_ID, +1, ...); default 1')
@@ -454,8 +458,11 @@ def run(args) -> int:
             say(args, f'session {label} did not run as asked: {problem}')
     labels = list(per_session)
     n_centres = graph_rbf_centres(args)
-    sim = simulation(args.experiment, labels, duration_s, args.seed, False, n_centres)
-    sim_wire = simulation(args.experiment, labels, duration_s, args.seed, True, n_centres)
+    sim, sim_wire = {}, {}
+    if args.simulation == 'both':
+        sim = simulation(args.experiment, labels, duration_s, args.seed, False, n_centres)
+    if args.simulation != 'none':
+        sim_wire = simulation(args.experiment, labels, duration_s, args.seed, True, n_centres)
     metrics = collect(args.experiment, per_session)
     result = {'experiment': args.experiment, 'hardware': args.hardware,
               'config': {'file': args.config, 'duration_s': duration_s, 'seed': args.seed,

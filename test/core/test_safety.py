@@ -115,6 +115,41 @@ def test_silence_detector_refuses_bad_periods():
         SilenceDetector(4, period_s=0.001, timeout_s=0.0)
 
 
+def test_reply_ages_forgive_a_stalled_driver_but_not_a_silent_motor():
+    """1 kHz, 100 ms (what ~/enable wants): a step credits at most 25 ms. Replies stamped at
+    each poll keep both motors at age 0; a 300 ms stall of the driver (its next poll finds
+    the replies that came meanwhile) never makes a motor stale; a motor whose stamp stops
+    changing while the driver polls on schedule is stale after 100 ms plus a cycle."""
+    from exo_teleop.core.safety import ReplyAges
+    ages = ReplyAges(2, period_s=0.001, timeout_s=0.1)
+    assert ages.stale(0.0) == [0, 1]  # never heard
+    t = 0.0
+    for _ in range(10):
+        t += 0.001
+        ages.note(t, [t, t])
+    assert ages.stale(t) == [] and ages.age_s(0, t) == 0.0
+    # the driver stalls 300 ms; a service asks meanwhile: 25 ms credited, not 300
+    assert ages.age_s(0, t + 0.3) == pytest.approx(0.025)
+    t += 0.3
+    ages.note(t, [t - 0.0005, t - 0.0005])  # the poll after the stall finds fresh replies
+    assert ages.stale(t) == [] and ages.age_s(1, t) == 0.0
+    last_reply_s = t  # motor 1 goes silent from here on, the driver runs on schedule
+    stale_at = None
+    for k in range(1, 200):
+        t += 0.001
+        ages.note(t, [t, last_reply_s])
+        if ages.stale(t) and stale_at is None:
+            stale_at = k
+    assert stale_at in (100, 101), stale_at  # over 100 ms at the 101st cycle (rounding)
+    assert ages.stale(t) == [1]
+
+
+def test_reply_ages_refuse_bad_periods():
+    from exo_teleop.core.safety import ReplyAges
+    with pytest.raises(ValueError, match='timeout_s'):
+        ReplyAges(4, period_s=0.001, timeout_s=0.0)
+
+
 def test_a_command_is_fresh_only_while_its_arrival_and_its_state_are_recent():
     timeout_s = 0.1
     # arrived 0.02 s ago, answering a state 0.05 s old: applied

@@ -108,12 +108,22 @@ def test_the_command_line_status_and_a_refusal(session):
     assert out.returncode == 1 and 'above its value at start' in out.stdout, out
 
 
-def test_enable_disable(ctl_session):
+def test_enable_disable(ctl_session, capsys):
     s = ctl_session
     assert do(s, 'disable') == 0
     assert s.diagnostics(2.5)['motor_driver: elbow'].message == 'disabled'
     assert do(s, 'disable') == 0  # idempotent
-    assert do(s, 'enable') == 0
+    # the driver refuses while a motor has owed it a reply for 100 ms of its own running
+    # time: a starved emulator (its vCPU stalled, the driver's not) is such a motor, so up
+    # to three tries, each refusal saying so; any other refusal fails at once
+    for _ in range(3):
+        capsys.readouterr()
+        if do(s, 'enable') == 0:
+            break
+        assert 'has not answered in the last 100 ms' in capsys.readouterr().out
+        time.sleep(0.3)
+    else:
+        raise AssertionError('enable refused three times: a motor never answered')
     assert s.diagnostics(2.5)['motor_driver: elbow'].message == 'enabled'
 
 

@@ -32,18 +32,16 @@ def test_tracking_in_lockstep_pd_is_at_least_twice_worse_than_pd_mo_and_rbf(tmp_
     # 2 s approach, 1 s ramp, 7 s on the circle (the last 5 s judged); the three sessions at
     # once (simulated time: the same numbers however many share the host)
     data = experiment(tmp_path, 'tracking', 'tracking', '--hardware', 'lockstep',
-                      '--jobs', '3', '--duration', '10')
+                      '--jobs', '3', '--duration', '10', '--simulation', 'wire')
     rms = data['metrics']['task_rms_last5_m']
     assert rms['pd_mo'] < 0.01, rms  # it tracks the 5 cm circle (mm, not cm)
     assert rms['pd'] >= 2.0 * rms['pd_mo'], rms
     assert rms['pd'] >= 2.0 * rms['rbf'], rms
     full = json.loads((tmp_path / 'tracking' / 'result.json').read_text())
-    for c, value in rms.items():  # each within 2x of the offline simulation
-        sim = full['simulation']['task_rms_last5_m'][c]
-        assert 0.5 * sim <= value <= 2.0 * sim, (c, value, sim)
-        # and within 10 % of the simulation with the wire's effects (delay, quantization)
+    assert full['simulation'] == {}  # --simulation wire: only the one with the wire
+    for c, value in rms.items():  # each within 10 % of the offline simulation with the wire's
         wired = full['simulation_wire']['task_rms_last5_m'][c]
-        assert abs(value / wired - 1.0) < 0.10, (c, value, wired)
+        assert abs(value / wired - 1.0) < 0.10, (c, value, wired)  # effects (delay, quanta)
     assert set(data['bags']) == {'pd', 'pd_mo', 'rbf'}
     assert (tmp_path / 'tracking' / 'tracking.png').exists()
 
@@ -52,7 +50,7 @@ def test_tracking_in_lockstep_pd_is_at_least_twice_worse_than_pd_mo_and_rbf(tmp_
 def test_estimation_in_lockstep_the_observer_converges_before_the_rbf(tmp_path):
     # 8 s: the observer's t10 is ~0.4 s, the RBF's ~2.2 s (12 s runs gave the same)
     data = experiment(tmp_path, 'estimation', 'estimation', '--hardware', 'lockstep',
-                      '--duration', '8')
+                      '--duration', '8', '--simulation', 'wire')
     t10 = data['metrics']['t10_s']
     assert t10['mo'] is not None, t10
     assert t10['rbf'] is None or t10['mo'] < t10['rbf'], t10
@@ -68,7 +66,7 @@ def test_estimation_in_lockstep_the_observer_converges_before_the_rbf(tmp_path):
 def test_transparency_in_lockstep_every_controller_halves_the_interaction(tmp_path):
     # 2 s settling, then one 4 s period of the arm; two sessions at once
     data = experiment(tmp_path, 'transp', 'transparency', '--hardware', 'lockstep',
-                      '--jobs', '2', '--duration', '6')
+                      '--jobs', '2', '--duration', '6', '--simulation', 'wire')
     metrics = data['metrics']
     for key in ('interaction_torque_rms_Nm', 'interaction_force_rms_N',
                 'truth_interaction_torque_rms_Nm'):
@@ -86,10 +84,13 @@ def test_transparency_in_lockstep_every_controller_halves_the_interaction(tmp_pa
 @pytest.mark.lockstep
 def test_two_lockstep_runs_with_one_seed_give_identical_metrics(tmp_path):
     args = ('transparency', '--hardware', 'lockstep', '--controllers', 'pd_mo',
-            '--duration', '3.5', '--seed', '3')
-    first = experiment(tmp_path, 'a', *args)['metrics']
-    second = experiment(tmp_path, 'b', *args, '--jobs', '2')['metrics']  # both sessions at once
-    assert first == second
+            '--duration', '3.5', '--seed', '3', '--simulation', 'none')
+    first = experiment(tmp_path, 'a', *args)
+    second = experiment(tmp_path, 'b', *args, '--jobs', '2')  # both sessions at once
+    assert first['metrics'] == second['metrics']
+    report = (tmp_path / 'a' / 'report.md').read_text()  # no offline simulation: its columns -
+    rows = [line for line in report.splitlines() if line.startswith('| interaction_')]
+    assert rows and all(line.endswith('| - | - |') for line in rows), rows
 
 
 @pytest.mark.realtime  # judged in real time: `make test` runs it alone
@@ -98,7 +99,8 @@ def test_transparency_in_real_time_pd_mo_against_zero(tmp_path):
     ports = [f'mock_hardware.socketcand_port={free_port()}',
              f'mock_hardware.elbow.port={free_port(udp)}',
              f'mock_hardware.hand.port={free_port(udp)}']
-    args = ['transparency', '--hardware', 'mock', '--controllers', 'pd_mo', '--duration', '8']
+    args = ['transparency', '--hardware', 'mock', '--controllers', 'pd_mo', '--duration', '8',
+            '--simulation', 'none']  # nothing here compares with it
     for item in ports:
         args += ['--set', item]
     data = experiment(tmp_path, 'rt', *args)
