@@ -60,7 +60,7 @@ browser-deps:
 test: $(STAMP) browser-deps
 	$(RUN) ruff check exo_teleop test bench
 	$(RUN) python -m pytest -q -m 'not realtime' -n 2 --dist loadgroup --durations=12; \
-		deterministic=$$?; python -m pytest -q -m realtime --reruns 1 --reruns-delay 2 \
+		deterministic=$$?; python -m pytest -q -raR -m realtime --reruns 1 --reruns-delay 2 \
 		--durations=12; realtime=$$?; \
 		test $$deterministic = 0 -a $$realtime = 0
 

@@ -492,6 +492,45 @@ def feedback_zero_times(bag: Path, records: list[dict], faults: list[dict]) -> N
                             if r['t_s'] < t <= r['until_s'] and tau < 1e-6), None)
 
 
+ROS_LOG_LINE = re.compile(r'^\[(\w+)\] \[(\d+(?:\.\d+)?)\] \[([^\]]+)\]: (.*)$')
+
+
+def log_events(paths, word: str) -> list[tuple[float, str]]:
+    """(unix s, text) of every ROS log line in these files whose text starts with word."""
+    events = []
+    for path in paths:
+        for line in Path(path).read_text(errors='replace').splitlines():
+            match = ROS_LOG_LINE.match(line)
+            if match and match.group(4).startswith(word):
+                events.append((float(match.group(2)), match.group(4)))
+    return sorted(events)
+
+
+def link_losses_by_cause(out: Path, records: list[dict], link_timeout_s: float) -> dict:
+    """The link losses the bridge logged outside every injected one, each told apart by
+    whether the simulated follower itself stalled then (remote_sim logs each gap of its own
+    cycles over 50 ms, real time): `follower_starved` when one of at least 0.8 link_timeout_s
+    overlaps the loss's last link_timeout_s (+- 0.1 s), else `unexplained` (its time)."""
+    from exo_teleop.nodes.remote_sim import STALL_LOG
+    injected = [(r['t_s'] - 0.1, r['until_s'] + 1.0) for r in records
+                if r['fault'] == 'teleop link loss']
+    losses = [t for t, _ in log_events([out / 'compose.log'], 'no follower wrench for')
+              if not any(a <= t <= b for a, b in injected)]
+    stalls = []
+    for t_end, text in log_events(sorted(out.glob('remote_sim*.log')), STALL_LOG + ' '):
+        gap_s = float(text.split()[1]) * 1e-3
+        stalls.append((t_end - gap_s, t_end, gap_s))
+    starved, unexplained = 0, []
+    for t in losses:
+        if any(gap >= 0.8 * link_timeout_s and start <= t + 0.1 and end >= t - link_timeout_s - 0.1
+               for start, end, gap in stalls):
+            starved += 1
+        else:
+            unexplained.append(round(t, 3))
+    return {'not_injected': len(losses), 'follower_starved': starved,
+            'unexplained': unexplained, 'follower_stalls_ms': [round(g * 1e3) for *_, g in stalls]}
+
+
 def compose_published(log: Path) -> dict:
     """Messages per topic that the loop process published (its last line at exit)."""
     for line in reversed(log.read_text(errors='replace').splitlines()):
@@ -589,6 +628,8 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
     feedback_zero_times(out / 'bag', records, faults)
     cycle_bounds(world, records, faults, 1.0 / config['motor_driver']['rate_hz'])
     published = compose_published(out / 'compose.log').get('/exo/joint_states', 0)
+    by_cause = link_losses_by_cause(out, records,
+                                    config['teleop_bridge'].get('link_timeout_s', 0.1))
     return {'phase': phase, 'rate_hz': config['motor_driver']['rate_hz'],
             'loop_rate_hz': {'p50': rates[len(rates) // 2], 'min': rates[0]},
             'duration_s': time.time() - t_start, 'injections': len(records),
@@ -596,9 +637,21 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
             'false_faults': false_faults, 'joint_states_published': published,
             'link_losses_not_injected': link_losses - sum(
                 r['fault'] == 'teleop link loss' for r in records),
+            'link_losses_logged_not_injected': by_cause,
             'bench_scheduling': scheduling_of(os.getpid()),
             'joint_states_in_bag': bag.get('/exo/joint_states', 0), 'records': records,
             'driver_errors': [text for _, text in errors][:100], 'interrupted': interrupted}
+
+
+def link_cause_text(by_cause: dict | None) -> str:
+    """' (logged: N, of them M the follower starved by the host; unexplained at ...)'."""
+    if not by_cause:
+        return ''
+    text = (f' (logged: {by_cause["not_injected"]}, of them {by_cause["follower_starved"]} '
+            'with the simulated follower stalled by the host')
+    if by_cause['unexplained']:
+        text += f'; unexplained at {by_cause["unexplained"]}'
+    return text + f'; its stalls over 50 ms: {by_cause["follower_stalls_ms"] or "none"})'
 
 
 def print_table(results: list[dict], seed: int) -> None:
@@ -634,7 +687,8 @@ def print_table(results: list[dict], seed: int) -> None:
             f'{result["loop_rate_hz"]["p50"]:.0f} Hz (median of its 1 s windows; slowest '
             f'{result["loop_rate_hz"]["min"]:.0f}); crashes: '
             f'{result["crashes"] or "none"}; false faults: {result["false_faults"] or "none"}; '
-            f'link losses not injected: {result["link_losses_not_injected"]}; '
+            f'link losses not injected: {result["link_losses_not_injected"]}'
+            f'{link_cause_text(result.get("link_losses_logged_not_injected"))}; '
             f'bench at {result["bench_scheduling"]}; '
             f'joint states: {result["joint_states_published"]} published by the loop process, '
             f'{result["joint_states_in_bag"]} in the bag\n')

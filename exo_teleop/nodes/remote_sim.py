@@ -8,21 +8,30 @@ difference of the last two poses (zero once no pose came for 50 ms). `delay_s` d
 directions (round trip = 2 delay_s) and `loss` drops that fraction of the messages in each
 direction, in the application (this kernel has no netem). Poses that are not finite are
 rejected and counted.
+
+A host that stalls this process stops the follower's wrenches like a lost link would: each
+gap of more than STALL_WARN_S between two of its cycles (real time) is logged with its
+length, so that a link loss the leader reports can be told apart from one the host made
+(bench/bench_faults.py reads these lines).
 """
 
 import collections
 import math
 import random
+import time
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.qos import qos_profile_sensor_data
 
 from ..core.remote import FollowerParams, PointFollower
+from ..mock.timing import GapMeter
 from .common import ParameterError, accept, declare, float_list, run_node
 from .intra import TopicNode
 
 REF_VELOCITY_HOLD_S = 0.05  # the target velocity (pose differences) is trusted this long
+STALL_WARN_S = 0.05  # a gap between two cycles longer than this is logged (real time)
+STALL_LOG = 'stalled'  # the word of that log line: 'stalled 183 ms: ...'
 
 
 class RemoteSim(TopicNode):
@@ -70,7 +79,8 @@ class RemoteSim(TopicNode):
         self.x_ref = None
         self._last_ref = None
         self.v_ref = np.zeros(3)
-        self.counts = {'poses': 0, 'rejected_poses': 0, 'dropped': 0}
+        self.counts = {'poses': 0, 'rejected_poses': 0, 'dropped': 0, 'stalls': 0}
+        self.cycle_gaps = GapMeter()  # real time between two cycles [s]
         self.wrench_pub = self.create_publisher(WrenchStamped, '/teleop/follower/wrench', 10)
         self.create_subscription(PoseStamped, '/teleop/leader/pose', self._on_pose,
                                  qos_profile_sensor_data)
@@ -100,7 +110,19 @@ class RemoteSim(TopicNode):
         self.counts['poses'] += 1
         self.incoming.append((self.now_s() + self.delay_s, position))
 
+    def _note_cycle(self) -> None:
+        """Measure the real time since the previous cycle; log a stall."""
+        before_s = self.cycle_gaps.max_s
+        self.cycle_gaps.note(time.monotonic())
+        gap_s = self.cycle_gaps.take_window()
+        if gap_s > STALL_WARN_S:
+            self.counts['stalls'] += 1
+            self.get_logger().warn(f'{STALL_LOG} {gap_s * 1e3:.0f} ms: no follower wrench '
+                                   f'published meanwhile (longest so far '
+                                   f'{max(before_s, gap_s) * 1e3:.0f} ms)')
+
     def _tick(self) -> None:
+        self._note_cycle()
         now = self.now_s()
         dt = 1.0 / self.rate_hz
         while self.incoming and self.incoming[0][0] <= now:

@@ -242,6 +242,23 @@ def test_remote_sim_delays_and_pushes_back_from_the_wall(ros, clock):
     node.destroy_node()
 
 
+def test_remote_sim_logs_each_stall_of_its_own_cycles_with_its_length(ros, monkeypatch):
+    """Cycles 2 ms apart in real time, then one 200 ms late (the host): one stall, logged as
+    'stalled 200 ms'; 2 ms and 40 ms gaps are not stalls (STALL_WARN_S 50 ms)."""
+    node = make(RemoteSim, rate_hz=500.0)
+    wall = iter([10.000, 10.002, 10.004, 10.204, 10.206, 10.246])
+    monkeypatch.setattr(remote_module.time, 'monotonic', lambda: next(wall))
+    said = []
+    logger = type('Logger', (), {'warn': lambda self, text: said.append(text)})()
+    monkeypatch.setattr(node, 'get_logger', lambda: logger)
+    for _ in range(6):
+        node._tick()
+    assert node.counts['stalls'] == 1
+    assert len(said) == 1 and said[0].startswith('stalled 200 ms'), said
+    assert node.cycle_gaps.max_s == pytest.approx(0.2)
+    node.destroy_node()
+
+
 @pytest.mark.skipif(os.geteuid() != 0, reason='SCHED_FIFO needs root (CAP_SYS_NICE) here')
 @pytest.mark.parametrize('priority', [30, 0])
 def test_the_link_process_runs_at_link_priority(ros, priority):
