@@ -531,6 +531,25 @@ def link_losses_by_cause(out: Path, records: list[dict], link_timeout_s: float) 
             'unexplained': unexplained, 'follower_stalls_ms': [round(g * 1e3) for *_, g in stalls]}
 
 
+def false_faults_by_cause(bag: Path, false_faults: list[str]) -> dict:
+    """Each false fault ('<unix s> s: <message>') told apart as docs/faults.md's starved
+    rule does for the tests (tools/session_diagnostics): `starved` when the emulated motors
+    themselves sent no reply for at least 0.8 of the silence the driver counted, by the
+    mock's own reply-gap meter in the diagnostics around it (+- 1.5 s); else `driver`."""
+    from exo_teleop.bag.reader import read_messages
+    from exo_teleop.tools.session_diagnostics import read_session_diagnostics
+    if not false_faults or not (bag / 'metadata.yaml').exists():
+        return {'starved': [], 'driver': list(false_faults)}
+    messages = read_messages(bag, ['/diagnostics'])
+    out = {'starved': [], 'driver': []}
+    for fault in false_faults:
+        stamp, _, text = fault.partition(' s: ')
+        t = float(stamp)
+        diag = read_session_diagnostics(bag, t - 1.5, t + 1.5, messages)
+        out['starved' if text in diag.starved_faults() else 'driver'].append(fault)
+    return out
+
+
 def compose_published(log: Path) -> dict:
     """Messages per topic that the loop process published (its last line at exit)."""
     for line in reversed(log.read_text(errors='replace').splitlines()):
@@ -620,9 +639,11 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
             crashes.append(f'traceback in {log.name}')
     windows = [(r['t_s'] - 0.1, r['until_s']) for r in records
                if r['fault'].startswith(('silent', 'motor error'))]
-    # one entry per fault: the driver reports it on each joint's status
-    false_faults = sorted({f'{t:.1f} s: {text.split(": ", 1)[-1]}' for t, text in errors
+    # one entry per fault: the driver reports it on each joint's status ('motor_driver:
+    # <joint>: <fault>'), the fault without the status name
+    false_faults = sorted({f'{t:.1f} s: {text.split(": ", 2)[-1]}' for t, text in errors
                            if not any(a <= t <= b + 1.0 for a, b in windows)})
+    false_by_cause = false_faults_by_cause(out / 'bag', false_faults)
     bag = bag_counts(out / 'bag')
     zero_times(world, records, faults)
     feedback_zero_times(out / 'bag', records, faults)
@@ -634,13 +655,25 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
             'loop_rate_hz': {'p50': rates[len(rates) // 2], 'min': rates[0]},
             'duration_s': time.time() - t_start, 'injections': len(records),
             'rows': summarize(records, faults), 'crashes': crashes,
-            'false_faults': false_faults, 'joint_states_published': published,
+            'false_faults': false_faults, 'false_faults_by_cause': false_by_cause,
+            'joint_states_published': published,
             'link_losses_not_injected': link_losses - sum(
                 r['fault'] == 'teleop link loss' for r in records),
             'link_losses_logged_not_injected': by_cause,
             'bench_scheduling': scheduling_of(os.getpid()),
             'joint_states_in_bag': bag.get('/exo/joint_states', 0), 'records': records,
             'driver_errors': [text for _, text in errors][:100], 'interrupted': interrupted}
+
+
+def false_fault_text(by_cause: dict | None, false_faults: list[str]) -> str:
+    """'none', or the driver's and the starved emulator's, each with its faults."""
+    if not false_faults:
+        return 'none'
+    if by_cause is None:
+        return str(false_faults)
+    return (f'{len(by_cause["driver"])} of the driver {by_cause["driver"] or ""}, '
+            f'{len(by_cause["starved"])} with the emulated motors themselves silent '
+            f'(the host starved the emulator) {by_cause["starved"] or ""}').replace('  ', ' ')
 
 
 def link_cause_text(by_cause: dict | None) -> str:
@@ -650,8 +683,11 @@ def link_cause_text(by_cause: dict | None) -> str:
     text = (f' (logged: {by_cause["not_injected"]}, of them {by_cause["follower_starved"]} '
             'with the simulated follower stalled by the host')
     if by_cause['unexplained']:
-        text += f'; unexplained at {by_cause["unexplained"]}'
-    return text + f'; its stalls over 50 ms: {by_cause["follower_stalls_ms"] or "none"})'
+        text += (f'; {len(by_cause["unexplained"])} unexplained, at '
+                 f'{", ".join(f"{t:.1f}" for t in by_cause["unexplained"])} s')
+    stalls = by_cause['follower_stalls_ms']
+    return text + (f'; the follower stalled over 50 ms {len(stalls)} times, the longest '
+                   f'{max(stalls)} ms)' if stalls else '; the follower never stalled over 50 ms)')
 
 
 def print_table(results: list[dict], seed: int) -> None:
@@ -686,12 +722,21 @@ def print_table(results: list[dict], seed: int) -> None:
             f'\n{result["phase"]}: {result["duration_s"]:.0f} s, the loop at '
             f'{result["loop_rate_hz"]["p50"]:.0f} Hz (median of its 1 s windows; slowest '
             f'{result["loop_rate_hz"]["min"]:.0f}); crashes: '
-            f'{result["crashes"] or "none"}; false faults: {result["false_faults"] or "none"}; '
+            f'{result["crashes"] or "none"}; false faults: '
+            f'{false_fault_text(result.get("false_faults_by_cause"), result["false_faults"])}; '
             f'link losses not injected: {result["link_losses_not_injected"]}'
             f'{link_cause_text(result.get("link_losses_logged_not_injected"))}; '
             f'bench at {result["bench_scheduling"]}; '
             f'joint states: {result["joint_states_published"]} published by the loop process, '
             f'{result["joint_states_in_bag"]} in the bag\n')
+
+
+def without_joint(false_fault: str) -> str:
+    """'<t> s: <joint>: <fault>' (runs before 2026-12-17 afternoon) -> '<t> s: <fault>'."""
+    from exo_teleop.core.tables import JOINT_NAMES
+    stamp, _, text = false_fault.partition(' s: ')
+    joint, _, rest = text.partition(': ')
+    return f'{stamp} s: {rest}' if joint in JOINT_NAMES else false_fault
 
 
 def rescore(path: Path, settings: list[str]) -> int:
@@ -704,6 +749,13 @@ def rescore(path: Path, settings: list[str]) -> int:
         faults = [f for f in fault_list(config) if PHASES[result['phase']]['faults'](f)]
         score(result['records'], faults, 1.0 / config['motor_driver']['rate_hz'])
         result['rows'] = summarize(result['records'], faults)
+        bag = path.parent / result['phase'] / 'bag'
+        result['false_faults'] = sorted({without_joint(f) for f in result['false_faults']})
+        result['false_faults_by_cause'] = false_faults_by_cause(bag, result['false_faults'])
+        if (path.parent / result['phase'] / 'compose.log').exists():
+            result['link_losses_logged_not_injected'] = link_losses_by_cause(
+                path.parent / result['phase'], result['records'],
+                config['teleop_bridge'].get('link_timeout_s', 0.1))
     print_table(results, seed=None)
     return 0
 
