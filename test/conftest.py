@@ -24,6 +24,22 @@ def pytest_collection_modifyitems(config, items):
     items.sort(key=lambda item: item.get_closest_marker('lockstep') is None)
 
 
+RERUN_REASONS = []  # (test id, the failure's last lines) of each attempt `--reruns` repeated
+RERUN_REASON_CHARS = 2500
+
+
+def pytest_runtest_logreport(report):
+    """Keep why a test was rerun (pytest-rerunfailures prints only its name)."""
+    if report.outcome == 'rerun':
+        RERUN_REASONS.append((report.nodeid, report.longreprtext[-RERUN_REASON_CHARS:]))
+
+
+def pytest_terminal_summary(terminalreporter):
+    for nodeid, text in RERUN_REASONS:
+        terminalreporter.write_sep('-', f'why {nodeid} was rerun (its last lines)')
+        terminalreporter.write_line(text)
+
+
 @pytest.fixture
 def rng():
     """A seeded generator so every failure can be reproduced."""
