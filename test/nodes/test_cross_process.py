@@ -137,8 +137,11 @@ def test_commanded_torque_is_applied_then_silent_motor_faults(processes):
                                err_msg=str(diag))
     assert set_param(probe, 'mock_hardware', 'fault_silent_motor', 1).successful
     push([0.3, 0.9, -0.4, 0.2], 1.0)
-    effort = np.array(rec['truth'].last.effort)
-    assert np.all(np.abs(effort[1:]) <= TORQUE_QUANTUM), effort  # motor 1 cannot hear us
+
+    def others_at_zero():  # motor 1 cannot hear us; the truth reaches this process late when
+        push([0.3, 0.9, -0.4, 0.2], 0.05)  # the host stalls it: up to 5 s more
+        return np.all(np.abs(np.array(rec['truth'].last.effort)[1:]) <= TORQUE_QUANTUM)
+    assert wait_for(others_at_zero, 5.0), rec['truth'].last.effort
 
     def error_reported():
         return any(s.level == DiagnosticStatus.ERROR and 'silent' in s.message

@@ -359,8 +359,9 @@ def test_firmware_gains_pull_towards_the_command_position_within_the_limit(rig):
                                    position=[float(x) for x in position],
                                    velocity=[0.0] * 4))
             time.sleep(0.01)
-    send(target, 1.0)  # well past the 0.2 s fade-in
+    send(target, 1.0)  # well past the 0.2 s fade-in (25 cycles or more: up to 3 s here)
     motor = rig.mock.bank.motors[1]
+    assert wait_for(lambda: send(target, 0.02) or abs(motor.command.kp - 20.0) <= 0.2, 2.0)
     assert motor.command.kp == pytest.approx(20.0, abs=0.2)  # 12-bit field over 0..500
     assert motor.command.kd == pytest.approx(1.0, abs=0.01)
     # the firmware's error is the joint error (ratio 1, direction +1)
@@ -375,12 +376,13 @@ def test_firmware_gains_pull_towards_the_command_position_within_the_limit(rig):
         send(far, 0.02)
         seen.append(applied(rig))
     assert np.abs(seen).max() <= 20.0 + 0.5  # + the motion between two commands
-    # without a position the gains fade out: pure torque (kp = kd = 0) again
-    send_plain = time.monotonic() + 0.6
-    while time.monotonic() < send_plain:
+    # without a position the gains fade out: pure torque (kp = kd = 0) again. The fade runs
+    # on the driver's cycles (at most two periods each: no jump after a stall), so its 0.2 s
+    # take 25 cycles whatever the host does: up to 3 s of wall time here
+    def faded():
         rig.command([0.0] * 4)
-        time.sleep(0.01)
-    assert motor.command.kp == 0.0 and motor.command.kd == 0.0
+        return motor.command.kp == 0.0 and motor.command.kd == 0.0
+    assert wait_for(faded, 3.0, 0.01), (motor.command.kp, motor.command.kd)
 
 
 def test_a_bus_that_fails_under_the_loop_faults_once_and_the_loop_keeps_running(rig):
