@@ -20,10 +20,15 @@ from .errors import DeviceConfigError, DeviceIOError, MalformedFrameError
 LOST_AFTER_S = 0.05  # a command unanswered this long is counted lost
 
 
+TRACEBACK = 'Traceback (most recent call last)'
+
+
 def _first_line(err: Exception) -> str:
-    """The error in one line (python-can's socketcand puts a whole traceback in its text)."""
+    """The error in one line, without the traceback python-can's socketcand appends to its
+    text (4.6: f'Failed to receive: {exc}  {traceback.format_exc()}', on the same line)."""
     text = str(err).strip()
-    return f'{type(err).__name__}: {text.splitlines()[0]}' if text else repr(err)
+    text = text.splitlines()[0].split(TRACEBACK)[0].rstrip() if text else ''
+    return f'{type(err).__name__}: {text}' if text else repr(err)
 
 
 @dataclass(frozen=True)

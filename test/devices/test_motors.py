@@ -24,8 +24,10 @@ class BrokenBus(can.BusABC):
         raise BrokenPipeError(errno.EPIPE, 'Broken pipe')
 
     def _recv_internal(self, timeout):
-        raise can.CanError('Failed to receive: [Errno 104] Connection reset by peer\n'
-                           'Traceback (most recent call last): ...')
+        # python-can 4.6's socketcand text: f'Failed to receive: {exc}  {format_exc()}'
+        raise can.CanError('Failed to receive: [Errno 104] Connection reset by peer  '
+                           'Traceback (most recent call last):\n  File "socketcand.py", '
+                           'line 300, in _recv_internal\nConnectionResetError: ...')
 
 
 @pytest.fixture
@@ -58,4 +60,5 @@ def test_a_failed_receive_is_one_line_naming_the_channel(two_buses):
     chain, _ = two_buses
     with pytest.raises(DeviceIOError, match="CAN channel 'b': receive failed") as info:
         chain.poll(0.0)
-    assert '\n' not in str(info.value) and 'Connection reset' in str(info.value)
+    assert str(info.value) == ("CAN channel 'b': receive failed (CanError: Failed to "
+                               "receive: [Errno 104] Connection reset by peer)")

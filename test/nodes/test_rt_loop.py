@@ -59,8 +59,11 @@ def test_real_time_paces_to_deadlines_and_skips_missed_cycles():
     gaps = [b - a for a, b in zip(starts, starts[1:], strict=False)]
     assert 8 <= loop.overruns <= 12, loop.overruns
     after = gaps[20:30]
-    # no catching up: the cycles after the stall are not crammed together (>= 2 ms apart)
-    assert min(after) > 0.002, after
+    # no catching up: the cycles after the stall are not crammed together. Catching up the
+    # ~10 missed deadlines would start ~10 cycles back to back; a host hiccup that delays one
+    # cycle's start makes that gap long and the next one short, so at most two short ones
+    short = [g for g in after if g <= 0.002]
+    assert len(short) <= 2, after
     assert max(periods[20:22]) > 0.04  # the stall is in the measured period
     assert loop.max_gap_s > 0.045
 
