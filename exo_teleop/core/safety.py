@@ -133,6 +133,14 @@ def command_fresh(now_s: float, arrival_s: float, stamp_s: float, timeout_s: flo
 ON_SCHEDULE_FRACTION = 0.25
 
 
+def on_schedule_step_s(period_s: float, timeout_s: float, periods: float) -> float:
+    """The most one check of a judge running every period_s credits to a timeout_s rule:
+    max(`periods` periods, ON_SCHEDULE_FRACTION of the timeout)."""
+    if not (period_s > 0 and timeout_s > 0):
+        raise ValueError(f'period_s and timeout_s must be > 0, got {period_s}, {timeout_s}')
+    return max(periods * period_s, ON_SCHEDULE_FRACTION * timeout_s)
+
+
 class OnScheduleAge:
     """Age [s] of the newest sample of one input, counted only over time in which its judge
     ran on schedule: every event (`heard`, `check`) adds the time since the previous one, but
@@ -189,10 +197,8 @@ class SilenceDetector:
 
     def __init__(self, n_motors: int, period_s: float, timeout_s: float,
                  on_schedule_periods: float = 1.5):
-        if not (period_s > 0 and timeout_s > 0):
-            raise ValueError(f'period_s and timeout_s must be > 0, got {period_s}, {timeout_s}')
         self.timeout_s = timeout_s
-        self.max_step_s = max(on_schedule_periods * period_s, ON_SCHEDULE_FRACTION * timeout_s)
+        self.max_step_s = on_schedule_step_s(period_s, timeout_s, on_schedule_periods)
         self.ages = [OnScheduleAge(self.max_step_s) for _ in range(n_motors)]
         self.reset()
 
@@ -224,10 +230,8 @@ class ReplyAges:
 
     def __init__(self, n_motors: int, period_s: float, timeout_s: float,
                  on_schedule_periods: float = 1.5):
-        if not (period_s > 0 and timeout_s > 0):
-            raise ValueError(f'period_s and timeout_s must be > 0, got {period_s}, {timeout_s}')
         self.timeout_s = timeout_s
-        step_s = max(on_schedule_periods * period_s, ON_SCHEDULE_FRACTION * timeout_s)
+        step_s = on_schedule_step_s(period_s, timeout_s, on_schedule_periods)
         self.ages = [OnScheduleAge(step_s) for _ in range(n_motors)]
         self._stamps_s = [None] * n_motors
 

@@ -14,13 +14,16 @@ class GapMeter:
         self._window_s = 0.0
         self._last_s = None
 
-    def note(self, now_s: float | None = None) -> None:
+    def note(self, now_s: float | None = None) -> float:
+        """An event now; returns the gap it ends [s] (0 for the first)."""
         now_s = self.clock() if now_s is None else now_s
+        gap_s = 0.0
         if self._last_s is not None:
             gap_s = now_s - self._last_s
             self.max_s = max(self.max_s, gap_s)
             self._window_s = max(self._window_s, gap_s)
         self._last_s = now_s
+        return gap_s
 
     def take_window(self) -> float:
         """The longest gap since the previous call (then starts a new window)."""

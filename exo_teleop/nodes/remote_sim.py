@@ -112,14 +112,12 @@ class RemoteSim(TopicNode):
 
     def _note_cycle(self) -> None:
         """Measure the real time since the previous cycle; log a stall."""
-        before_s = self.cycle_gaps.max_s
-        self.cycle_gaps.note(time.monotonic())
-        gap_s = self.cycle_gaps.take_window()
+        gap_s = self.cycle_gaps.note(time.monotonic())
         if gap_s > STALL_WARN_S:
             self.counts['stalls'] += 1
             self.get_logger().warn(f'{STALL_LOG} {gap_s * 1e3:.0f} ms: no follower wrench '
                                    f'published meanwhile (longest so far '
-                                   f'{max(before_s, gap_s) * 1e3:.0f} ms)')
+                                   f'{self.cycle_gaps.max_s * 1e3:.0f} ms)')
 
     def _tick(self) -> None:
         self._note_cycle()
