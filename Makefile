@@ -5,11 +5,11 @@ VENV ?= .venv
 STAMP := $(VENV)/.exo-installed
 RUN := source ./env.sh &&
 
-.PHONY: demo demo-session demo-teleop demo-lockstep test browser-deps bench study urdf clean
+.PHONY: demo demo-session demo-teleop demo-lockstep test browser-deps bench study urdf lock clean
 
-$(STAMP): requirements.txt setup.py setup.cfg package.xml
+$(STAMP): requirements.txt requirements.lock setup.py setup.cfg package.xml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/python -m pip install -q -r requirements.txt
+	scripts/install_venv.sh $(VENV)
 	$(VENV)/bin/python -m pip install -q --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
@@ -76,6 +76,10 @@ study: $(STAMP)
 
 urdf: $(STAMP)
 	$(RUN) exo-teleop urdf
+
+# requirements.lock from requirements.txt (after changing a pin; this interpreter's resolution)
+lock:
+	$(PYTHON) scripts/lock_requirements.py
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info
