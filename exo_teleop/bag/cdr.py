@@ -13,6 +13,11 @@ the elements of an empty one).
 geometry_msgs/PoseStamped by duck typing (no ROS type is imported here) and hands every other
 message to `fallback` (rclpy's serialize_message). test/bag/test_cdr.py compares them
 byte for byte outside the padding and reads ours back with rclpy and with rosbags.
+
+`read_joint_state(data)` and `read_wrench_stamped(data)` go the other way for the session
+tools (a bag of a 1 kHz session holds about 7000 of them per second): plain tuples, no
+message objects, a tenth of rclpy's deserialize_message; bytes that are not such a message
+raise `CdrError`.
 """
 
 import array
@@ -121,3 +126,76 @@ def serialize(msg, fallback) -> bytes:
     if encoder is False:
         encoder = _by_class[cls] = ENCODERS.get((cls.__module__, cls.__name__))
     return fallback(msg) if encoder is None else encoder(msg)
+
+
+# -- reading ----------------------------------------------------------------------------------
+class CdrError(ValueError):
+    """The bytes are not a little-endian CDR message of the expected type."""
+
+
+_U32_AT = _U32.unpack_from
+_STAMP_AT = _STAMP.unpack_from
+
+
+def _body(data: bytes) -> memoryview:
+    if data[:2] != ENCAPSULATION[:2]:
+        raise CdrError(f'not CDR_LE (encapsulation {bytes(data[:4]).hex()})')
+    return memoryview(data)[4:]
+
+
+def _read_string(body: memoryview, offset: int) -> tuple[str, int]:
+    """The string at offset (4-aligned already) and the offset after it."""
+    (n,) = _U32_AT(body, offset)
+    end = offset + 4 + n
+    if n == 0 or end > len(body):
+        raise CdrError(f'string of {n} bytes at {offset} past the end ({len(body)})')
+    return bytes(body[offset + 4:end - 1]).decode(), end
+
+
+def _read_doubles(body: memoryview, offset: int) -> tuple[tuple, int]:
+    """A float64 sequence at offset: its values and the offset after it."""
+    offset += -offset % 4
+    (n,) = _U32_AT(body, offset)
+    offset += 4
+    if not n:
+        return (), offset
+    offset += -offset % 8
+    end = offset + 8 * n
+    if end > len(body):
+        raise CdrError(f'{n} doubles at {offset} past the end ({len(body)})')
+    return struct.unpack_from(f'<{n}d', body, offset), end
+
+
+def read_joint_state(data: bytes) -> tuple[float, tuple, tuple, tuple, tuple]:
+    """sensor_msgs/JointState bytes -> (stamp [s], names, position, velocity, effort)."""
+    try:
+        body = _body(data)
+        sec, nanosec = _STAMP_AT(body, 0)
+        _, offset = _read_string(body, 8)  # frame_id
+        offset += -offset % 4
+        (count,) = _U32_AT(body, offset)
+        offset += 4
+        names = []
+        for _ in range(count):
+            offset += -offset % 4
+            name, offset = _read_string(body, offset)
+            names.append(name)
+        position, offset = _read_doubles(body, offset)
+        velocity, offset = _read_doubles(body, offset)
+        effort, _ = _read_doubles(body, offset)
+    except (struct.error, UnicodeDecodeError) as err:
+        raise CdrError(f'JointState: {err}') from None
+    return sec + 1e-9 * nanosec, tuple(names), position, velocity, effort
+
+
+def read_wrench_stamped(data: bytes) -> tuple[float, tuple]:
+    """geometry_msgs/WrenchStamped bytes -> (stamp [s], (fx, fy, fz, tx, ty, tz))."""
+    try:
+        body = _body(data)
+        sec, nanosec = _STAMP_AT(body, 0)
+        _, offset = _read_string(body, 8)
+        offset += -offset % 8
+        values = _DOUBLES[6].unpack_from(body, offset)
+    except (struct.error, UnicodeDecodeError) as err:
+        raise CdrError(f'WrenchStamped: {err}') from None
+    return sec + 1e-9 * nanosec, values

@@ -1,13 +1,13 @@
 """Read a bag written by `BagWriter` (or rosbag2): a directory with metadata.yaml, or .mcap.
 
-Complete files are read through their index (log-time order). A file without summary (the
+Complete files are read through their index, then sorted by log time. A file without summary (the
 recorder was killed) is scanned record by record up to its last complete chunk. Problems come
 out as `BagError` with a one-line message.
 """
 
 import struct
-from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import yaml
 from mcap.exceptions import McapError
@@ -20,9 +20,9 @@ class BagError(Exception):
     """The bag cannot be read (missing, not MCAP, corrupt, empty)."""
 
 
-@dataclass(frozen=True)
-class BagMessage:
-    """One message: topic, type, receive time, publish time [ns], CDR bytes."""
+class BagMessage(NamedTuple):
+    """One message: topic, type, receive time, publish time [ns], CDR bytes (a named tuple:
+    a bag of a 1 kHz session holds about ten thousand a second)."""
 
     topic: str
     type: str
@@ -55,10 +55,12 @@ def bag_files(path: str | Path) -> list[Path]:
 
 
 def _indexed(file: Path, topics) -> list[BagMessage]:
+    """In file order (the caller sorts by log time: a stable sort of nearly sorted chunks
+    costs less than the reader's own merge, which took half the reading time)."""
     with open(file, 'rb') as f:
         reader = make_reader(f)
         return [BagMessage(c.topic, s.name if s else '', m.log_time, m.publish_time, m.data)
-                for s, c, m in reader.iter_messages(topics=topics, log_time_order=True)]
+                for s, c, m in reader.iter_messages(topics=topics, log_time_order=False)]
 
 
 def _scanned(file: Path, topics) -> list[BagMessage]:

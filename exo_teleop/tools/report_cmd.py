@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..bag import cdr
 from ..bag.reader import BagError, read_messages
 from ..core.tables import JOINT_NAMES
 
@@ -30,40 +31,65 @@ def _stamp(msg) -> float:
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
-def load_series(bag, messages: list | None = None) -> dict:
-    """Per topic: t [s since the first message] and arrays (JointState in chain order);
-    `messages`: the bag's, already read (read_messages), to read it only once."""
+def _joint_state(m, classes: dict) -> tuple:
+    """(stamp [s], names, position, velocity, effort) of a bag message: bag/cdr.py for a
+    JointState, rclpy for another type on a joint topic."""
+    if m.type == 'sensor_msgs/msg/JointState':
+        return cdr.read_joint_state(m.data)
+    msg = _deserialize(m, classes)
+    return _stamp(msg), tuple(msg.name), msg.position, msg.velocity, msg.effort
+
+
+def _wrench(m, classes: dict) -> tuple:
+    """(stamp [s], (fx, fy, fz, tx, ty, tz)) of a bag message (as _joint_state)."""
+    if m.type == 'geometry_msgs/msg/WrenchStamped':
+        return cdr.read_wrench_stamped(m.data)
+    msg = _deserialize(m, classes)
+    f, tq = msg.wrench.force, msg.wrench.torque
+    return _stamp(msg), (f.x, f.y, f.z, tq.x, tq.y, tq.z)
+
+
+def _deserialize(m, classes: dict):
     from rclpy.serialization import deserialize_message
 
     from ..nodes.recorder import message_class
+    cls = classes.get(m.type) or classes.setdefault(m.type, message_class(m.type))
+    return deserialize_message(m.data, cls)
+
+
+def load_series(bag, messages: list | None = None) -> dict:
+    """Per topic: t [s since the first message] and arrays (JointState in chain order);
+    `messages`: the bag's, already read (read_messages), to read it only once. A payload that
+    does not decode is skipped."""
     messages = read_messages(bag) if messages is None else messages
     t0 = messages[0].log_time_ns
-    series, classes = {}, {}
-    counts = {}
+    series, classes, counts, orders = {}, {}, {}, {}
     for m in messages:
         counts[m.topic] = counts.get(m.topic, 0) + 1
-        if m.topic not in JOINT_TOPICS + WRENCH_TOPICS:
+        wrench = m.topic in WRENCH_TOPICS
+        if not wrench and m.topic not in JOINT_TOPICS:
             continue
-        cls = classes.setdefault(m.type, message_class(m.type))
         try:
-            msg = deserialize_message(m.data, cls)
+            decoded = _wrench(m, classes) if wrench else _joint_state(m, classes)
         except Exception:  # noqa: BLE001 - a corrupt payload is skipped, not fatal
             continue
         entry = series.setdefault(m.topic, {'t': [], 'stamp': [], 'values': {}})
         entry['t'].append((m.log_time_ns - t0) * 1e-9)
-        entry['stamp'].append(_stamp(msg))
-        if m.topic in WRENCH_TOPICS:
-            f, tq = msg.wrench.force, msg.wrench.torque
-            entry['values'].setdefault('wrench', []).append([f.x, f.y, f.z, tq.x, tq.y, tq.z])
+        entry['stamp'].append(decoded[0])
+        if wrench:
+            entry['values'].setdefault('wrench', []).append(decoded[1])
             continue
-        index = {n: i for i, n in enumerate(msg.name)}
-        if not all(j in index for j in JOINT_NAMES):
+        names = decoded[1]
+        order = orders.get(names)
+        if order is None:
+            index = {n: i for i, n in enumerate(names)}
+            order = orders[names] = ([index[j] for j in JOINT_NAMES]
+                                     if all(j in index for j in JOINT_NAMES) else ())
+        if not order:
             continue
-        for field in ('position', 'velocity', 'effort'):
-            values = getattr(msg, field)
-            if len(values) == len(msg.name):
-                entry['values'].setdefault(field, []).append([values[index[j]]
-                                                              for j in JOINT_NAMES])
+        for field, values in zip(('position', 'velocity', 'effort'), decoded[2:], strict=True):
+            if len(values) == len(names):
+                entry['values'].setdefault(field, []).append([values[i] for i in order])
     for entry in series.values():
         entry['t'] = np.asarray(entry['t'])
         entry['stamp'] = np.asarray(entry['stamp'])

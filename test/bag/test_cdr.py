@@ -7,6 +7,7 @@ import math
 import random
 import struct
 
+import pytest
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.serialization import deserialize_message, serialize_message
@@ -105,3 +106,39 @@ def test_other_types_go_to_the_fallback():
     msg = Float64MultiArray(data=[1.0, 2.0])
     assert cdr.serialize(msg, lambda m: b'fallback') == b'fallback'
     assert cdr.serialize(msg, serialize_message) == serialize_message(msg)
+
+
+def test_joint_states_and_wrenches_written_by_rclpy_read_back():
+    """read_joint_state / read_wrench_stamped on rclpy's own bytes (not ours)."""
+    rng = random.Random(9)
+    for _ in range(2000):
+        msg = random_joint_state(rng)
+        stamp, names, *fields = cdr.read_joint_state(serialize_message(msg))
+        assert stamp == msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        assert list(names) == list(msg.name)
+        for field, values in zip(('position', 'velocity', 'effort'), fields, strict=True):
+            assert list(values) == list(getattr(msg, field)), field
+    for _ in range(500):
+        w = WrenchStamped()
+        w.header.frame_id = rng.choice(NAMES)
+        w.header.stamp = Time(sec=rng.randint(0, 2**31 - 1), nanosec=rng.randint(0, 10**9 - 1))
+        values = [rng.choice([math.nan, math.inf, -0.0, rng.uniform(-50, 50)])
+                  for _ in range(6)]
+        w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = values[:3]
+        w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = values[3:]
+        stamp, back = cdr.read_wrench_stamped(serialize_message(w))
+        assert stamp == w.header.stamp.sec + 1e-9 * w.header.stamp.nanosec
+        assert same_floats(list(back), values)
+
+
+def test_bytes_that_are_not_the_message_are_a_cdr_error():
+    msg = JointState(name=['q1', 'q2'], position=[1.0, 2.0], velocity=[], effort=[3.0, 4.0])
+    data = cdr.serialize(msg, serialize_message)
+    for cut in range(len(data)):  # every truncation of a valid frame
+        with pytest.raises(cdr.CdrError):
+            cdr.read_joint_state(data[:cut])
+    with pytest.raises(cdr.CdrError, match='not CDR_LE'):
+        cdr.read_joint_state(b'\x00\x00\x00\x00' + data[4:])  # big-endian CDR
+    wrench = cdr.serialize(WrenchStamped(), serialize_message)
+    with pytest.raises(cdr.CdrError):
+        cdr.read_wrench_stamped(wrench[:-1])

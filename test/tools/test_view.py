@@ -215,41 +215,67 @@ XVFB = shutil.which('xvfb-run')
 IMPORT = shutil.which('import')
 
 
+def drawn_fraction(region: np.ndarray) -> float:
+    """Share of a screenshot region's pixels in colour (max - min channel > 0.3): the arm's
+    links and the plots' lines. The viewer's own chrome, grid and text are grey: a page still
+    loading, or plots without data, have none (checked on screenshots taken every 2 s)."""
+    return float(np.mean(region.max(axis=2) - region.min(axis=2) > 0.3))
+
+
+def view_regions(path: Path) -> dict:
+    """The 3-D view's and the plots' regions of a 1400x900 screenshot of the view."""
+    import matplotlib.image
+    image = matplotlib.image.imread(str(path))[..., :3]
+    h, w = image.shape[:2]
+    return {'3-D view': image[int(0.15 * h):int(0.85 * h), int(0.05 * w):int(0.35 * w)],
+            'plots': image[int(0.1 * h):int(0.9 * h), int(0.45 * w):int(0.95 * w)]}
+
+
 @pytest.mark.skipif(not (CHROMIUM and XVFB and IMPORT), reason='Chromium, Xvfb or ImageMagick '
                     'not installed (make test installs them with apt-get; it could not here)')
 def test_browser_shows_the_3d_view_and_the_plots(live, tmp_path):
     """A real browser (Chromium, software rasterizer, in a virtual X display) opens the view
-    of the recorded session; the screenshot is not blank where the 3-D view and a plot are."""
-    import matplotlib.image
+    of the recorded session; a screenshot every 2 s until both the 3-D view (the arm, >= 1 %
+    of its region in colour) and the plots (their lines, >= 0.5 %) are drawn, at most 60 s.
+    Here: the page loads in 4 s, the arm shows at 8 s, the plots' lines at 24-26 s."""
     port, web = free_port(), free_port()
     view = subprocess.Popen([*EXO, 'view', str(live['bag']), '--port', str(port),
                              '--web-port', str(web), '--duration', '120'],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    browser = None
     try:
         line = view.stdout.readline()
         assert 'http://127.0.0.1' in line, line
         url = line.split('open ', 1)[1].strip()
         assert wait_for(lambda: 'messages of' in view.stdout.readline(), 120.0, 0.0)
-        shot = tmp_path / 'view.png'
+        shot, stop = tmp_path / 'view.png', tmp_path / 'stop'
         profile = tmp_path / 'chromium'
         script = (f'{CHROMIUM} --no-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader '
                   f'--ignore-gpu-blocklist --no-first-run --user-data-dir={profile} '
-                  f'--window-position=0,0 --window-size=1400,900 "{url}" & b=$!; sleep 25; '
-                  f'import -window root {shot}; kill $b')
-        subprocess.run([XVFB, '-a', '-s', '-screen 0 1400x900x24', 'bash', '-c', script],
-                       timeout=120, capture_output=True)
-        assert shot.exists()
+                  f'--window-position=0,0 --window-size=1400,900 "{url}" & b=$!; '
+                  f'for i in $(seq 30); do sleep 2; import -window root {tmp_path}/next.png && '
+                  f'mv {tmp_path}/next.png {shot}; [ -e {stop} ] && break; done; kill $b')
+        browser = subprocess.Popen([XVFB, '-a', '-s', '-screen 0 1400x900x24', 'bash', '-c',
+                                    script], stdout=subprocess.DEVNULL,
+                                   stderr=subprocess.DEVNULL)
+        wanted = {'3-D view': 0.01, 'plots': 0.005}
+        drawn, seen = {}, None
+        while browser.poll() is None:
+            time.sleep(0.5)
+            if not shot.exists() or shot.stat().st_mtime_ns == seen:
+                continue
+            seen = shot.stat().st_mtime_ns
+            drawn = {name: drawn_fraction(region) for name, region in view_regions(shot).items()}
+            if all(drawn[name] >= share for name, share in wanted.items()):
+                stop.touch()
+                break
+        browser.wait(timeout=30)
         shutil.copy(shot, REPO / 'out' / 'view_screenshot.png') if (REPO / 'out').is_dir() \
             else None
-        image = matplotlib.image.imread(str(shot))[..., :3]
-        h, w = image.shape[:2]
-        scene = image[int(0.15 * h):int(0.85 * h), int(0.05 * w):int(0.35 * w)]
-        plots = image[int(0.1 * h):int(0.9 * h), int(0.45 * w):int(0.95 * w)]
-        for name, region in (('3-D view', scene), ('plots', plots)):
-            # drawn content: more than a flat background (colours vary across the region)
-            assert region.std() > 0.02, (name, region.std())
-            assert len(np.unique((region * 255).astype(int).reshape(-1, 3), axis=0)) > 20, name
+        assert all(drawn.get(name, 0.0) >= share for name, share in wanted.items()), drawn
     finally:
+        if browser is not None and browser.poll() is None:
+            browser.kill()
         view.send_signal(signal.SIGINT)
         view.wait(timeout=30)
     time.sleep(0.1)
