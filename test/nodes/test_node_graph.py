@@ -87,6 +87,12 @@ class Bringup:
                 self.proc.send_signal(signal.SIGINT)
                 self.proc.wait(timeout=30)
 
+    def stop(self, timeout_s: float) -> int:
+        """SIGINT (the bringup stops as at the end of --duration: motors disabled, the bag
+        closed) once the test has what it came for; the exit code."""
+        self.proc.send_signal(signal.SIGINT)
+        return self.wait(timeout_s)
+
     def output(self) -> str:
         return '\n'.join(self.lines[-40:])
 
@@ -360,7 +366,7 @@ def test_a_silent_motor_faults_the_loop_to_zero_torque(ros, tmp_path):
             assert max(others) < 0.02, msg.effort
     finally:
         graph.close()
-    assert run.wait(60) == 0, run.output()
+    assert run.stop(60) == 0, run.output()  # the fault is judged: no need to run out the 12 s
     # the recorded fault names the motor, in the words the session tools read (unless a
     # starved emulator latched a silence of its own first: docs/faults.md)
     diag = read_session_diagnostics(run.bag)

@@ -117,11 +117,12 @@ THIRD_PARTY = textwrap.dedent("""
         return {t: types for t, types in node.get_topic_names_and_types()
                 if others(node.get_publishers_info_by_topic(t))
                 or others(node.get_subscriptions_info_by_topic(t))}
-    run(5.0, False)  # discovery, and forged commands only
-    seen, waited = visible(), time.monotonic() + 10.0
+    run(2.0, False)  # discovery, and forged commands only
+    seen, waited = visible(), time.monotonic() + 13.0
     while '/teleop/leader/pose' not in seen and time.monotonic() < waited:
         run(1.0, False)  # a slow host discovers later (2026-12-17: nothing after 5 s)
         seen = visible()
+    run(1.0, False)  # and whatever else the graph would show, a second after the link
     services = [s for s, _ in node.get_service_names_and_types()
                 if not s.startswith('/third_party')]
     params = AsyncParameterClient(node, 'motor_driver').wait_for_services(timeout_sec=2.0)

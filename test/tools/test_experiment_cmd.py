@@ -99,8 +99,10 @@ def test_transparency_in_real_time_pd_mo_against_zero(tmp_path):
     ports = [f'mock_hardware.socketcand_port={free_port()}',
              f'mock_hardware.elbow.port={free_port(udp)}',
              f'mock_hardware.hand.port={free_port(udp)}']
-    args = ['transparency', '--hardware', 'mock', '--controllers', 'pd_mo', '--duration', '8',
-            '--simulation', 'none']  # nothing here compares with it
+    # 2 s settling and one 4 s period of the arm, as in lockstep; no offline simulation:
+    # nothing here compares with it
+    args = ['transparency', '--hardware', 'mock', '--controllers', 'pd_mo', '--duration', '6',
+            '--simulation', 'none']
     for item in ports:
         args += ['--set', item]
     data = experiment(tmp_path, 'rt', *args)
