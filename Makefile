@@ -59,7 +59,7 @@ browser-deps:
 # real-time test that fails is run once more and both outcomes are printed ('R', 'rerun')
 test: $(STAMP) browser-deps
 	$(RUN) ruff check exo_teleop test bench scripts
-	$(RUN) python -m pytest -q -m 'not realtime' -n 2 --dist loadgroup --durations=12; \
+	$(RUN) python -m pytest -q -m 'not realtime' -n 2 --durations=12; \
 		deterministic=$$?; python -m pytest -q -raR -m realtime --reruns 1 --reruns-delay 2 \
 		--durations=12; realtime=$$?; \
 		test $$deterministic = 0 -a $$realtime = 0

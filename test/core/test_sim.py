@@ -9,8 +9,6 @@ import pytest
 
 from exo_teleop.core.sim import SimConfig, convergence_time, override, run_scenario
 
-pytestmark = pytest.mark.xdist_group('sim')  # one worker computes the module's runs once
-
 CFG = SimConfig(seed=0)
 
 
@@ -35,15 +33,12 @@ def test_mo_friction_estimate_converges_faster_than_rbf():
     assert metrics['t10_s']['mo'] < metrics['t10_s']['rbf']
 
 
-@pytest.fixture(scope='module')
-def compare():
-    return run_scenario('transparency-compare', CFG)[0]['metrics']['interaction_force_rms_N']
-
-
-@pytest.mark.parametrize('mode', ['pd', 'pd_mo', 'rbf'])
-def test_admittance_lowers_interaction_force_against_zero_torque(compare, mode):
-    """Paper Fig. 9: about 50 % lower with any of the three controllers."""
-    assert compare[mode] < 0.7 * compare['zero']
+def test_admittance_lowers_interaction_force_against_zero_torque():
+    """Paper Fig. 9: about 50 % lower with any of the three controllers (one test: the
+    comparison is one run of all four)."""
+    force = run_scenario('transparency-compare', CFG)[0]['metrics']['interaction_force_rms_N']
+    for mode in ('pd', 'pd_mo', 'rbf'):
+        assert force[mode] < 0.7 * force['zero'], (mode, force)
 
 
 def test_switching_admittance_off_raises_interaction_torque():

@@ -37,7 +37,9 @@ from exo_teleop.tools.session_diagnostics import (
     read_session_diagnostics,
 )
 
-pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+# the sessions are judged in real time (`make test` runs them alone); refused options
+# and the plan are not
+REALTIME = pytest.mark.realtime
 
 BRINGUP = REPO / 'config' / 'bringup.yaml'
 DEMO = REPO / 'config' / 'demo.yaml'
@@ -125,6 +127,7 @@ def mock_kept_real_time(diag: SessionDiagnostics) -> bool:
     return diag.plant_dropped is not None and diag.plant_dropped <= 0.01
 
 
+@REALTIME
 def test_default_session_is_smooth_answers_every_state_and_is_transparent(tmp_path):
     """The default session (bringup.yaml, loop, 1 kHz, arm attached), recorded: admittance +
     pd_mo for 7 s, then off and zero torque for 7 s."""
@@ -172,6 +175,7 @@ def test_default_session_is_smooth_answers_every_state_and_is_transparent(tmp_pa
     assert on <= (0.6 if held else 0.85) * off, (on, off, held)
 
 
+@REALTIME
 def test_separate_processes_fallback_still_lowers_the_interaction_force(tmp_path):
     """--topology separate with config/demo.yaml (250 Hz, PD in the motors): the documented
     fallback for hosts that cannot hold the 1 kHz loop."""
@@ -207,6 +211,7 @@ def test_separate_processes_fallback_still_lowers_the_interaction_force(tmp_path
     assert forces['on'] < 0.85 * forces['off'], forces
 
 
+@REALTIME
 def test_sigterm_disables_the_motors_first_then_stops_everything(tmp_path):
     run = Bringup(tmp_path, '--reference', 'admittance')
     run.wait_enabled()
@@ -221,6 +226,7 @@ def test_sigterm_disables_the_motors_first_then_stops_everything(tmp_path):
     assert '[motor_driver]: disabled' in loop_log, loop_log[-2000:]
 
 
+@REALTIME
 def test_sigkill_of_the_bringup_leaves_no_child_and_the_next_one_starts(tmp_path):
     """A CI timeout or the OOM killer: every child dies with the bringup (PR_SET_PDEATHSIG),
     within 3 s, and the next bringup gets the ports and enables the motors."""
@@ -246,6 +252,7 @@ def test_sigkill_of_the_bringup_leaves_no_child_and_the_next_one_starts(tmp_path
     assert second.returncode == 0 and 'motors enabled' in out, out[-2000:]
 
 
+@REALTIME
 def test_a_mock_session_stays_on_this_host_whatever_the_variables_say(tmp_path):
     """With ROS_AUTOMATIC_DISCOVERY_RANGE and ROS_DOMAIN_ID unset (a user who activated the
     venv instead of sourcing env.sh), a mock session is host-local, picks a domain of its own
@@ -269,6 +276,7 @@ def test_a_mock_session_stays_on_this_host_whatever_the_variables_say(tmp_path):
         out.stdout[-2000:]
 
 
+@REALTIME
 def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(ros, tmp_path):
     """The loop runs driver, sensors, observer and admittance; the controller is a process of
     its own (its commands then come over DDS) and is killed: only the driver's watchdog
@@ -336,6 +344,7 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
             child.stop()
 
 
+@REALTIME
 def test_a_silent_motor_faults_the_loop_to_zero_torque(ros, tmp_path):
     """The default session; one motor stops answering (mock fault): the driver, in the loop
     thread, faults the chain, every other motor gets zero torque, and the bringup reports

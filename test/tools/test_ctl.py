@@ -10,7 +10,9 @@ import time
 import pytest
 from ros_helpers import output_of, start_logged, wait_for
 
-pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+# the tests against a session are judged in real time (`make test` runs them alone);
+# bad input and no session are not
+REALTIME = pytest.mark.realtime
 
 CLI = [sys.executable, '-m', 'exo_teleop.tools.cli']
 
@@ -94,6 +96,7 @@ def test_no_session_fails_cleanly(tmp_path):
         assert 'Traceback' not in out.stderr
 
 
+@REALTIME
 def test_the_command_line_status_and_a_refusal(session):
     # ctl is a normal process beside the real-time loop, emulator and link on 2 cores: a
     # starved one can miss a node's once-a-second diagnostics, so up to three tries
@@ -108,6 +111,7 @@ def test_the_command_line_status_and_a_refusal(session):
     assert out.returncode == 1 and 'above its value at start' in out.stdout, out
 
 
+@REALTIME
 def test_enable_disable(ctl_session, capsys):
     s = ctl_session
     assert do(s, 'disable') == 0
@@ -127,6 +131,7 @@ def test_enable_disable(ctl_session, capsys):
     assert s.diagnostics(2.5)['motor_driver: elbow'].message == 'enabled'
 
 
+@REALTIME
 def test_mode_admittance_clutch_bias(ctl_session):
     s = ctl_session
     assert do(s, 'mode', 'pd') == 0
@@ -140,6 +145,7 @@ def test_mode_admittance_clutch_bias(ctl_session):
     assert do(s, 'mode', 'pd_mo') == 0
 
 
+@REALTIME
 def test_param_set_get_list(ctl_session):
     from exo_teleop.tools.ctl_cmd import CtlError
     s = ctl_session

@@ -19,7 +19,9 @@ from exo_teleop.core.model import ExoModel
 from exo_teleop.core.tables import JOINT_NAMES
 from exo_teleop.view.scene import Decimator, Skeleton, force_arrow, joint_vector
 
-pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+# the live session, the browser and bringup --view run in real time (`make test` runs
+# them alone); bad input and the scene's geometry do not
+REALTIME = pytest.mark.realtime
 
 REPO = Path(__file__).resolve().parents[2]
 EXO = [sys.executable, '-m', 'exo_teleop.tools.cli']
@@ -105,6 +107,7 @@ def live(tmp_path_factory):
             'tmp': tmp}
 
 
+@REALTIME
 def test_live_view_received_the_bags_joint_states_decimated_to_100_hz(live):
     chunks = rrd_chunks(live['rrd'])
     states = [m for m in read_messages(live['bag'], ['/exo/joint_states'])]
@@ -135,6 +138,7 @@ def test_live_view_received_the_bags_joint_states_decimated_to_100_hz(live):
         assert entity in chunks, sorted(chunks)[:40]
 
 
+@REALTIME
 def test_view_listens_on_loopback_only(live):
     sockets = live['sockets']
     assert sockets, 'view had exited before the check'
@@ -143,6 +147,7 @@ def test_view_listens_on_loopback_only(live):
     assert not outside, outside
 
 
+@REALTIME
 def test_view_bag_shows_every_recorded_exo_topic(live, tmp_path):
     rrd = tmp_path / 'bag.rrd'
     out = subprocess.run([*EXO, 'view', str(live['bag']), '--no-serve', '--save', str(rrd),
@@ -231,6 +236,7 @@ def view_regions(path: Path) -> dict:
             'plots': image[int(0.1 * h):int(0.9 * h), int(0.45 * w):int(0.95 * w)]}
 
 
+@REALTIME
 @pytest.mark.skipif(not (CHROMIUM and XVFB and IMPORT), reason='Chromium, Xvfb or ImageMagick '
                     'not installed (make test installs them with apt-get; it could not here)')
 def test_browser_shows_the_3d_view_and_the_plots(live, tmp_path):
@@ -281,6 +287,7 @@ def test_browser_shows_the_3d_view_and_the_plots(live, tmp_path):
     time.sleep(0.1)
 
 
+@REALTIME
 def test_bringup_view_opens_the_view_with_the_session(tmp_path):
     """`bringup --view`: the URL is printed and the view child shows the session's messages."""
     grpc, web = free_port(), free_port()
