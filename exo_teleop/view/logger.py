@@ -99,7 +99,10 @@ class SessionLogger:
     def flush(self) -> None:
         """Send the buffered scalar series, one column per series (batch_scalars)."""
         for path, (times, values) in self._series.items():
-            self.rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, timestamp=times)],
+            # as datetime64 [ns], rounded as rerun rounds one time (a list of floats is
+            # converted one by one in Python: a third of a bag's time in the view)
+            stamps = np.round(np.asarray(times) * 1e9).astype(np.int64).astype('datetime64[ns]')
+            self.rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, timestamp=stamps)],
                                   columns=rr.Scalars.columns(scalars=values))
         self._series.clear()
         self._buffered = 0

@@ -84,7 +84,7 @@ def test_transparency_in_lockstep_every_controller_halves_the_interaction(tmp_pa
 @pytest.mark.lockstep
 def test_two_lockstep_runs_with_one_seed_give_identical_metrics(tmp_path):
     args = ('transparency', '--hardware', 'lockstep', '--controllers', 'pd_mo',
-            '--duration', '3.5', '--seed', '3', '--simulation', 'none')
+            '--duration', '3.1', '--seed', '3', '--simulation', 'none')  # the shortest
     first = experiment(tmp_path, 'a', *args)
     second = experiment(tmp_path, 'b', *args, '--jobs', '2')  # both sessions at once
     assert first['metrics'] == second['metrics']

@@ -149,23 +149,30 @@ def test_view_listens_on_loopback_only(live):
 
 @REALTIME
 def test_view_bag_shows_every_recorded_exo_topic(live, tmp_path):
-    rrd = tmp_path / 'bag.rrd'
-    out = subprocess.run([*EXO, 'view', str(live['bag']), '--no-serve', '--save', str(rrd),
-                          '--hz', '0'], capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stderr
-    chunks = rrd_chunks(rrd)
     counts = {}
     for m in read_messages(live['bag']):
         counts[m.topic] = counts.get(m.topic, 0) + 1
     exo_topics = [t for t in counts if t.startswith('/exo/')]
     assert {'/exo/joint_states', '/exo/command', '/exo/ft/hand', '/exo/reference'} <= set(
         exo_topics)
+    # every topic at the default 100 Hz; every message (--hz 0) of two 1 kHz ones that only
+    # plot (all of them took 22 s of the CI run, most of it posing the 3-D scene 1000 times a
+    # second)
+    every = ['/exo/command', '/exo/reference']
+    runs = {}
+    for name, extra in (('default', []), ('every', ['--hz', '0', '--topics', *every])):
+        rrd = tmp_path / f'{name}.rrd'
+        out = subprocess.run([*EXO, 'view', str(live['bag']), '--no-serve', '--save', str(rrd),
+                              *extra], capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        runs[name] = rrd_chunks(rrd)
     for topic in exo_topics:
-        shown = [e for e in chunks if e.startswith(f'/plots{topic}/')]
-        assert shown, f'{topic} not in the view'
-        # every message is there (--hz 0): one row per message in each of its series
-        rows = max(sum(b.num_rows for b in chunks[e]) for e in shown)
-        assert rows == counts[topic], (topic, rows, counts[topic])
+        assert [e for e in runs['default'] if e.startswith(f'/plots{topic}/')], \
+            f'{topic} not in the view'
+    for topic in every:
+        shown = [e for e in runs['every'] if e.startswith(f'/plots{topic}/')]
+        rows = max(sum(b.num_rows for b in runs['every'][e]) for e in shown)
+        assert rows == counts[topic], (topic, rows, counts[topic])  # one row per message
 
 
 @pytest.mark.parametrize('argv, word', [
