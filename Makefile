@@ -68,6 +68,7 @@ bench: $(STAMP)
 	$(RUN) python bench/bench_sim.py
 	$(RUN) python bench/bench_devices.py
 	$(RUN) python bench/bench_record.py
+	$(RUN) python bench/bench_read.py
 	$(RUN) python bench/bench_loop.py
 	$(RUN) python bench/bench_teleop.py
 
