@@ -54,7 +54,7 @@ def write_bag(directory: Path, seconds: float) -> int:
     return n
 
 
-def timed(fn, repeat: int = 3) -> float:
+def timed(fn, repeat: int = 5) -> float:
     best = float('inf')
     for _ in range(repeat):
         start = time.perf_counter()
@@ -102,7 +102,7 @@ def main() -> None:
                 ('decode: rclpy deserialize_message', timed(lambda: rclpy_series(messages))),
                 ('decode: bag/cdr.py readers', timed(lambda: cdr_series(messages))),
                 ('load_series (read + decode + arrays)', timed(lambda: load_series(directory)))]
-    print(f'bench_read: {n} messages ({args.seconds:g} s of 6 topics at 1 kHz), best of 3\n')
+    print(f'bench_read: {n} messages ({args.seconds:g} s of 6 topics at 1 kHz), best of 5\n')
     print('| step | s | us per message |')
     print('|---|---|---|')
     for label, seconds in rows:
