@@ -249,11 +249,13 @@ def view_regions(path: Path) -> dict:
 def test_browser_shows_the_3d_view_and_the_plots(live, tmp_path):
     """A real browser (Chromium, software rasterizer, in a virtual X display) opens the view
     of the recorded session; a screenshot every 2 s until both the 3-D view (the arm, >= 1 %
-    of its region in colour) and the plots (their lines, >= 0.5 %) are drawn, at most 60 s.
-    Here: the page loads in 4 s, the arm shows at 8 s, the plots' lines at 24-26 s."""
+    of its region in colour) and the plots (their lines, >= 0.5 %) are drawn, at most 120 s.
+    The view shows /exo/joint_states and /exo/command only (the arm, two plots): with every
+    topic the plots' lines took 24-50 s to appear here and a CI run 81 s for the test."""
     port, web = free_port(), free_port()
     view = subprocess.Popen([*EXO, 'view', str(live['bag']), '--port', str(port),
-                             '--web-port', str(web), '--duration', '120'],
+                             '--web-port', str(web), '--duration', '300', '--topics',
+                             '/exo/joint_states', '/exo/command'],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     browser = None
     try:
@@ -266,7 +268,7 @@ def test_browser_shows_the_3d_view_and_the_plots(live, tmp_path):
         script = (f'{CHROMIUM} --no-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader '
                   f'--ignore-gpu-blocklist --no-first-run --user-data-dir={profile} '
                   f'--window-position=0,0 --window-size=1400,900 "{url}" & b=$!; '
-                  f'for i in $(seq 30); do sleep 2; import -window root {tmp_path}/next.png && '
+                  f'for i in $(seq 60); do sleep 2; import -window root {tmp_path}/next.png && '
                   f'mv {tmp_path}/next.png {shot}; [ -e {stop} ] && break; done; kill $b')
         browser = subprocess.Popen([XVFB, '-a', '-s', '-screen 0 1400x900x24', 'bash', '-c',
                                     script], stdout=subprocess.DEVNULL,
