@@ -166,12 +166,18 @@ def _read_doubles(body: memoryview, offset: int) -> tuple[tuple, int]:
     return struct.unpack_from(f'<{n}d', body, offset), end
 
 
+def _read_header(data: bytes) -> tuple[memoryview, float, int]:
+    """The body, the header's stamp [s] and the offset after its frame_id."""
+    body = _body(data)
+    sec, nanosec = _STAMP_AT(body, 0)
+    _, offset = _read_string(body, 8)  # frame_id
+    return body, sec + 1e-9 * nanosec, offset
+
+
 def read_joint_state(data: bytes) -> tuple[float, tuple, tuple, tuple, tuple]:
     """sensor_msgs/JointState bytes -> (stamp [s], names, position, velocity, effort)."""
     try:
-        body = _body(data)
-        sec, nanosec = _STAMP_AT(body, 0)
-        _, offset = _read_string(body, 8)  # frame_id
+        body, stamp_s, offset = _read_header(data)
         offset += -offset % 4
         (count,) = _U32_AT(body, offset)
         offset += 4
@@ -185,17 +191,15 @@ def read_joint_state(data: bytes) -> tuple[float, tuple, tuple, tuple, tuple]:
         effort, _ = _read_doubles(body, offset)
     except (struct.error, UnicodeDecodeError) as err:
         raise CdrError(f'JointState: {err}') from None
-    return sec + 1e-9 * nanosec, tuple(names), position, velocity, effort
+    return stamp_s, tuple(names), position, velocity, effort
 
 
 def read_wrench_stamped(data: bytes) -> tuple[float, tuple]:
     """geometry_msgs/WrenchStamped bytes -> (stamp [s], (fx, fy, fz, tx, ty, tz))."""
     try:
-        body = _body(data)
-        sec, nanosec = _STAMP_AT(body, 0)
-        _, offset = _read_string(body, 8)
+        body, stamp_s, offset = _read_header(data)
         offset += -offset % 8
         values = _DOUBLES[6].unpack_from(body, offset)
     except (struct.error, UnicodeDecodeError) as err:
         raise CdrError(f'WrenchStamped: {err}') from None
-    return sec + 1e-9 * nanosec, values
+    return stamp_s, values

@@ -81,8 +81,7 @@ def _scanned(file: Path, topics) -> list[BagMessage]:
                                           record.log_time, record.publish_time, record.data))
         except (McapError, EOFError, struct.error, ValueError):
             pass  # truncated: keep what was complete
-    out.sort(key=lambda m: m.log_time_ns)
-    return out
+    return out  # in file order, as _indexed: read_messages sorts once
 
 
 def read_messages(path: str | Path, topics=None) -> list[BagMessage]:
