@@ -13,6 +13,7 @@ import time
 
 import can
 
+from ..devices.can_bus import VirtualBus
 from ..realtime import try_promote_thread
 from .mit_firmware import MotorBank
 from .timing import GapMeter
@@ -30,7 +31,7 @@ class VirtualCanServer:
         self.thread_priority = thread_priority
         self.scheduling_errors = []
         self.reply_gaps = GapMeter()  # real time between two answers to the bus
-        self.bus = can.Bus(interface='virtual', channel=channel, receive_own_messages=False)
+        self.bus = VirtualBus(channel=channel, receive_own_messages=False)
         self._stop = threading.Event()
         self._thread = None
         if threaded:

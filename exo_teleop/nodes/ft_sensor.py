@@ -243,7 +243,7 @@ class FtSensor(TopicNode):
         publisher, frame_id = self.pubs[name], self.sensors[name]['frame_id']
 
         def on_record(values, status) -> None:
-            stamp = self.get_clock().now().to_msg()  # receipt time
+            stamp = self.stamp_now()  # receipt time
             with self._lock:
                 if name in self._bias_pending:
                     self.bias[name] = list(values)

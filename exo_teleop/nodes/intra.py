@@ -25,6 +25,7 @@ other subscribers carry on.
 import inspect
 import time
 
+from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 
@@ -182,6 +183,19 @@ class IntraProcess:
 class TopicNode(Node):
     """rclpy Node whose topics go through the process's hub when one is active."""
 
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # use_sim_time as last set (rclpy's TimeSource switches the clock to /clock on it):
+        # a bool to read, where ROSClock.ros_time_is_active takes a lock and a call into C
+        # each time (~3 us, and a node asks about 25 times per loop cycle)
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
+        self.add_post_set_parameters_callback(self._note_sim_time)
+
+    def _note_sim_time(self, params) -> None:
+        for param in params:
+            if param.name == 'use_sim_time':
+                self._sim_time = bool(param.value)
+
     def now_s(self) -> float:
         """The node's clock [s] (now_ns)."""
         return self.now_ns() * 1e-9
@@ -189,13 +203,17 @@ class TopicNode(Node):
     def now_ns(self) -> int:
         """The node's clock [ns]: /clock with use_sim_time, else the system time (what the
         node's ROS clock then returns, at a tenth of the cost of Clock.now())."""
-        clock = self.get_clock()
-        if clock.ros_time_is_active:
+        if self._sim_time:
             hub = _HUB
             if hub is not None and hub.clock_ns is not None:
                 return hub.clock_ns  # lockstep: the /clock just handed to every node's clock
-            return clock.now().nanoseconds
+            return self.get_clock().now().nanoseconds
         return time.time_ns()
+
+    def stamp_now(self) -> TimeMsg:
+        """now_ns as a header stamp (what get_clock().now().to_msg() gives, cheaper)."""
+        sec, nanosec = divmod(self.now_ns(), 1_000_000_000)
+        return TimeMsg(sec=sec, nanosec=nanosec)
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
         publisher = super().create_publisher(msg_type, topic, qos_profile, **kwargs)

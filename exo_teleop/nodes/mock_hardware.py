@@ -430,7 +430,7 @@ class MockHardware(TopicNode):
             self._sensor_wrench.update(wrenches)
 
     def _publish_truth(self) -> None:
-        stamp = self.get_clock().now().to_msg()
+        stamp = self.stamp_now()
         with self._plant_lock:
             self._publish_truth_locked(stamp)
 

@@ -1,32 +1,23 @@
 """`exo-teleop`: the project's command line (subcommands model, urdf, sim, ...)."""
 
 import argparse
+import importlib
 import sys
 
-from . import (
-    bringup,
-    ctl_cmd,
-    experiment_cmd,
-    model_cmd,
-    play_cmd,
-    record_cmd,
-    report_cmd,
-    sim_cmd,
-    urdf_cmd,
-    view_cmd,
-)
-
+# subcommand -> its module in this package (each has add_parser(subparsers, name)); only the
+# one on the command line is imported (`exo-teleop ctl` does not pay for pinocchio, mcap and
+# the node classes: 1.2 -> 0.4 s of imports here, more beside a running session)
 SUBCOMMANDS = {
-    'model': model_cmd,
-    'urdf': urdf_cmd,
-    'sim': sim_cmd,
-    'bringup': bringup,
-    'record': record_cmd,
-    'play': play_cmd,
-    'report': report_cmd,
-    'experiment': experiment_cmd,
-    'ctl': ctl_cmd,
-    'view': view_cmd,
+    'model': 'model_cmd',
+    'urdf': 'urdf_cmd',
+    'sim': 'sim_cmd',
+    'bringup': 'bringup',
+    'record': 'record_cmd',
+    'play': 'play_cmd',
+    'report': 'report_cmd',
+    'experiment': 'experiment_cmd',
+    'ctl': 'ctl_cmd',
+    'view': 'view_cmd',
 }
 
 
@@ -65,21 +56,31 @@ def _is_negative_number(token: str) -> bool:
     return True
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The top-level parser with one subparser per subcommand."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The top-level parser with one subparser per subcommand; given `command`, only that one
+    is built in full (the others are names, for the error of a misspelt one)."""
     parser = OneLineErrorParser(
         prog='exo-teleop',
         description='Haptic exoskeleton teleoperation: model, simulation, bringup, recording.')
     sub = parser.add_subparsers(dest='command', required=True, parser_class=OneLineErrorParser)
-    for name, module in SUBCOMMANDS.items():
-        module.add_parser(sub, name)
+    for name, module_name in SUBCOMMANDS.items():
+        if command in (None, name):
+            importlib.import_module(f'.{module_name}', __package__).add_parser(sub, name)
+        else:
+            sub.add_parser(name)
     return parser
+
+
+def chosen_command(argv: list[str]) -> str | None:
+    """The subcommand when it is the first argument (`exo-teleop ctl ...`), else None (help,
+    an option first, a misspelt name: the full parser answers)."""
+    return argv[0] if argv and argv[0] in SUBCOMMANDS else None
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `exo-teleop` console script."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = build_parser()
+    parser = build_parser(chosen_command(argv))
     args = parser.parse_args(join_negative_values(argv, ('--q', '--qd')))
     try:
         return int(args.run(args) or 0)

@@ -26,7 +26,7 @@ from exo_teleop.nodes.controller import ControllerNode
 from exo_teleop.nodes.intra import IntraProcess, TopicNode
 from exo_teleop.nodes.momentum_observer import MomentumObserverNode
 
-pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+REALTIME = pytest.mark.realtime  # judged in real time: `make test` runs these alone
 
 CHAIN = ('/exo/joint_states', '/exo/ft/elbow', '/exo/ft/hand', '/exo/external_torque',
          '/exo/observer/disturbance', '/exo/observer/friction', '/exo/reference',
@@ -95,6 +95,7 @@ def stamp_of(msg) -> tuple:
     return msg.header.stamp.sec, msg.header.stamp.nanosec
 
 
+@REALTIME
 def test_one_joint_state_carries_the_whole_chain_within_its_cycle(composed):
     hub, driver, probe = composed
     for k in range(1, 8):
@@ -122,6 +123,7 @@ def test_one_joint_state_carries_the_whole_chain_within_its_cycle(composed):
     assert not set(CHAIN) & set(hub.dds_topics()), hub.dds_topics()
 
 
+@REALTIME
 def test_an_outside_subscriber_receives_every_message_of_every_topic(composed):
     hub, driver, probe = composed
     context = rclpy.Context()
@@ -178,6 +180,7 @@ def test_an_outside_subscriber_receives_every_message_of_every_topic(composed):
         rclpy.shutdown(context=context)
 
 
+@REALTIME
 def test_a_from_dds_subscription_gets_every_publisher_once_inside_and_outside(ros):
     """/diagnostics as the recorder takes it composed: the loop's own status (published in
     this process) and another process's (the mock's) each arrive once, none by hand-off."""
@@ -234,3 +237,26 @@ def test_a_from_dds_subscription_gets_every_publisher_once_inside_and_outside(ro
         recorder.destroy_node()
         inside.destroy_node()
         hub.__exit__(None, None, None)
+
+
+def test_now_follows_use_sim_time_as_rclpy_clock_does(ros):
+    """now_ns reads a cached use_sim_time: it must switch with the parameter, both ways, and
+    agree with the node's own ROS clock (system time, then /clock time: 0 before any)."""
+    node = TopicNode('clock_probe')
+    try:
+        before = time.time_ns()
+        now = node.now_ns()
+        assert before <= now <= time.time_ns()
+        assert abs(node.get_clock().now().nanoseconds - now) < 50_000_000
+        node.set_parameters([Parameter('use_sim_time', value=True)])
+        assert node.get_clock().ros_time_is_active
+        assert node.now_ns() == node.get_clock().now().nanoseconds == 0
+        stamp = node.stamp_now()
+        assert (stamp.sec, stamp.nanosec) == (0, 0)
+        node.set_parameters([Parameter('use_sim_time', value=False)])
+        assert not node.get_clock().ros_time_is_active
+        stamp, wall_ns = node.stamp_now(), time.time_ns()
+        assert abs(stamp.sec * 1_000_000_000 + stamp.nanosec - wall_ns) < 50_000_000
+        assert 0 <= stamp.nanosec < 1_000_000_000
+    finally:
+        node.destroy_node()
