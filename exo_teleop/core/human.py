@@ -93,7 +93,7 @@ class HumanArm:
         h = 1e-4
         q_arm = self.joint_positions(np.array([t_s - h, t_s, t_s + h]))
         qd_arm = (q_arm[2] - q_arm[0]) / (2.0 * h)
-        st = self._state.update(q_arm[1], qd_arm, coriolis=False)
+        st = self._state.update_kinematics(q_arm[1])
         pos = np.stack([st.p_elbow, st.p_hand]) + self._offset
         vel = (st.J_lin @ qd_arm).reshape(2, 3)
         return pos, vel

@@ -158,6 +158,14 @@ class ModelState:
             self.C[:] = C
             np.dot(C, qd, out=self.Cqd)
             np.dot(qd, C, out=self.CTqd)
+        return self.update_kinematics(q)
+
+    def update_kinematics(self, q: np.ndarray) -> 'ModelState':
+        """Frame placements and Jacobians at q [rad] only, with the sensor Jacobians and
+        positions (M, g and C are left as they were): what a user that needs poses and
+        Jacobians but no dynamics pays for (the simulated arm's cuff points, the teleop
+        bridge)."""
+        model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
         self.J_elbow[:] = pin.getFrameJacobian(model, data, self._fid_elbow,
@@ -166,14 +174,6 @@ class ModelState:
                                               pin.LOCAL_WORLD_ALIGNED)
         self.J_lin[:3] = self.J_elbow[:3]
         self.J_lin[3:] = self.J_hand[:3]
-        return self
-
-    def update_kinematics(self, q: np.ndarray) -> 'ModelState':
-        """Frame placements and Jacobians at q [rad] only (M, g and C are left as they were):
-        what a node that needs poses and Jacobians but no dynamics pays for."""
-        model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
         return self
 
     def sensor_torque(self, wrench_elbow_ft: np.ndarray, wrench_hand_ft: np.ndarray

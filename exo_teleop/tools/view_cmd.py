@@ -272,8 +272,12 @@ def view_live(args, rec) -> int:
                 unreadable[topic] = unreadable.get(topic, 0) + 1
         node.create_subscription(cls, topic, on_bytes, 10, raw=True)
 
-    for topic in args.topics or TOPICS:
+    topics = args.topics or TOPICS
+    for topic in topics:
         subscribe(topic, TOPICS[topic])
+    sys.stdout.write(f'view: live, {len(topics)} topics on ROS_DOMAIN_ID '
+                     f'{os.environ.get("ROS_DOMAIN_ID", "0")}\n')
+    sys.stdout.flush()
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     # Ctrl-C / SIGTERM end the loop between callbacks (a KeyboardInterrupt inside

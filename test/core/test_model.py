@@ -90,6 +90,21 @@ def test_sensor_jacobians_give_point_velocity(state, rng):
             np.testing.assert_allclose(J, ref.point_jacobian(q, link, xyz), atol=1e-12)
 
 
+def test_kinematics_alone_gives_the_same_points_and_jacobians(state, rng):
+    """update_kinematics (no dynamics: the simulated arm's cuff points) refreshes the sensor
+    positions, J_elbow, J_hand and J_lin, checked against the reference model."""
+    for q in ref.random_q(rng, 10):
+        state.update(q + 0.3, np.zeros(4))  # stale terms from another posture
+        state.update_kinematics(q)
+        for name, J, p in (('elbow_ft', state.J_elbow, state.p_elbow),
+                           ('hand_ft', state.J_hand, state.p_hand)):
+            link, xyz = ref.POINTS[name]
+            np.testing.assert_allclose(J, ref.point_jacobian(q, link, xyz), atol=1e-12)
+            np.testing.assert_allclose(p, ref.point(q, name), atol=1e-12)
+        np.testing.assert_allclose(state.J_lin, np.vstack([state.J_elbow[:3], state.J_hand[:3]]),
+                                   atol=0.0)
+
+
 def test_virtual_work_of_jacobian_transpose(state, rng):
     """tau = J^T f does the same work on dq as f does on the point displacement + rotation."""
     h = 1e-7

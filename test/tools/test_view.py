@@ -7,6 +7,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -85,8 +86,15 @@ def live(tmp_path_factory):
     port, web = free_port(), free_port()
     rrd = tmp / 'live.rrd'
     view = subprocess.Popen([*EXO, 'view', '--save', str(rrd), '--port', str(port),
-                             '--web-port', str(web), '--duration', str(SESSION_S + 25)],
+                             '--web-port', str(web), '--duration', str(SESSION_S + 85)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(view.stdout), daemon=True)
+    reader.start()
+    # the session starts once the view subscribes: a view still importing rerun beside the
+    # starting session (a CI run of 2026-12-17) saw none of its 8 s
+    assert wait_for(lambda: any('view: live' in line for line in lines) or
+                    view.poll() is not None, 60.0, 0.1), lines
     bringup = subprocess.run(
         [*EXO, 'bringup', '--duration', str(SESSION_S), '--record', str(tmp / 'bag'),
          '--log-dir', str(tmp / 'logs'),
@@ -98,7 +106,9 @@ def live(tmp_path_factory):
         else None
     server = descendants_of(view.pid) if view.poll() is None else []
     view.send_signal(signal.SIGINT)
-    out, _ = view.communicate(timeout=30)
+    view.wait(timeout=30)
+    reader.join(timeout=10)  # to the end of its output
+    out = ''.join(lines)
     # nothing left running: the viewer server ends with the view
     assert wait_for(lambda: not any(Path(f'/proc/{pid}').exists() for pid in server), 10.0)
     assert bringup.returncode == 0, bringup.stdout[-3000:] + bringup.stderr[-3000:]
