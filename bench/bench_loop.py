@@ -121,6 +121,7 @@ def session(tmp: Path, label: str, extra: list[str], duration: float, config: st
         row.update(rate_hz=float(np.median(f['rate_hz'])),
                    busy_p50_ms=float(np.median(f['busy_p50_ms'])),
                    busy_p99_ms=float(np.median(f['busy_p99_ms'])),
+                   cpu_p50_ms=float(np.median(f['cpu_p50_ms'])),
                    age_p50_ms=float(np.median(f['state_age_p50_ms'])),
                    age_p99_ms=float(np.median(f['state_age_p99_ms'])),
                    on_time_pct=100.0 * (1.0 - late / cycles),
@@ -171,6 +172,7 @@ def lockstep_speed(tmp: Path, duration: float, record: bool) -> dict:
     timeline = json.loads((tmp / label / 'timeline.json').read_text())
     return {'label': label, 'sim_s': timeline['end_s'] - 1.0, 'loop_wall_s': timeline['wall_s'],
             'speed': (timeline['end_s'] - 1.0) / timeline['wall_s'],
+            'cpu_ms_per_cycle': 1e3 * timeline['loop_cpu_s'] / max(timeline['cycles'], 1),
             'total_wall_s': time.monotonic() - t0}
 
 
@@ -216,20 +218,22 @@ def main() -> int:
     print(f'\n1 kHz graph, {args.config}, {args.duration:g} s steady, mock in its own process\n')
     print('(loop rows: the executor of the loop process and the loop thread\'s scheduling; '
           'default = events, SCHED_FIFO 50)\n')
-    print('| topology | rate Hz | states Hz | busy p50 / p99 ms | state age p50 / p99 ms | '
-          'on time % | overruns | max gap ms | answered % | CPU % per process |')
-    print('|---|---|---|---|---|---|---|---|---|---|')
+    print('| topology | rate Hz | states Hz | busy p50 / p99 ms | loop CPU p50 ms | '
+          'state age p50 / p99 ms | on time % | overruns | max gap ms | answered % | '
+          'CPU % per process |')
+    print('|---|---|---|---|---|---|---|---|---|---|---|')
     print(f"| floor (one thread, loop-floor.md) | {FLOOR['rate_hz']} | - | "
           f"{FLOOR['busy_p50_ms']} / "
-          f"{FLOOR['busy_p99_ms']} | {FLOOR['age_p50_ms']} / {FLOOR['age_p99_ms']} | - | - | - "
-          f"| - | loop {FLOOR['cpu_pct']} |")
+          f"{FLOOR['busy_p99_ms']} | - | {FLOOR['age_p50_ms']} / {FLOOR['age_p99_ms']} | - | "
+          f"- | - | - | loop {FLOOR['cpu_pct']} |")
     for r in rows:
         cpu = ', '.join(f'{k} {v:.0f}' for k, v in sorted(r['cpu_pct'].items()))
         age = (f"{fmt(r, 'age_p50_ms')} / {fmt(r, 'age_p99_ms')}" if 'age_p50_ms' in r else
                f"latency {fmt(r, 'latency_p50_ms')} / {fmt(r, 'latency_p99_ms')}")
         print(f"| {r['label']} | {fmt(r, 'rate_hz', '.0f')} | {fmt(r, 'states_hz', '.0f')} | "
               f"{fmt(r, 'busy_p50_ms')} / "
-              f"{fmt(r, 'busy_p99_ms')} | {age} | {fmt(r, 'on_time_pct', '.2f')} | "
+              f"{fmt(r, 'busy_p99_ms')} | {fmt(r, 'cpu_p50_ms')} | {age} | "
+              f"{fmt(r, 'on_time_pct', '.2f')} | "
               f"{fmt(r, 'overruns', 'd')} | {fmt(r, 'max_gap_ms', '.1f')} | "
               f"{fmt(r, 'answered_pct', '.2f')} | {cpu} |")
     print('\n| recording | joint states published / in bag | commands published / in bag |')
@@ -240,10 +244,12 @@ def main() -> int:
             print(f"| {r['label']} | {pub.get('/exo/joint_states', '?')} / "
                   f"{r['bag_joint_states']} | {pub.get('/exo/command', '?')} / "
                   f"{r['bag_commands']} |")
-    print('\n| lockstep (--rate 0) | simulated s | loop wall s | simulated s per wall s |')
-    print('|---|---|---|---|')
+    print('\n| lockstep (--rate 0) | simulated s | loop wall s | simulated s per wall s | '
+          'loop CPU ms per cycle |')
+    print('|---|---|---|---|---|')
     for s in speeds:
-        print(f"| {s['label']} | {s['sim_s']:.1f} | {s['loop_wall_s']:.2f} | {s['speed']:.2f} |")
+        print(f"| {s['label']} | {s['sim_s']:.1f} | {s['loop_wall_s']:.2f} | {s['speed']:.2f} | "
+              f"{s['cpu_ms_per_cycle']:.3f} |")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps({'rows': rows, 'lockstep': speeds}, indent=2))
     return 0

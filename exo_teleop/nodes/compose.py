@@ -204,7 +204,7 @@ def main(argv=None) -> int:
 def write_timeline(path: str, timeline: dict, loop_node, wall_s: float) -> None:
     loop = loop_node.loop
     out = {'actions_s': timeline, 'end_s': loop.t_s, 'cycles': loop.cycles, 'wall_s': wall_s,
-           'overruns': loop.overruns, 'stats': loop_node.last_stats}
+           'loop_cpu_s': loop.cpu_s, 'overruns': loop.overruns, 'stats': loop_node.last_stats}
     with open(path, 'w', encoding='utf-8') as f:
         json.dump(out, f, indent=1)
 

@@ -21,8 +21,10 @@ sleeps to wall deadlines of period / speed (speed 0 = as fast as it goes); it st
 after duration_s simulated seconds.
 
 Timing statistics (wall clock, both modes) go on /diagnostics once a second of loop time:
-rate, busy time per cycle, lateness of the wake-up, overruns, cycles on time, state age at
-send (now - the newest motor reply when the command frames go out).
+rate, busy time per cycle, the loop thread's CPU time per cycle (busy minus CPU = time the
+thread was ready but did not run: preempted by the host, or waiting for the GIL), lateness
+of the wake-up, overruns, cycles on time, state age at send (now - the newest motor reply
+when the command frames go out).
 """
 
 import gc
@@ -108,6 +110,8 @@ class RealTimeLoop:
         self.overruns = 0  # deadlines missed entirely (skipped)
         self.late_cycles = 0  # cycles that started more than half a period late
         self.busy = Ring()
+        self.cpu = Ring()  # the thread's CPU time per cycle (time.thread_time)
+        self.cpu_s = 0.0  # the thread's CPU time over every cycle [s]
         self.lateness = Ring()
         self.ages = Ring()
         self.max_gap_s = 0.0
@@ -172,6 +176,7 @@ class RealTimeLoop:
         t_prev = None
         while not self._stop.is_set():
             start = time.perf_counter()
+            cpu_start = time.thread_time()
             if last_start is not None:
                 self.max_gap_s = max(self.max_gap_s, start - last_start)
                 self.window_gap_s = max(self.window_gap_s, start - last_start)
@@ -204,6 +209,9 @@ class RealTimeLoop:
             self.cycles += 1
             k += 1
             self.busy.add(time.perf_counter() - start)
+            cpu_s = time.thread_time() - cpu_start
+            self.cpu.add(cpu_s)
+            self.cpu_s += cpu_s
             self._maybe_stats(t)
             deadline = self._sleep(deadline, wall_period)
 
@@ -265,7 +273,7 @@ class RealTimeLoop:
                  'late_cycles': self.late_cycles, 'max_gap_ms': self.max_gap_s * 1e3,
                  'window_max_gap_ms': self.window_gap_s * 1e3,
                  'scheduling': self.scheduling}
-        for name, ring in (('busy', self.busy), ('lateness', self.lateness),
+        for name, ring in (('busy', self.busy), ('cpu', self.cpu), ('lateness', self.lateness),
                            ('state_age', self.ages)):
             for key, value in percentiles(ring.take(), 1e3).items():
                 stats[f'{name}_{key}_ms'] = value

@@ -83,6 +83,31 @@ def test_a_failing_stage_faults_the_devices_and_the_loop_goes_on():
     assert reasons == ["loop stage raised RuntimeError('boom')"]
 
 
+@pytest.mark.parametrize('kind', ['sleeps', 'computes'])
+def test_cpu_time_per_cycle_counts_computing_not_sleeping(kind):
+    """A stage that sleeps 4 ms costs the loop 4 ms of wall time and no CPU; one that burns
+    2 ms of its thread's CPU time costs at least that much of both. (Host speed does not
+    matter: the burn is measured in CPU time, a sleep is at least its length.)"""
+    def sleeps(t, dt):
+        time.sleep(0.004)
+
+    def computes(t, dt):
+        end = time.thread_time() + 0.002
+        while time.thread_time() < end:
+            pass
+    stats = []
+    loop = RealTimeLoop(LoopParams(rate_hz=100.0, lockstep=True, speed=0.0, duration_s=1.5,
+                                   freeze_gc=False), now_s=time.time, on_stats=stats.append)
+    loop.add_stage('read', {'sleeps': sleeps, 'computes': computes}[kind])
+    run_until(loop, loop.done)
+    assert stats, 'no statistics after 1 s of loop time'
+    s = stats[0]
+    if kind == 'sleeps':
+        assert s['busy_p50_ms'] >= 4.0 and s['cpu_p50_ms'] < 1.0, s
+    else:
+        assert s['cpu_p50_ms'] >= 2.0 and s['busy_p50_ms'] >= s['cpu_p50_ms'] - 0.05, s
+
+
 def test_bad_loop_parameters_are_refused_by_name():
     with pytest.raises(ValueError, match='rate_hz'):
         LoopParams(rate_hz=0.0)
