@@ -230,10 +230,14 @@ def view_bag(args, rec, keep_serving: bool) -> int:
 
 
 def wait(duration_s: float) -> None:
-    """Until Ctrl-C / SIGTERM, or duration_s (> 0)."""
+    """Until Ctrl-C / SIGINT / SIGTERM, or duration_s (> 0). SIGINT gets its own handler, as
+    in the live view and the bringup: started in the background by a non-interactive shell
+    (`cmd &`, CI scripts) a process inherits SIGINT ignored, and Python then raises no
+    KeyboardInterrupt for it."""
     end = time.monotonic() + duration_s if duration_s > 0 else float('inf')
     stop = []
-    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.append(1))
     try:
         while not stop and time.monotonic() < end:
             time.sleep(0.1)

@@ -185,6 +185,31 @@ def test_view_bag_shows_every_recorded_exo_topic(live, tmp_path):
         assert rows == counts[topic], (topic, rows, counts[topic])  # one row per message
 
 
+@REALTIME
+def test_a_served_bag_view_stops_on_sigint_even_when_started_in_the_background(live):
+    """`view BAG` serves until Ctrl-C. A non-interactive shell starts `cmd &` with SIGINT
+    ignored (CI scripts, nohup): Python then raises no KeyboardInterrupt, and the view kept
+    serving until --duration (a CI run of 2026-12-17). Started that way, SIGINT must stop it,
+    and its viewer server with it."""
+    port, web = free_port(), free_port()
+    view = subprocess.Popen([*EXO, 'view', str(live['bag']), '--port', str(port),
+                             '--web-port', str(web), '--duration', '300', '--topics',
+                             '/exo/joint_states'], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    try:
+        assert wait_for(lambda: 'messages of' in view.stdout.readline(), 120.0, 0.0)
+        server = descendants_of(view.pid)
+        assert server, 'no viewer server below the view'
+        view.send_signal(signal.SIGINT)
+        assert view.wait(timeout=30) == 0
+        assert wait_for(lambda: not any(Path(f'/proc/{pid}').exists() for pid in server), 10.0)
+    finally:
+        if view.poll() is None:
+            view.kill()
+            view.wait()
+
+
 @pytest.mark.parametrize('argv, word', [
     (['--hz', '-1'], '--hz'), (['--no-serve'], '--no-serve'), (['/no/such/bag'], 'no such'),
     (['--topics', '/exo/nope'], '--topics'), (['--port', '0'], '--port')])
@@ -302,7 +327,12 @@ def test_browser_shows_the_3d_view_and_the_plots(live, tmp_path):
         if browser is not None and browser.poll() is None:
             browser.kill()
         view.send_signal(signal.SIGINT)
-        view.wait(timeout=30)
+        try:
+            view.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            view.kill()  # not left running: its viewer server dies with it
+            view.wait()
+            raise
     time.sleep(0.1)
 
 
