@@ -54,12 +54,13 @@ browser-deps:
 	then echo "browser-deps: installed $(BROWSER_PACKAGES)"; \
 	else echo "browser-deps: could not install $(BROWSER_PACKAGES); the browser test is skipped"; fi
 
-# the deterministic tests on two workers (lockstep sessions first), then the real-time ones
-# alone, one at a time (they judge timing: nothing else may load the host meanwhile); a
-# real-time test that fails is run once more and both outcomes are printed ('R', 'rerun')
+# the deterministic tests on two workers (lockstep sessions first, handed out one at a time:
+# xdist's default first chunk of ~27 tests gave one worker every lockstep session), then the
+# real-time ones alone, one at a time (they judge timing: nothing else may load the host
+# meanwhile); a real-time test that fails is run once more and both outcomes are printed
 test: $(STAMP) browser-deps
 	$(RUN) ruff check exo_teleop test bench scripts
-	$(RUN) python -m pytest -q -m 'not realtime' -n 2 --durations=12; \
+	$(RUN) python -m pytest -q -m 'not realtime' -n 2 --maxschedchunk 1 --durations=12; \
 		deterministic=$$?; python -m pytest -q -raR -m realtime --reruns 1 --reruns-delay 2 \
 		--durations=12; realtime=$$?; \
 		test $$deterministic = 0 -a $$realtime = 0
