@@ -5,6 +5,7 @@ exoskeleton's by `shoulder_offset_m` (paper: 5 cm). Its joints move in sinusoids
 centre posture, scaled by a smooth 0 -> 1 ramp so the motion starts from rest.
 """
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -60,6 +61,9 @@ class HumanArm:
         self._phase = np.asarray(params.phase_rad, dtype=float)
         self._offset = np.asarray(params.shoulder_offset_m, dtype=float)
         self._state = None  # pinocchio state for cuff_points_at, made on first use
+        # the sinusoids' constants as floats, for the scalar path of cuff_points_at
+        self._sines = list(zip(params.centre_rad, params.amplitude_rad, params.phase_rad,
+                               strict=True))
 
     def joint_positions(self, t_s: np.ndarray) -> np.ndarray:
         """Arm joint angles [rad] at times t_s (N,) -> (N, 4)."""
@@ -69,6 +73,21 @@ class HumanArm:
         omega = 2.0 * np.pi / self.params.period_s
         ramp = smooth_ramp(t, self.params.ramp_s)
         return self._centre + ramp * self._amplitude * np.sin(omega * t + self._phase)
+
+    def _joint_positions_scalar(self, times_s) -> np.ndarray:
+        """joint_positions of a few times with math instead of numpy broadcasting (a third of
+        the cost for the three samples of cuff_points_at; the same numbers); sinusoids only."""
+        omega = 2.0 * math.pi / self.params.period_s
+        ramp_s = self.params.ramp_s
+        rows = []
+        for t in times_s:
+            if ramp_s > 0.0:
+                x = min(max(t / ramp_s, 0.0), 1.0)
+                ramp = x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+            else:
+                ramp = 1.0
+            rows.append([c + ramp * a * math.sin(omega * t + ph) for c, a, ph in self._sines])
+        return np.array(rows)
 
     def cuff_points(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Cuff points (elbow_ft, hand_ft of the arm) at times t_s: positions and velocities.
@@ -91,7 +110,9 @@ class HumanArm:
         if self._state is None:
             self._state = self.exo.state()
         h = 1e-4
-        q_arm = self.joint_positions(np.array([t_s - h, t_s, t_s + h]))
+        times = (t_s - h, t_s, t_s + h)
+        q_arm = (self.joint_positions(np.array(times)) if self.joint_motion is not None
+                 else self._joint_positions_scalar(times))
         qd_arm = (q_arm[2] - q_arm[0]) / (2.0 * h)
         st = self._state.update_kinematics(q_arm[1])
         pos = np.stack([st.p_elbow, st.p_hand]) + self._offset

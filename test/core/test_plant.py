@@ -1,6 +1,7 @@
 """Plant: energy balance, cuff spring forces, numerical stability of the 1 ms Euler loop."""
 
 import numpy as np
+import pytest
 import reference_model as ref
 
 from exo_teleop.core.friction import FrictionParams
@@ -89,10 +90,17 @@ def test_pd_hold_is_stable_with_the_armature():
     assert np.all(np.isfinite(plant.qd))
 
 
-def test_single_sample_cuff_points_match_the_vectorized_path():
-    from exo_teleop.core.human import HumanArm
+@pytest.mark.parametrize('case', ['default', 'no ramp, phases', 'random smooth motion'])
+def test_single_sample_cuff_points_match_the_vectorized_path(case):
+    """cuff_points_at (the mock's per-step path: scalar sinusoids, kinematics only) against
+    the vectorized numpy path, inside and after the ramp, and for a prescribed motion."""
+    from exo_teleop.core.human import HumanArm, HumanArmParams, random_smooth_motion
     from exo_teleop.core.model import ExoModel
-    arm = HumanArm(ExoModel())
+    params = {'default': HumanArmParams(),
+              'no ramp, phases': HumanArmParams(ramp_s=0.0, phase_rad=(0.3, -1.0, 2.0, 0.5)),
+              'random smooth motion': HumanArmParams()}[case]
+    motion = random_smooth_motion(params, seed=5) if case == 'random smooth motion' else None
+    arm = HumanArm(ExoModel(), params, joint_motion=motion)
     t = np.array([0.37, 1.9, 3.3])
     pos, vel = arm.cuff_points(t)
     for k, tk in enumerate(t):

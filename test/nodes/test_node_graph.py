@@ -355,8 +355,10 @@ def test_a_silent_motor_faults_the_loop_to_zero_torque(ros, tmp_path):
     truth = Recorder(probe, JointState, '/mock/truth/joint_states', 1000)
     try:
         run.wait_enabled()
+        # gravity is held (the probe is a normal process beside the session's real-time
+        # threads: a CI run of 2026-12-17 had not heard the truth with torque in 10 s)
         assert wait_for(lambda: truth.messages and max(
-            abs(x) for x in truth.messages[-1].effort) > 0.5, 10.0)  # gravity is held
+            abs(x) for x in truth.messages[-1].effort) > 0.5, 30.0)
         request = SetParameters.Request(parameters=[ParameterMsg(
             name='fault_silent_motor', value=ParameterValue(
                 type=ParameterType.PARAMETER_INTEGER, integer_value=2))])
