@@ -76,7 +76,8 @@ class HumanArm:
 
     def _joint_positions_scalar(self, times_s) -> np.ndarray:
         """joint_positions of a few times with math instead of numpy broadcasting (a third of
-        the cost for the three samples of cuff_points_at; the same numbers); sinusoids only."""
+        the cost for the three samples of cuff_points_at; the same numbers to rounding);
+        sinusoids only."""
         omega = 2.0 * math.pi / self.params.period_s
         ramp_s = self.params.ramp_s
         rows = []
