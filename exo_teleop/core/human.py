@@ -15,12 +15,17 @@ from .model import ExoModel
 from .tables import N_JOINTS, SENSOR_FRAMES, check_positive, check_vector, home_posture
 
 
+def smoothstep(x):
+    """The quintic 10 x^3 - 15 x^4 + 6 x^5 of x in [0, 1] (a float or an array): 0 -> 1 with
+    zero velocity and acceleration at both ends."""
+    return x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+
+
 def smooth_ramp(t_s: np.ndarray, ramp_s: float) -> np.ndarray:
     """Quintic smoothstep 0 -> 1 over [0, ramp_s] (zero velocity and acceleration at ends)."""
     if ramp_s <= 0.0:
         return np.ones_like(np.asarray(t_s, dtype=float))
-    x = np.clip(np.asarray(t_s, dtype=float) / ramp_s, 0.0, 1.0)
-    return x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+    return smoothstep(np.clip(np.asarray(t_s, dtype=float) / ramp_s, 0.0, 1.0))
 
 
 @dataclass(frozen=True)
@@ -82,11 +87,7 @@ class HumanArm:
         ramp_s = self.params.ramp_s
         rows = []
         for t in times_s:
-            if ramp_s > 0.0:
-                x = min(max(t / ramp_s, 0.0), 1.0)
-                ramp = x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
-            else:
-                ramp = 1.0
+            ramp = smoothstep(min(max(t / ramp_s, 0.0), 1.0)) if ramp_s > 0.0 else 1.0
             rows.append([c + ramp * a * math.sin(omega * t + ph) for c, a, ph in self._sines])
         return np.array(rows)
 

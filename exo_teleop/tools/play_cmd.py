@@ -1,9 +1,9 @@
 """`exo-teleop play BAG`: republish a bag with its original timing."""
 
-import signal
 import time
 
 from ..bag.reader import BagError, read_messages
+from .signals import stop_requested
 
 
 def add_parser(sub, name: str) -> None:
@@ -38,9 +38,7 @@ def run(args) -> int:
     if start_host_local('play') is None:
         return 2
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    stop = []
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.append(True))
+    stop = stop_requested()
     node = rclpy.create_node('player')
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     publishers = {}

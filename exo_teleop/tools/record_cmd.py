@@ -1,7 +1,8 @@
 """`exo-teleop record`: run the recorder node until Ctrl-C, SIGTERM or --duration."""
 
-import signal
 import time
+
+from .signals import stop_requested
 
 
 def add_parser(sub, name: str) -> None:
@@ -30,9 +31,7 @@ def run(args) -> int:
     if start_host_local('record') is None:
         return 2
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    stop = []
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.append(True))
+    stop = stop_requested()
     try:
         node = Recorder(parameter_overrides=[
             Parameter('output', value=args.output),

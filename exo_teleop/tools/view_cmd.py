@@ -17,6 +17,8 @@ import time
 from pathlib import Path
 from urllib.parse import quote
 
+from .signals import stop_requested
+
 # the topics of a session and their types (live: what is subscribed; --topics narrows it)
 TOPICS = {
     '/exo/joint_states': 'sensor_msgs/msg/JointState',
@@ -230,14 +232,9 @@ def view_bag(args, rec, keep_serving: bool) -> int:
 
 
 def wait(duration_s: float) -> None:
-    """Until Ctrl-C / SIGINT / SIGTERM, or duration_s (> 0). SIGINT gets its own handler, as
-    in the live view and the bringup: started in the background by a non-interactive shell
-    (`cmd &`, CI scripts) a process inherits SIGINT ignored, and Python then raises no
-    KeyboardInterrupt for it."""
+    """Until Ctrl-C / SIGINT / SIGTERM, or duration_s (> 0)."""
     end = time.monotonic() + duration_s if duration_s > 0 else float('inf')
-    stop = []
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.append(1))
+    stop = stop_requested()
     try:
         while not stop and time.monotonic() < end:
             time.sleep(0.1)
@@ -286,9 +283,7 @@ def view_live(args, rec) -> int:
     executor.add_node(node)
     # Ctrl-C / SIGTERM end the loop between callbacks (a KeyboardInterrupt inside
     # deserialize_message surfaced as a TypeError and ended the view with code 1)
-    stop = []
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.append(1))
+    stop = stop_requested()
     end = time.monotonic() + args.duration if args.duration > 0 else float('inf')
     next_status = time.monotonic() + STATUS_EVERY_S
     try:
