@@ -12,6 +12,8 @@ import collections
 import threading
 import time
 
+import numpy as np
+
 from ..devices import mit
 from ..devices.errors import MalformedFrameError
 from ..devices.motors import MotorConfig
@@ -118,6 +120,7 @@ class MotorBank:
 
     def set_joint_states(self, joint_order: list[int], q, qd) -> None:
         """Feed the plant's joint states in (chain order)."""
-        with self.lock:
+        q, qd = np.asarray(q, dtype=float).tolist(), np.asarray(qd, dtype=float).tolist()
+        with self.lock:  # in floats: arithmetic on numpy scalars costs 3x more
             for motor_id, qi, vi in zip(joint_order, q, qd, strict=True):
                 self.motors[motor_id].set_joint_state(qi, vi)

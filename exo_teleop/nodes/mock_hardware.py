@@ -14,7 +14,11 @@
   `torque_on_at_s`: the newest 16 each; zero = |tau| < 0.02 N m).
 
 Real time (default): the plant runs in a thread of its own at rate_hz, like hardware; the
-same thread sends the RDT records (at ft_rate_hz, the force of the step just taken).
+same thread sends the RDT records (at ft_rate_hz, the force of the step just taken). The truth
+has a thread of its own too, not an executor timer: each wake of rclpy's executor costs more
+than the six messages it would publish (measured: 27-29 % of a core at 100 Hz on the
+executor, 10-11 % in a thread; the executor then serves parameters, services and
+diagnostics only).
 Lockstep (`lockstep: true`, composed under the real-time loop): no threads; each loop cycle
 first answers the command frames that arrived (virtual CAN: each reply is the state at the
 start of the cycle, as a motor answers at once), sends one RDT record per sensor
@@ -141,17 +145,18 @@ class MockHardware(TopicNode):
             WrenchStamped, f'/mock/truth/wrench/{name}', 10) for name in p['sensors']}
         self.add_on_set_parameters_callback(self._on_parameters)
         self._apply_faults(p)
-        self._plant_thread = None
+        self._threads = []
         self._ft_period_s = 1.0 / p['ft_rate_hz']
         self._next_ft_s = 0.0
         if self.lockstep:
             self._truth_every = max(1, round(p['rate_hz'] / p['truth_rate_hz']))
             hub.loop.add_stage('step', self.step_stage, order=0)
         else:
-            self.create_timer(1.0 / p['truth_rate_hz'], self._publish_truth)
-            self._plant_thread = threading.Thread(target=self._run_plant, name='mock-plant',
-                                                  daemon=True)
-            self._plant_thread.start()
+            self._threads = [threading.Thread(target=target, name=name, daemon=True)
+                             for target, name in ((self._run_plant, 'mock-plant'),
+                                                  (self._run_truth, 'mock-truth'))]
+            for thread in self._threads:
+                thread.start()
         self._scheduling_timer = self.create_timer(2.0, self._report_scheduling)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -281,8 +286,8 @@ class MockHardware(TopicNode):
     def close(self) -> None:
         """Stop the plant and the emulated devices."""
         self._stop.set()
-        if self._plant_thread is not None:
-            self._plant_thread.join(timeout=1.0)
+        for thread in self._threads:
+            thread.join(timeout=1.0)
         self.can.close()
         for sensor in self.sensors.values():
             sensor.close()
@@ -378,6 +383,23 @@ class MockHardware(TopicNode):
             if delay > 0:
                 time.sleep(delay)
 
+    def _run_truth(self) -> None:
+        """Truth publisher thread: every 1/truth_rate_hz, one below the device threads (it
+        holds their GIL while it publishes, like the executor); a late wake publishes once
+        and skips the periods it missed."""
+        if self.thread_priority > 1:
+            try_promote_thread(self.thread_priority - 1, self.scheduling_errors)
+        period_s = 1.0 / self.p['truth_rate_hz']
+        next_deadline = time.monotonic()
+        while not self._stop.wait(max(0.0, next_deadline - time.monotonic())):
+            try:
+                self._publish_truth()
+            except Exception:  # noqa: BLE001 - the context shut down (Ctrl-C) beneath it
+                if self.context.ok():
+                    raise
+                return
+            next_deadline = max(next_deadline + period_s, time.monotonic())
+
     def step_stage(self, t_s: float, period_s: float) -> None:
         """Lockstep loop stage (see the module docstring)."""
         self.can.poll()
@@ -413,7 +435,7 @@ class MockHardware(TopicNode):
             self._send_garbage()
 
     def _note_torque_edge(self, tau: np.ndarray) -> None:
-        on = bool(np.max(np.abs(tau)) >= ZERO_TORQUE_NM)
+        on = max(map(abs, tau.tolist())) >= ZERO_TORQUE_NM  # floats: 6x cheaper than numpy
         if on != self.torque_on:
             self.torque_on = on
             self.torque_edges['on' if on else 'off'].append(time.time())

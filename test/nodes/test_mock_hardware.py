@@ -87,3 +87,39 @@ def test_the_plant_times_when_torque_starts_and_stops(ros):
     finally:
         node.close()
         node.destroy_node()
+
+
+def test_the_truth_is_published_by_its_own_thread_at_truth_rate_hz(ros):
+    """No executor spins the mock here: its truth comes from a thread of its own, at
+    truth_rate_hz (50 Hz: 1 s gives about 50 joint states, each stamped with the wall clock,
+    0.02 s apart at the median), and stops when the mock closes."""
+    import time
+
+    import rclpy
+    from ros_helpers import Graph, Recorder, wait_for
+    from sensor_msgs.msg import JointState
+    node = MockHardware(parameter_overrides=[
+        Parameter('can_interface', value='virtual'), Parameter('can_channel', value='truth'),
+        Parameter('sensors', value=['elbow']), Parameter('elbow.port', value=0),
+        Parameter('truth_rate_hz', value=50.0)])
+    probe = rclpy.create_node('truth_probe')
+    truth = Recorder(probe, JointState, '/mock/truth/joint_states')
+    graph = Graph(probe)  # spins the probe only
+    try:
+        assert wait_for(lambda: truth.messages, 10.0), 'no truth without an executor'
+        first = len(truth.messages)
+        time.sleep(1.0)
+        stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+                  for m in truth.messages[first:]]
+        assert 25 <= len(stamps) <= 55, len(stamps)  # a host stall skips, never bunches
+        assert float(np.median(np.diff(stamps))) == pytest.approx(0.02, abs=0.004)
+        assert abs(stamps[-1] - time.time()) < 1.0
+        node.close()
+        time.sleep(0.2)
+        after = len(truth.messages)
+        time.sleep(0.3)
+        assert len(truth.messages) == after  # the thread stopped with the mock
+    finally:
+        graph.close()
+        node.close()
+        node.destroy_node()
