@@ -190,3 +190,20 @@ def sockets_of(pids: list[int], protocols=('tcp', 'tcp6', 'udp', 'udp6')) -> lis
             if fields[9] in inodes:
                 found.append((protocol, fields[1], fields[3]))
     return found
+
+
+def messages_by_topic(bag) -> dict:
+    """{topic: [(log ns, publish ns, decoded message)]}; decoded because CDR padding bytes
+    are undefined (the same message can serialize to other bytes)."""
+    from rclpy.serialization import deserialize_message
+
+    from exo_teleop.bag.reader import read_messages
+    from exo_teleop.nodes.recorder import message_class
+    out, classes = {}, {}
+    for m in read_messages(bag):
+        if m.topic == '/diagnostics':  # wall-clock timing of the loop: differs run to run
+            continue
+        cls = classes.setdefault(m.type, message_class(m.type))
+        out.setdefault(m.topic, []).append((m.log_time_ns, m.publish_time_ns,
+                                            deserialize_message(m.data, cls)))
+    return out

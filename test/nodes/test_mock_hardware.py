@@ -42,6 +42,24 @@ def test_scenarios_build_and_move_the_arm_as_named(ros, scenario):
         node.destroy_node()
 
 
+def test_the_seed_parameter_picks_the_arm_motion(ros):
+    """`seed` reaches the arm (`--set mock_hardware.seed=N` on a bringup): one seed, one
+    motion; another seed, another (2 s in, the random motion has left its rest posture)."""
+    def cuff_points(seed: int) -> np.ndarray:
+        node = MockHardware(parameter_overrides=[
+            Parameter('can_interface', value='virtual'), Parameter('can_channel', value='seed'),
+            Parameter('sensors', value=['elbow']), Parameter('elbow.port', value=0),
+            Parameter('scenario', value='random_smooth'), Parameter('seed', value=seed)])
+        try:
+            return np.array(node.arm.cuff_points_at(2.0)[0])
+        finally:
+            node.close()
+            node.destroy_node()
+    first, again, other = cuff_points(3), cuff_points(3), cuff_points(7)
+    np.testing.assert_array_equal(first, again)
+    assert np.abs(first - other).max() > 1e-3, (first, other)
+
+
 @pytest.mark.parametrize('name,value', [('scenario', 'dance'), ('can_interface', 'socketcan'),
                                         ('motor_ids', [1, 1, 2, 3]), ('sensors', ['knee'])])
 def test_bad_parameters_refused(ros, name, value):

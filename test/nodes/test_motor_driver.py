@@ -17,6 +17,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from exo_teleop.core.tables import JOINT_NAMES
+from exo_teleop.devices import mit
 from exo_teleop.nodes.common import ParameterError
 from exo_teleop.nodes.mock_hardware import MockHardware
 from exo_teleop.nodes.motor_driver import MotorDriver
@@ -368,14 +369,32 @@ def test_firmware_gains_pull_towards_the_command_position_within_the_limit(rig):
     with rig.mock.bank.lock:
         error = motor.command.p - motor._reported_p()
     assert error == pytest.approx(target[0] - rig.mock.plant.q[0], abs=0.01)
-    # a target 2 rad away would need 40 N m: bounded to the 20 N m limit
+    # a target 2 rad away would need 40 N m: bounded to the 20 N m limit at the state the
+    # driver had (its last reply). Each frame to motor 1 is decoded and its MIT torque
+    # kp (p_des - p) + kd (v_des - v) + t_ff evaluated there; the firmware applies it at its
+    # own state, which moved since by one cycle, or by a stall of the host (a check of the
+    # applied torque against 20 + 0.5 N m failed once on a stall: 21.4 N m)
+    chain = rig.driver.chain
+    at_used_state_nm = []
+    send_frame = chain._send
+
+    def decode_and_send(i, data):
+        if i == 0 and bytes(data) not in mit.SPECIAL_FRAMES:
+            st, cmd = chain.states[0], mit.decode_command(data, chain.configs[0].ranges)
+            at_used_state_nm.append(cmd.kp * (cmd.p - st.motor_p_raw)
+                                    + cmd.kd * (cmd.v - st.qd_rad_s) + cmd.t_ff)
+        send_frame(i, data)
+    chain._send = decode_and_send
     far = np.clip(q_now + 2.0, None, np.array(rig.driver.limits.q_max_rad))
-    seen = []
-    end = time.monotonic() + 0.3
-    while time.monotonic() < end:
-        send(far, 0.02)
-        seen.append(applied(rig))
-    assert np.abs(seen).max() <= 20.0 + 0.5  # + the motion between two commands
+    try:
+        send(far, 0.3)
+    finally:
+        chain._send = send_frame
+    assert len(at_used_state_nm) >= 10, len(at_used_state_nm)
+    # within the limit up to the fields' quanta (kp 0.12 N m/rad over a 1 rad error), and
+    # the limit was what bounded it
+    assert np.abs(at_used_state_nm).max() <= 20.0 + 0.2, max(at_used_state_nm)
+    assert np.abs(at_used_state_nm).max() >= 19.5, max(at_used_state_nm)
     # without a position the gains fade out: pure torque (kp = kd = 0) again. The fade runs
     # on the driver's cycles (at most two periods each: no jump after a stall), so its 0.2 s
     # take 25 cycles whatever the host does: up to 3 s of wall time here

@@ -11,7 +11,7 @@ import subprocess
 import sys
 
 import pytest
-from ros_helpers import free_port
+from ros_helpers import free_port, messages_by_topic
 
 CLI = [sys.executable, '-m', 'exo_teleop.tools.cli', 'experiment']
 
@@ -82,12 +82,24 @@ def test_transparency_in_lockstep_every_controller_halves_the_interaction(tmp_pa
 
 
 @pytest.mark.lockstep
-def test_two_lockstep_runs_with_one_seed_give_identical_metrics(tmp_path):
+def test_two_lockstep_runs_with_one_seed_give_the_same_messages_and_metrics(tmp_path):
     args = ('transparency', '--hardware', 'lockstep', '--controllers', 'pd_mo',
             '--duration', '3.1', '--seed', '3', '--simulation', 'none')  # the shortest
     first = experiment(tmp_path, 'a', *args)
     second = experiment(tmp_path, 'b', *args, '--jobs', '2')  # both sessions at once
     assert first['metrics'] == second['metrics']
+    for label in ('zero', 'pd_mo'):  # every message of every topic but /diagnostics, decoded
+        ours, theirs = (messages_by_topic(run['bags'][label]) for run in (first, second))
+        assert sorted(ours) == sorted(theirs), label
+        for topic in ('/exo/joint_states', '/exo/command', '/exo/ft/hand',
+                      '/mock/truth/joint_states'):
+            assert len(ours[topic]) > 100, (label, topic, len(ours[topic]))
+        for topic in ours:
+            assert ours[topic] == theirs[topic], (label, topic)
+        # a joint state and its command in every cycle but the first (no reply yet)
+        timeline = json.loads((tmp_path / 'a' / 'logs' / label / 'timeline.json').read_text())
+        assert len(ours['/exo/joint_states']) == len(ours['/exo/command']) == \
+            timeline['cycles'] - 1, (label, timeline['cycles'])
     report = (tmp_path / 'a' / 'report.md').read_text()  # no offline simulation: its columns -
     rows = [line for line in report.splitlines() if line.startswith('| interaction_')]
     assert rows and all(line.endswith('| - | - |') for line in rows), rows
