@@ -84,7 +84,7 @@ def test_leader_graph_and_follower_talk_over_the_veth_only(two_hosts, tmp_path):
 
 
 THIRD_PARTY = textwrap.dedent("""
-    import json, sys, time
+    import json, select, sys, time
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from rclpy.parameter_client import AsyncParameterClient
@@ -95,6 +95,11 @@ THIRD_PARTY = textwrap.dedent("""
     node = rclpy.create_node('third_party')
     command = node.create_publisher(JointState, '/exo/command', 10)
     wrench = node.create_publisher(WrenchStamped, '/teleop/follower/wrench', 10)
+    # started with the session, so that its imports are done by then; it waits for the
+    # line saying the motors are enabled (starved beside the session, importing took 10 s)
+    while not select.select([sys.stdin], [], [], 0.0)[0]:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    sys.stdin.readline()
 
     def run(seconds, big_wrench):
         end = time.monotonic() + seconds
@@ -164,17 +169,16 @@ def test_a_third_party_on_the_network_reaches_only_the_teleop_topics(two_hosts, 
     leader = in_ns('leader', leader_argv(bag, tmp_path / 'logs', 120.0, '--mode', 'zero',
                                          '--set', f'teleop_bridge.feedback_torque_limit_nm='
                                          f'{limit_nm}'))
-    client = None
+    client = in_ns('follower', [sys.executable, '-c', THIRD_PARTY], stdin=subprocess.PIPE)
     try:
         lines = wait_for_line(leader, 'motors enabled', 90.0)
-        client = in_ns('follower', [sys.executable, '-c', THIRD_PARTY])
-        seen, _ = client.communicate(timeout=90)
+        seen, _ = client.communicate('motors enabled\n', timeout=90)
         time.sleep(1.0)
         leader.send_signal(signal.SIGINT)
         out, _ = leader.communicate(timeout=60)
     finally:
         for proc in (leader, client):
-            if proc is not None and proc.poll() is None:
+            if proc.poll() is None:
                 proc.kill()
     assert leader.returncode == 0, ''.join(lines) + out
     report = json.loads(seen.strip().splitlines()[-1])
