@@ -63,7 +63,8 @@ def probe(stop: threading.Event, found: dict) -> None:
             values = {kv.key: kv.value for kv in status.values}
             if status.name == 'rt_loop: loop':
                 found.setdefault('loop', []).append(values)
-            elif status.name == 'motor_driver: loop':
+            elif status.name == 'motor_driver: loop':  # with when it was published
+                values['stamp_s'] = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
                 found.setdefault('driver', []).append(values)
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 50)
     executor = SingleThreadedExecutor(context=context)
@@ -134,9 +135,11 @@ def session(tmp: Path, label: str, extra: list[str], duration: float, config: st
     if len(latency):
         row.update(latency_p50_ms=float(np.percentile(latency, 50)),
                    latency_p99_ms=float(np.percentile(latency, 99)))
-    if len(steady) >= 2:  # joint states published per second (a state per new reply)
+    if len(steady) >= 2:  # joint states published per second (a state per new reply), over
+        # the diagnostics' own stamps (a starved executor publishes them late, not at 2 Hz)
         row['states_hz'] = (int(steady[-1]['states_published']) -
-                            int(steady[0]['states_published'])) / (0.5 * (len(steady) - 1))
+                            int(steady[0]['states_published'])) / \
+            max(steady[-1]['stamp_s'] - steady[0]['stamp_s'], 1e-9)
     if driver:
         states = int(driver[-1]['states_published'])
         commands = int(driver[-1]['commands_received'])
