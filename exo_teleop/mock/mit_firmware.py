@@ -121,6 +121,6 @@ class MotorBank:
     def set_joint_states(self, joint_order: list[int], q, qd) -> None:
         """Feed the plant's joint states in (chain order)."""
         q, qd = np.asarray(q, dtype=float).tolist(), np.asarray(qd, dtype=float).tolist()
-        with self.lock:  # in floats: arithmetic on numpy scalars costs 3x more
+        with self.lock:  # in floats, not numpy scalars: 11 -> 7 us a call here
             for motor_id, qi, vi in zip(joint_order, q, qd, strict=True):
                 self.motors[motor_id].set_joint_state(qi, vi)
