@@ -506,6 +506,22 @@ def log_events(paths, word: str) -> list[tuple[float, str]]:
     return sorted(events)
 
 
+def detections_from_log(log: Path, records: list[dict], faults: list[dict]) -> None:
+    """A driver fault the bench did not see live (its /diagnostics reached a starved bench
+    after the grace) but that the driver logged within [t - 0.1, until + grace] counts as
+    detected: its log is the graph's own record. Marked `detected_in_log`."""
+    kinds = {f['name']: f['detect'] for f in faults}
+    missed = [r for r in records if not r['detected'] and kinds[r['fault']][0] == 'driver_error']
+    if not missed or not log.exists():
+        return
+    logged = log_events([log], 'FAULT: ')
+    for r in missed:
+        word = kinds[r['fault']][1]
+        if any(r['t_s'] - 0.1 <= t <= r['until_s'] + DETECT_GRACE_S and word in text
+               for t, text in logged):
+            r['detected'] = r['detected_in_log'] = True
+
+
 def link_losses_by_cause(out: Path, records: list[dict], link_timeout_s: float) -> dict:
     """The link losses the bridge logged outside every injected one, each told apart by
     whether the simulated follower itself stalled then (remote_sim logs each gap of its own
@@ -645,6 +661,7 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
                            if not any(a <= t <= b + 1.0 for a, b in windows)})
     false_by_cause = false_faults_by_cause(out / 'bag', false_faults)
     bag = bag_counts(out / 'bag')
+    detections_from_log(out / 'compose.log', records, faults)
     zero_times(world, records, faults)
     feedback_zero_times(out / 'bag', records, faults)
     cycle_bounds(world, records, faults, 1.0 / config['motor_driver']['rate_hz'])
@@ -747,6 +764,8 @@ def rescore(path: Path, settings: list[str]) -> int:
         config = bringup.load_config(str(bringup.config_path('bringup.yaml')))
         bringup.apply_overrides(config, [*PHASES[result['phase']]['settings'], *settings])
         faults = [f for f in fault_list(config) if PHASES[result['phase']]['faults'](f)]
+        detections_from_log(path.parent / result['phase'] / 'compose.log', result['records'],
+                            faults)
         score(result['records'], faults, 1.0 / config['motor_driver']['rate_hz'])
         result['rows'] = summarize(result['records'], faults)
         bag = path.parent / result['phase'] / 'bag'

@@ -34,3 +34,22 @@ def test_a_link_loss_is_the_hosts_only_when_the_follower_stalled_through_it(tmp_
     assert causes['follower_starved'] == 1
     assert causes['unexplained'] == [300.0, 400.0]
     assert sorted(causes['follower_stalls_ms']) == [60, 183, 200]
+
+
+def test_a_driver_fault_logged_in_time_counts_as_detected_though_the_bench_missed_it(tmp_path):
+    """Three motor errors the bench did not see live: one the driver logged 0.2 s after the
+    injection (detected), one it logged 5 s after the hold ended (past the 3 s grace: not),
+    and one with another code in the window (not: not this fault)."""
+    fault_line = '[ERROR] [{:.6f}] [motor_driver]: FAULT: motor 3 (shoulder_3) error {}: x; ' \
+        'all motors at zero torque until ~/enable'
+    (tmp_path / 'compose.log').write_text('\n'.join([
+        fault_line.format(100.2, 5), fault_line.format(206.5, 1), fault_line.format(300.3, 2),
+        'compose: published {}']))
+    faults = [{'name': f'motor error {c}', 'detect': ('driver_error', f'error {c}')}
+              for c in (1, 4, 5)]
+    records = [{'fault': 'motor error 5', 't_s': 100.0, 'until_s': 101.5, 'detected': False},
+               {'fault': 'motor error 1', 't_s': 200.0, 'until_s': 201.5, 'detected': False},
+               {'fault': 'motor error 4', 't_s': 300.0, 'until_s': 301.5, 'detected': False}]
+    bench().detections_from_log(tmp_path / 'compose.log', records, faults)
+    assert [r['detected'] for r in records] == [True, False, False]
+    assert records[0]['detected_in_log'] and 'detected_in_log' not in records[1]
