@@ -29,6 +29,7 @@ from ros_helpers import Graph, Recorder, call, enable_motors, free_port, wait_fo
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from exo_teleop.nodes.common import stamp_s
 from exo_teleop.tools import bringup
 from exo_teleop.tools.report_cmd import load_series
 from exo_teleop.tools.session_diagnostics import (
@@ -312,7 +313,10 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
                               tmp_path / 'controller.log')]
     probe = rclpy.create_node('watchdog_probe')
     graph = Graph(probe)
-    truth = Recorder(probe, JointState, '/mock/truth/joint_states', 1000)
+    # keep the newest 50 only: a probe starved beside the SCHED_FIFO session (and the busy
+    # process of the 50-run loop) fell 10 s behind the 100 Hz truth with a deep queue
+    # (2026-12-17: 950 samples after the kill, the newest stamped 0.17 s after it)
+    truth = Recorder(probe, JointState, '/mock/truth/joint_states', 50)
     try:
         assert wait_for(lambda: truth.messages, 60.0), 'no truth'
         time.sleep(3.0)  # the controller's first commands
@@ -326,8 +330,10 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
         controller.proc.send_signal(signal.SIGKILL)
         killed = time.time()
         controller.proc.wait(timeout=10)
-        assert wait_for(lambda: truth.messages[-1].header.stamp.sec + 1e-9 *
-                        truth.messages[-1].header.stamp.nanosec > killed + 1.0, 10.0)
+        count_at_kill = len(truth.messages)
+        assert wait_for(lambda: stamp_s(truth.messages[-1]) > killed + 2.0, 20.0), (
+            f'{len(truth.messages) - count_at_kill} truth samples since the kill, the last '
+            f'stamped {stamp_s(truth.messages[-1]) - killed:+.3f} s from it')
         truth.close()
         # the watchdog applies a command only while the state it answers is younger than
         # timeout_s, and every state the dead controller answered is older than the kill: from
@@ -352,7 +358,7 @@ def test_a_silent_motor_faults_the_loop_to_zero_torque(ros, tmp_path):
     run = Bringup(tmp_path, '--reference', 'admittance', '--duration', '12')
     probe = rclpy.create_node('fault_probe')
     graph = Graph(probe)
-    truth = Recorder(probe, JointState, '/mock/truth/joint_states', 1000)
+    truth = Recorder(probe, JointState, '/mock/truth/joint_states', 50)  # the newest (above)
     try:
         run.wait_enabled()
         # gravity is held (the probe is a normal process beside the session's real-time
@@ -367,7 +373,7 @@ def test_a_silent_motor_faults_the_loop_to_zero_torque(ros, tmp_path):
         silenced = time.time()
         assert wait_for(lambda: any('ERROR' in line and 'silent' in line
                                     for line in run.lines), 10.0), run.output()
-        assert wait_for(lambda: truth.messages[-1].header.stamp.sec > silenced + 1.0, 10.0)
+        assert wait_for(lambda: stamp_s(truth.messages[-1]) > silenced + 1.0, 20.0)
         truth.close()
         late = [m for m in truth.messages
                 if m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec > silenced + 0.5]
