@@ -3,12 +3,13 @@
 import signal
 import subprocess
 import sys
-import time
+import threading
 from pathlib import Path
 
 import pytest
 import yaml
 from rclpy.serialization import serialize_message
+from ros_helpers import wait_for
 from sensor_msgs.msg import JointState
 
 from exo_teleop.bag.msgdefs import field_types, schema_text
@@ -52,10 +53,17 @@ def test_recorder_process_closes_the_bag_on_sigterm(tmp_path):
     proc = subprocess.Popen([str(Path(sys.executable).parent / 'recorder'), '--ros-args',
                              '-p', f'output:={bag}'], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
-    time.sleep(2.0)
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
+    # SIGTERM once it records (a fixed 2 s failed twice in a CI run on a slow VM: the
+    # signal came while it was still importing, before its handler was installed)
+    recording = wait_for(lambda: any('recording to' in line for line in lines) or
+                         proc.poll() is not None, 60.0)
     proc.send_signal(signal.SIGTERM)
-    assert proc.wait(timeout=10) == 0
+    assert recording and proc.wait(timeout=10) == 0, ''.join(lines)
+    reader.join(timeout=10)
     from mcap.reader import make_reader
     with open(next(bag.glob('*.mcap')), 'rb') as f:
         assert make_reader(f).get_summary() is not None  # finished: summary + footer
-    assert 'closed' in proc.stdout.read()
+    assert 'closed' in ''.join(lines)

@@ -44,18 +44,21 @@ def test_scenarios_build_and_move_the_arm_as_named(ros, scenario):
 
 def test_the_seed_parameter_picks_the_arm_motion(ros):
     """`seed` reaches the arm (`--set mock_hardware.seed=N` on a bringup): one seed, one
-    motion; another seed, another (2 s in, the random motion has left its rest posture)."""
-    def cuff_points(seed: int) -> np.ndarray:
+    motion; another seed, another (2 s in, the random motion has left its rest posture).
+    Judged on the arm's joint angles, a pure function of time: its cuff points share the
+    arm's pinocchio data with the running plant thread (a CI run that read them from here
+    got a torn value)."""
+    def joint_angles(seed: int) -> np.ndarray:
         node = MockHardware(parameter_overrides=[
             Parameter('can_interface', value='virtual'), Parameter('can_channel', value='seed'),
             Parameter('sensors', value=['elbow']), Parameter('elbow.port', value=0),
             Parameter('scenario', value='random_smooth'), Parameter('seed', value=seed)])
         try:
-            return np.array(node.arm.cuff_points_at(2.0)[0])
+            return node.arm.joint_positions(np.array([2.0]))[0]
         finally:
             node.close()
             node.destroy_node()
-    first, again, other = cuff_points(3), cuff_points(3), cuff_points(7)
+    first, again, other = joint_angles(3), joint_angles(3), joint_angles(7)
     np.testing.assert_array_equal(first, again)
     assert np.abs(first - other).max() > 1e-3, (first, other)
 
