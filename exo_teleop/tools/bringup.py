@@ -399,7 +399,8 @@ class Supervisor:
         self._first = {topic: self.node.create_subscription(
             JointState, topic, lambda msg, t=topic: self._count(t), 10)
             for topic in self.counts}
-        self.errors = []  # (time, 'node: status: message') of ERROR diagnostics, new ones
+        self.errors = []  # 'node: status: message' of each ERROR diagnostic, as it began
+        self._in_error = {}  # status name -> its message, while in ERROR
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
                                       50)
         self.executor = SingleThreadedExecutor()
@@ -415,10 +416,20 @@ class Supervisor:
             self.node.destroy_subscription(subscription)
 
     def _on_diagnostics(self, msg) -> None:
+        """A status that enters ERROR, or changes its message while in it, is one new line;
+        a latched fault repeated once a second is not (a status that leaves ERROR and comes
+        back is)."""
         for status in msg.status:
-            text = f'{status.name}: {status.message}'
-            if status.level == b'\x02' and (not self.errors or self.errors[-1] != text):
-                self.errors.append(text)
+            if status.level != b'\x02':
+                self._in_error.pop(status.name, None)
+            elif self._in_error.get(status.name) != status.message:
+                self._in_error[status.name] = status.message
+                self.errors.append(f'{status.name}: {status.message}')
+
+    def forget_errors(self) -> None:
+        """From now on every status in ERROR is reported as new."""
+        self.errors.clear()
+        self._in_error.clear()
 
     def _spin(self) -> None:
         from exo_teleop.nodes.common import spin_once
@@ -564,7 +575,7 @@ def supervise(args, supervisor: Supervisor, children: list[Child], stop: StopReq
                 return fail(dead, f'no {topic}' if dead is None else '')
             time.sleep(0.05)
     time.sleep(SETTLE_S)  # let every node finish starting before torque flows
-    supervisor.errors.clear()
+    supervisor.forget_errors()  # those of the start-up (no F/T data yet, ...)
     for _ in range(ENABLE_ATTEMPTS):  # a motor reply late by a host stall refuses enable
         ok, message = supervisor.trigger('/motor_driver/enable')
         if ok or stop:

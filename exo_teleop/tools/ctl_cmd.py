@@ -26,6 +26,7 @@ from ..core.tables import JOINT_NAMES
 MODES = ('zero', 'pd', 'pd_mo', 'rbf')
 ON_OFF = ('on', 'off')
 DIAGNOSTICS_ROUND_S = 3.0  # after the first diagnostics: every node (once a second) twice
+DIAGNOSTICS_MIN_ROUND_S = 0.2  # after the first: the nodes discovered meanwhile are waited for
 
 
 class CtlError(ValueError):
@@ -114,24 +115,36 @@ class Session:
 
     def diagnostics(self, seconds: float, round_s: float = DIAGNOSTICS_ROUND_S) -> dict:
         """The newest status of every name seen on /diagnostics: waits up to `seconds` for
-        the first message, then `round_s` more, so that every node (each publishes once a
-        second) is heard however long discovery took on a loaded host."""
+        the first message, then until every node that publishes /diagnostics has been heard
+        (a status name starts with its node's name), at most `round_s` more, so that every
+        node (each publishes once a second) is heard however long discovery took on a loaded
+        host, and a session whose nodes were all heard is answered at once."""
         from diagnostic_msgs.msg import DiagnosticArray
-        latest = {}
+        latest, heard = {}, set()
 
         def on_msg(msg):
             for st in msg.status:
                 latest[st.name] = st
+                heard.add(st.name.partition(':')[0])
         sub = self.node.create_subscription(DiagnosticArray, '/diagnostics', on_msg, 100)
         end = time.monotonic() + seconds
-        heard = False
+        first_s = None
         while time.monotonic() < end:
             self.rclpy.spin_once(self.node, timeout_sec=0.05)
-            if latest and not heard:
-                heard, end = True, time.monotonic() + round_s
+            now = time.monotonic()
+            if latest and first_s is None:
+                first_s, end = now, now + round_s
+            if first_s is not None and now - first_s >= DIAGNOSTICS_MIN_ROUND_S and \
+                    self._diagnostics_publishers() <= heard:
+                break
         self.node.destroy_subscription(sub)
         return latest
 
+    def _diagnostics_publishers(self) -> frozenset:
+        """The names of the nodes that publish /diagnostics, as discovered so far."""
+        return frozenset(info.node_name for info in
+                         self.node.get_publishers_info_by_topic('/diagnostics')
+                         if info.node_name != self.node.get_name())
 
 def coerce(name: str, value, current):
     """`value` in the type of the parameter's current value (an int for a double parameter
