@@ -26,6 +26,29 @@ def try_promote_thread(priority: int, errors: list) -> str:
         return 'normal'
 
 
+def promote_dds_threads(priority: int, errors: list) -> int:
+    """SCHED_FIFO `priority` for this process's DDS threads (Fast DDS names them `dds.*`:
+    reception, events, async writes), started by rclpy.init at normal scheduling. A real-time
+    process that receives over DDS (the loop's commands from a controller of its own, a
+    follower's wrench, a service call) would else get them only when the host has a core to
+    spare: on 2 cores beside a loop that overruns, 0.3-0.7 s late. Returns how many."""
+    if not priority:
+        return 0
+    promoted = 0
+    for task in sorted(os.listdir('/proc/self/task')):
+        try:
+            with open(f'/proc/self/task/{task}/comm') as f:
+                name = f.read().strip()
+            if name.startswith('dds.'):
+                os.sched_setscheduler(int(task), os.SCHED_FIFO, os.sched_param(priority))
+                promoted += 1
+        except OSError as err:  # the thread ended, or no right
+            if not isinstance(err, (FileNotFoundError, ProcessLookupError)):
+                errors.append(f'DDS threads at SCHED_FIFO {priority}: {err} (normal)')
+                return promoted
+    return promoted
+
+
 def fifo_preexec(priority: int, then=None):
     """preexec_fn for subprocess.Popen: the child, and every thread it will start, at
     SCHED_FIFO `priority`, or at normal scheduling with 0 (whatever the parent runs at);

@@ -27,7 +27,7 @@ import time
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
-from ..realtime import try_promote_thread
+from ..realtime import promote_dds_threads, try_promote_thread
 from .common import (
     EXECUTORS,
     GIL_SWITCH_INTERVAL_S,
@@ -171,6 +171,7 @@ def main(argv=None) -> int:
                 # the executor thread shares the loop's GIL: real-time too, one below it, or a
                 # CPU hog that preempts it while it holds the GIL stalls the loop (inversion)
                 try_promote_thread(priority - 1, loop_node.loop.errors)
+                promote_dds_threads(priority - 1, loop_node.loop.errors)
         wall0 = time.perf_counter()
         # every spin_once rebuilds the wait set in Python (ms with this many entities): wake
         # only for work, and for the loop's end through a guard condition

@@ -38,7 +38,7 @@ from ..devices import mit
 from ..devices.can_bus import INTERFACES, open_bus
 from ..devices.errors import DeviceConfigError, DeviceIOError
 from ..devices.motors import MitMotorChain, MotorConfig
-from ..realtime import try_promote_thread
+from ..realtime import promote_dds_threads, try_promote_thread
 from .common import ParameterError, accept, declare, joint_vector, reject, run_node
 from .intra import TopicNode, active_hub
 
@@ -520,6 +520,7 @@ class MotorDriver(TopicNode):
         loop thread (they share the GIL; see mock_hardware.before_spin)."""
         if self.p['thread_priority'] > 1 and self._loop_thread is not None:
             try_promote_thread(self.p['thread_priority'] - 1, self.scheduling_errors)
+            promote_dds_threads(self.p['thread_priority'] - 1, self.scheduling_errors)
 
     def _run_loop(self) -> None:
         """Alone: read + write every period until close(); after a stall, skip missed cycles."""

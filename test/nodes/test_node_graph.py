@@ -48,6 +48,14 @@ ENABLED_TIMEOUT_S = 60.0
 TORQUE_LIMIT_NM = 20.0
 
 
+def realtime(argv: list[str], priority: int) -> list[str]:
+    """argv run SCHED_FIFO at `priority` (with every thread it starts) where this user may,
+    else as it is."""
+    import resource
+    allowed = os.geteuid() == 0 or resource.getrlimit(resource.RLIMIT_RTPRIO)[0] >= priority
+    return ['chrt', '-f', str(priority), *argv] if allowed else argv
+
+
 def port_settings() -> list[str]:
     udp = socket.SOCK_DGRAM
     return [f'mock_hardware.socketcand_port={free_port()}',
@@ -287,9 +295,18 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
     # at the bringup's normal scheduling, beside a busy process, the starved emulator and
     # controller sometimes never got torque flowing (1 of 17 runs) before the kill
     # a 0.3 s watchdog: the controller's commands come over DDS, on a slow host 130-270 ms
-    # late (2026-12-17), and torque must flow before the kill; the bound below follows it
+    # late (2026-12-17), and torque must flow before the kill; the bound below follows it.
+    # The controller process SCHED_FIFO too, as a rig would run it: at normal scheduling,
+    # beside the busy process of the 50-run loop, its commands came past the watchdog for
+    # 20 s (torque never flowed, 2 of 30 runs on 2026-12-17)
+    # The loop at 250 Hz, the rate the docs give a controller in a process of its own
+    # (config/demo.yaml): at 1 kHz on this 2-core VM, slowed since 2026-12-17, the loop thread
+    # overran at 100 % of a core and the controller, fed ~1200 messages a second over DDS,
+    # answered states 0.3-0.7 s old: the watchdog rightly refused them all and torque never
+    # flowed (3 of 3 runs). The watchdog under test does not depend on the rate.
     bringup.apply_overrides(config, [*port_settings(), 'mock_hardware.thread_priority=60',
-                                     'motor_driver.command_timeout_s=0.3'])
+                                     'motor_driver.command_timeout_s=0.3',
+                                     'motor_driver.rate_hz=250.0'])
     args = Namespace(mode='pd_mo', scenario='sinusoid', record=None, compose=False,
                      executor=None, reference='admittance', teleop=None, lockstep=False,
                      topology='loop', recorder='inprocess', at=[])
@@ -309,7 +326,8 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
                                                '--executor', executor, '--nodes',
                                                ','.join(loop_nodes)] + ros_args,
                               tmp_path / 'compose.log'),
-                bringup.Child('controller', py + ['exo_teleop.nodes.controller'] + ros_args,
+                bringup.Child('controller', realtime(py + ['exo_teleop.nodes.controller']
+                                                     + ros_args, 50),
                               tmp_path / 'controller.log')]
     probe = rclpy.create_node('watchdog_probe')
     graph = Graph(probe)
