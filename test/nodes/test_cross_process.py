@@ -28,6 +28,8 @@ from ros_helpers import (
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from exo_teleop.nodes.common import stamp_s
+
 pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
 
 BIN = Path(sys.executable).parent
@@ -58,7 +60,9 @@ def processes(ros):
     graph = Graph(probe)
     rec = {
         'states': Recorder(probe, JointState, '/exo/joint_states', 1000),
-        'truth': Recorder(probe, JointState, '/mock/truth/joint_states', 1000),
+        # the newest 50 of the 100 Hz truth: its `last` is read, and a probe starved beside the
+        # SCHED_FIFO mock fell 10 s behind a deep queue (test_node_graph, 2026-12-17)
+        'truth': Recorder(probe, JointState, '/mock/truth/joint_states', 50),
         'hand': Recorder(probe, WrenchStamped, '/exo/ft/hand', 1000),
         'truth_hand': Recorder(probe, WrenchStamped, '/mock/truth/wrench/hand', 1000),
         'diagnostics': Recorder(probe, DiagnosticArray, '/diagnostics', 100),
@@ -83,23 +87,20 @@ def test_states_and_wrenches_flow_across_processes(processes):
     assert wait_for(lambda: len(rec['states'].messages) > 200 and len(rec['hand'].messages) > 100
                     and len(rec['truth'].messages) > 20, 20.0), {
         k: len(v.messages) for k, v in rec.items()}
-    def stamp(msg):
-        return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-
     def closest(messages, t):
-        return min(messages, key=lambda m: abs(stamp(m) - t))
+        return min(messages, key=lambda m: abs(stamp_s(m) - t))
 
     # each truth sample against the driver state / sensor reading closest in time (medians:
     # a 100 ms VM stall in one process must not decide the test)
     q_err, f_err, f_ref = [], [], []
     for truth in rec['truth'].messages[-20:]:
-        state = closest(rec['states'].messages, stamp(truth))
-        dt = abs(stamp(state) - stamp(truth))
+        state = closest(rec['states'].messages, stamp_s(truth))
+        dt = abs(stamp_s(state) - stamp_s(truth))
         if dt < 0.02:  # joints move below 1 rad/s here: allow 1 rad/s x dt
             q_err.append(np.abs(np.subtract(state.position, truth.position)).max() - dt)
     for truth in rec['truth_hand'].messages[-20:]:
-        sensed = closest(rec['hand'].messages, stamp(truth))
-        if abs(stamp(sensed) - stamp(truth)) < 0.005:
+        sensed = closest(rec['hand'].messages, stamp_s(truth))
+        if abs(stamp_s(sensed) - stamp_s(truth)) < 0.005:
             # the sensor reads the truth force in its own frame: same magnitude
             norm = [np.linalg.norm([getattr(m.wrench.force, a) for a in 'xyz'])
                     for m in (sensed, truth)]

@@ -371,7 +371,7 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
         # arm gets no torque, however late its last commands were delivered
         bound = killed + timeout_s + 0.15
         after = [max(abs(x) for x in msg.effort) for msg in truth.messages
-                 if msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec > bound]
+                 if stamp_s(msg) > bound]
         assert len(after) > 20, len(after)
         assert max(after) < 0.02, f'torque after the watchdog: {max(after):.3f} N m'
     finally:
@@ -405,8 +405,7 @@ def test_a_silent_motor_faults_the_loop_to_zero_torque(ros, tmp_path):
                                     for line in run.lines), 10.0), run.output()
         assert wait_for(lambda: stamp_s(truth.messages[-1]) > silenced + 1.0, 20.0)
         truth.close()
-        late = [m for m in truth.messages
-                if m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec > silenced + 0.5]
+        late = [m for m in truth.messages if stamp_s(m) > silenced + 0.5]
         assert late
         for msg in late:  # motor 2 (shoulder_2) cannot hear us; the others are at zero
             others = [abs(x) for i, x in enumerate(msg.effort) if i != 1]
