@@ -304,7 +304,7 @@ def start_session(out: Path, settings: list[str], outside: tuple):
 def priority_of(name: str) -> int:
     """The SCHED_FIFO priority the bringup gives this child (0: normal)."""
     from exo_teleop.tools import bringup
-    return bringup.child_priority(name)
+    return bringup.REMOTE_SIM_PRIORITY if name == 'remote_sim' else 0
 
 
 def restart(children, argv, envs, name, out: Path, incarnation: int):

@@ -238,22 +238,6 @@ REMOTE_SIM_DOMAIN_OFFSET = 1  # --teleop sim: the simulated follower's domain (l
 # remote_sim stands for another host: SCHED_FIFO, below the loop, the emulated devices and
 # the bridge's link (at normal scheduling the loaded host starved it into link losses)
 REMOTE_SIM_PRIORITY = 25
-# the data path's nodes as processes of their own (--topology separate): SCHED_FIFO below
-# the emulated devices (40 in bringup.yaml) and the driver's loop thread (50), above the link
-# (30), as a rig would run them. At normal scheduling, on 2 cores beside the driver, their
-# inputs came late: a separate controller answered joint states 0.3-0.7 s old (2026-12-18)
-# and the watchdog refused them; the fallback had no fresh command in 22-36 % of the
-# driver's cycles
-DATA_PATH = ('controller', 'momentum_observer', 'admittance', 'ft_sensor', 'trajectory',
-             'teleop_bridge')
-DATA_PATH_PRIORITY = 35
-
-
-def child_priority(name: str) -> int:
-    """The SCHED_FIFO priority of node `name` run as a process of its own (0: normal)."""
-    if name == 'remote_sim':
-        return REMOTE_SIM_PRIORITY
-    return DATA_PATH_PRIORITY if name in DATA_PATH else 0
 
 
 def dds_scope(args, names: list[str]) -> str:
@@ -369,7 +353,7 @@ def start_children(args, names: list[str], params: Path, executor: str,
     children = [Child(name, py + [f'exo_teleop.nodes.{name}'] + ros_args,
                       log_dir / f'{name}.log',
                       env=remote_sim_env() if name == 'remote_sim' else None,
-                      priority=child_priority(name))
+                      priority=REMOTE_SIM_PRIORITY if name == 'remote_sim' else 0)
                 for name in own]
     if members:
         children.append(Child('compose', py + ['exo_teleop.nodes.compose', '--nodes',

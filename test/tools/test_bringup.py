@@ -39,23 +39,3 @@ def test_a_changed_message_and_a_fault_that_comes_back_are_new_lines():
     s.forget_errors()  # the start-up's: a status still in ERROR afterwards is new again
     s._on_diagnostics(array(('ft_sensor: hand', ERROR, 'saturated')))
     assert s.errors == ['ft_sensor: hand: saturated']
-
-
-def test_separate_data_path_runs_between_the_link_and_the_emulated_devices():
-    """--topology separate: the data path's processes SCHED_FIFO above the teleop link and
-    the simulated follower, below the emulator and the driver's loop thread (the priorities
-    the shipped config gives those)."""
-    import yaml
-    from repo_paths import REPO
-
-    from exo_teleop.tools import bringup
-    config = yaml.safe_load((REPO / 'config' / 'bringup.yaml').read_text())
-    emulator = config['mock_hardware']['ros__parameters']['thread_priority']
-    driver = config['motor_driver']['ros__parameters']['thread_priority']
-    from exo_teleop.nodes.teleop_bridge import LINK_PRIORITY  # its parameter's default
-    link = LINK_PRIORITY
-    for name in ('controller', 'momentum_observer', 'admittance', 'ft_sensor', 'teleop_bridge'):
-        assert link < bringup.child_priority(name) < emulator < driver, name
-    assert bringup.child_priority('remote_sim') < link
-    for name in ('mock_hardware', 'motor_driver', 'recorder'):  # their own threads' params
-        assert bringup.child_priority(name) == 0, name
