@@ -46,3 +46,34 @@ def test_then_runs_in_the_child_after_the_scheduling(tmp_path):
         mark.write_text(str(os.sched_getscheduler(0)))
     assert child_policies_from_a_fifo_thread(fifo_preexec(0, then)) == (os.SCHED_OTHER, 0)
     assert mark.read_text() == str(os.SCHED_OTHER)
+
+
+DDS_THREADS_SCRIPT = r'''
+import os, rclpy
+from exo_teleop.realtime import promote_dds_threads
+rclpy.init()
+node = rclpy.create_node('dds_threads')  # the DDS participant, and its threads, start here
+errors = []
+print('promoted', promote_dds_threads(12, errors), errors)
+for task in sorted(os.listdir('/proc/self/task')):
+    name = open(f'/proc/self/task/{task}/comm').read().strip()
+    print(name, os.sched_getscheduler(int(task)), os.sched_getparam(int(task)).sched_priority)
+node.destroy_node()
+rclpy.shutdown()
+'''
+
+
+def test_the_dds_threads_that_rclpy_init_started_are_promoted_and_only_they():
+    """In a process of its own with a node (its DDS participant starts Fast DDS's `dds.*`
+    threads): those at SCHED_FIFO 12 afterwards, read back from the kernel; the main thread
+    left as it was."""
+    import sys
+    out = subprocess.run([sys.executable, '-c', DDS_THREADS_SCRIPT], capture_output=True,
+                         text=True, timeout=60, check=True).stdout.splitlines()
+    threads = [line.split() for line in out[1:]]
+    dds = [t for t in threads if t[0].startswith('dds.')]
+    assert len(dds) >= 2, out  # reception and event threads at least
+    assert all((int(t[1]), int(t[2])) == (os.SCHED_FIFO, 12) for t in dds), out
+    main = threads[0]  # the lowest thread id: the main thread
+    assert (int(main[1]), int(main[2])) == (os.SCHED_OTHER, 0), out
+    assert out[0] == f'promoted {len(dds)} []', out
