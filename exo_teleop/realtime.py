@@ -28,10 +28,11 @@ def try_promote_thread(priority: int, errors: list) -> str:
 
 def promote_dds_threads(priority: int, errors: list) -> int:
     """SCHED_FIFO `priority` for this process's DDS threads (Fast DDS names them `dds.*`:
-    reception, events, async writes), started by rclpy.init at normal scheduling. A real-time
+    reception, events, async writes), started with the first node's DDS participant at the
+    scheduling of the thread that created it; call it after the nodes are made. A real-time
     process that receives over DDS (the loop's commands from a controller of its own, a
-    follower's wrench, a service call) would else get them only when the host has a core to
-    spare: on 2 cores beside a loop that overruns, 0.3-0.7 s late. Returns how many."""
+    follower's wrench, a service call) would else get them only when no normal process wants
+    the core. Returns how many."""
     if not priority:
         return 0
     promoted = 0

@@ -25,7 +25,7 @@ from ..core.tables import JOINT_NAMES
 
 MODES = ('zero', 'pd', 'pd_mo', 'rbf')
 ON_OFF = ('on', 'off')
-DIAGNOSTICS_ROUND_S = 3.0  # after the first diagnostics: every node (once a second) twice
+DIAGNOSTICS_ROUND_S = 3.0  # at most this long after the first diagnostics (each node: 1/s)
 DIAGNOSTICS_MIN_ROUND_S = 0.2  # after the first: the nodes discovered meanwhile are waited for
 
 
@@ -145,6 +145,7 @@ class Session:
         return frozenset(info.node_name for info in
                          self.node.get_publishers_info_by_topic('/diagnostics')
                          if info.node_name != self.node.get_name())
+
 
 def coerce(name: str, value, current):
     """`value` in the type of the parameter's current value (an int for a double parameter
