@@ -48,14 +48,6 @@ ENABLED_TIMEOUT_S = 60.0
 TORQUE_LIMIT_NM = 20.0
 
 
-def realtime(argv: list[str], priority: int) -> list[str]:
-    """argv run SCHED_FIFO at `priority` (with every thread it starts) where this user may,
-    else as it is."""
-    import resource
-    allowed = os.geteuid() == 0 or resource.getrlimit(resource.RLIMIT_RTPRIO)[0] >= priority
-    return ['chrt', '-f', str(priority), *argv] if allowed else argv
-
-
 def port_settings() -> list[str]:
     udp = socket.SOCK_DGRAM
     return [f'mock_hardware.socketcand_port={free_port()}',
@@ -336,9 +328,8 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
                                                '--executor', executor, '--nodes',
                                                ','.join(loop_nodes)] + ros_args,
                               tmp_path / 'compose.log'),
-                bringup.Child('controller', realtime(py + ['exo_teleop.nodes.controller']
-                                                     + ros_args, 50),
-                              tmp_path / 'controller.log')]
+                bringup.Child('controller', py + ['exo_teleop.nodes.controller'] + ros_args,
+                              tmp_path / 'controller.log', priority=50)]
     probe = rclpy.create_node('watchdog_probe')
     graph = Graph(probe)
     # keep the newest 50 only: a probe starved beside the SCHED_FIFO session (and the busy
