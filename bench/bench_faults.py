@@ -134,7 +134,9 @@ class World:
         self.diag = {}  # status name -> (level, message, values)
         self.errors = []  # (stamp s, 'name: message') of each new motor_driver ERROR
         self._error_text = {}  # status name -> its current ERROR message (latched: repeated)
-        self.counters = {}  # 'status/key' -> int, the newest
+        self.counters = {}  # 'status/key' -> int: the count over every incarnation of a node
+        self._count_now = {}  # 'status/key' -> int, the newest value its node published
+        self._count_before = {}  # 'status/key' -> the counts of its node's earlier incarnations
         self.loop_rates_hz = []  # the loop's own rate, once a second
         self.node.create_subscription(JointState, '/mock/truth/joint_states', self._on_truth,
                                       1000)
@@ -185,7 +187,15 @@ class World:
                     self._error_text[st.name] = text
                 for key, value in values.items():
                     if value.lstrip('-').isdigit():
-                        self.counters[f'{st.name}/{key}'] = int(value)
+                        self._count(f'{st.name}/{key}', int(value))
+
+    def _count(self, name: str, value: int) -> None:
+        """A counter that falls is a restarted node (the bench kills and restarts the
+        controller and the observer): it counts on from what its earlier incarnation had."""
+        if value < self._count_now.get(name, 0):
+            self._count_before[name] = self._count_before.get(name, 0) + self._count_now[name]
+        self._count_now[name] = value
+        self.counters[name] = self._count_before.get(name, 0) + value
 
     def counter(self, word: str) -> int:
         with self.lock:
@@ -522,8 +532,10 @@ def detections_from_log(log: Path, records: list[dict], faults: list[dict]) -> N
             r['detected'] = r['detected_in_log'] = True
 
 
-def link_losses_by_cause(out: Path, records: list[dict], link_timeout_s: float) -> dict:
-    """The link losses the bridge logged outside every injected one, each told apart by
+def link_losses_by_cause(out: Path, records: list[dict], link_timeout_s: float,
+                         session_end_s: float = math.inf) -> dict:
+    """The link losses the bridge logged outside every injected one and before the session's
+    end (its shutdown stops the follower first), each told apart by
     whether the simulated follower itself stalled then (remote_sim logs each gap of its own
     cycles over 50 ms, real time): `follower_starved` when one of at least 0.8 link_timeout_s
     overlaps the loss's last link_timeout_s (+- 0.1 s), else `unexplained` (its time)."""
@@ -531,7 +543,7 @@ def link_losses_by_cause(out: Path, records: list[dict], link_timeout_s: float) 
     injected = [(r['t_s'] - 0.1, r['until_s'] + 1.0) for r in records
                 if r['fault'] == 'teleop link loss']
     losses = [t for t, _ in log_events([out / 'compose.log'], 'no follower wrench for')
-              if not any(a <= t <= b for a, b in injected)]
+              if t < session_end_s and not any(a <= t <= b for a, b in injected)]
     stalls = []
     for t_end, text in log_events(sorted(out.glob('remote_sim*.log')), STALL_LOG + ' '):
         gap_s = float(text.split()[1]) * 1e-3
@@ -640,6 +652,7 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
         sys.stderr.write('bench_faults: interrupted, stopping the session\n')
         interrupted = True
     finally:
+        session_end_s = time.time()  # from here the bench stops the session
         world.trigger('/motor_driver/disable')
         errors = list(world.errors)
         link_losses = world.counter('link_losses') - link_losses_before
@@ -667,10 +680,12 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
     cycle_bounds(world, records, faults, 1.0 / config['motor_driver']['rate_hz'])
     published = compose_published(out / 'compose.log').get('/exo/joint_states', 0)
     by_cause = link_losses_by_cause(out, records,
-                                    config['teleop_bridge'].get('link_timeout_s', 0.1))
+                                    config['teleop_bridge'].get('link_timeout_s', 0.1),
+                                    session_end_s)
     return {'phase': phase, 'rate_hz': config['motor_driver']['rate_hz'],
             'loop_rate_hz': {'p50': rates[len(rates) // 2], 'min': rates[0]},
             'duration_s': time.time() - t_start, 'injections': len(records),
+            'session_end_s': session_end_s,
             'rows': summarize(records, faults), 'crashes': crashes,
             'false_faults': false_faults, 'false_faults_by_cause': false_by_cause,
             'joint_states_published': published,
@@ -774,7 +789,8 @@ def rescore(path: Path, settings: list[str]) -> int:
         if (path.parent / result['phase'] / 'compose.log').exists():
             result['link_losses_logged_not_injected'] = link_losses_by_cause(
                 path.parent / result['phase'], result['records'],
-                config['teleop_bridge'].get('link_timeout_s', 0.1))
+                config['teleop_bridge'].get('link_timeout_s', 0.1),
+                result.get('session_end_s', math.inf))
     print_table(results, seed=None)
     return 0
 

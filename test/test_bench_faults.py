@@ -1,4 +1,5 @@
-"""bench/bench_faults.py's scoring of link losses nobody injected, on hand-written logs."""
+"""bench/bench_faults.py's scoring (link losses nobody injected, driver faults in the log, counters
+across a restarted node), on hand-written logs and values."""
 
 import importlib.util
 
@@ -31,6 +32,10 @@ def test_a_link_loss_is_the_hosts_only_when_the_follower_stalled_through_it(tmp_
                {'fault': 'silent motor 1', 't_s': 299.0, 'until_s': 301.0}]
     causes = bench().link_losses_by_cause(tmp_path, records, 0.1)
     assert causes['not_injected'] == 3
+    # the session's shutdown stops the follower first: a loss logged after its end is not one
+    (tmp_path / 'compose.log').write_text((tmp_path / 'compose.log').read_text().replace(
+        'compose: published', loss.format(500.0) + '\ncompose: published'))
+    assert bench().link_losses_by_cause(tmp_path, records, 0.1, 450.0) == causes
     assert causes['follower_starved'] == 1
     assert causes['unexplained'] == [300.0, 400.0]
     assert sorted(causes['follower_stalls_ms']) == [60, 183, 200]
@@ -53,3 +58,17 @@ def test_a_driver_fault_logged_in_time_counts_as_detected_though_the_bench_misse
     bench().detections_from_log(tmp_path / 'compose.log', records, faults)
     assert [r['detected'] for r in records] == [True, False, False]
     assert records[0]['detected_in_log'] and 'detected_in_log' not in records[1]
+
+
+def test_a_restarted_node_counts_on_from_its_earlier_incarnation():
+    """The observer rejected 48 wrenches, was killed and restarted (its diagnostics count from
+    0 again), then rejected 45 more: 93 in all, so an injection made at 48 is detected."""
+    world_class = bench().World
+    world = world_class.__new__(world_class)  # no node: only the counting
+    world.counters, world._count_now, world._count_before = {}, {}, {}
+    name = 'momentum_observer: observer/rejected_wrenches'
+    for value in (0, 30, 48, 48, 0, 20, 45):
+        world._count(name, value)
+    assert world.counters[name] == 48 + 45
+    world._count(name, 45)  # unchanged: still 93
+    assert world.counters[name] == 93

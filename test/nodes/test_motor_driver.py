@@ -174,7 +174,6 @@ def test_silent_motor_faults_every_motor_to_zero_within_the_timeout_and_a_cycle(
         if rig.driver.fault:
             continue
         rig.mock.set_parameters([Parameter('fault_silent_motor', value=2)])
-        t_silent = time.monotonic()
         hold_command(rig, [1.0, 1.0, 1.0, 1.0], 0.3)
         if 'motor 2' in rig.driver.fault:
             break
@@ -182,8 +181,10 @@ def test_silent_motor_faults_every_motor_to_zero_within_the_timeout_and_a_cycle(
     assert rig.driver.last_torque == [0.0] * 4
     # the silent motor cannot hear us (it keeps its last command); every other one is at zero
     assert is_zero(np.delete(applied(rig), 1))
-    # count the non-zero commands motor 1 got after motor 2 went silent: at most 3 cycles
-    # (the 20 ms of silence are two 10 ms cycles, then the one that sees it)
+    # count the non-zero commands motor 1 got after motor 2's last reply (the firmware logs a
+    # frame only when it answers it; a silent motor logs none): at most 3 cycles (the 20 ms
+    # of silence are two 10 ms cycles, then the one that sees it)
+    t_silent = rig.mock.bank.motors[2].received[-1][0]
     history = list(rig.mock.bank.motors[1].received)
     after = [t for stamp, t in history if stamp > t_silent]
     nonzero = list(itertools.takewhile(lambda t: abs(t) > TORQUE_QUANTUM, after))
