@@ -15,7 +15,9 @@ what it killed, re-enables the motors and checks that torque flows again. Faults
 mock are timed from when the mock applied them (its diagnostics), not from the bench's
 request, and the torque's end by the mock's plant itself: the wall clock of the plant step at
 which every |tau| fell below 0.02 N m (`torque_off_at_s` on its diagnostics; 1 ms steps, not
-the 100 Hz truth topic, which a loaded host delivers late). This bench runs
+the 100 Hz truth topic, which a loaded host delivers late). Those edges and the loop's and the
+plant's gaps are read from the bag's /diagnostics after the session (Timeline): the bench,
+starved by its host, can miss a report live; the bag has every one. This bench runs
 SCHED_FIFO BENCH_PRIORITY (the whole process), below the emulated devices, so that the loop
 does not starve the watcher; remote_sim and the teleop link run at the bringup's priorities.
 
@@ -115,6 +117,75 @@ def fault_list(config: dict) -> list[dict]:
     return faults
 
 
+class Timeline:
+    """The session's timing as its /diagnostics told it: the mock's torque edges, the worst
+    cycle gap and the rate of each 1 s window of the loop (or of the driver's own thread when
+    no loop runs), and the plant's worst step gap, each keyed by when it was reported (the
+    publisher's stamp when read from the bag; receipt when heard live)."""
+
+    def __init__(self):
+        self.torque_off_s = set()  # the mock's plant steps at which the torque stopped
+        self.loop_gaps = []  # (s, the rt_loop's worst cycle gap [ms])
+        self.driver_gaps = []  # (s, the driver thread's worst cycle gap [ms]; 0: no thread)
+        self.plant_gaps = []  # (s, the mock plant's worst step gap [ms])
+        self.loop_rates = []  # (s, the loop's or driver's rate in its window [Hz])
+
+    def add(self, t: float, name: str, values: dict) -> None:
+        """One status of a /diagnostics message reported at t."""
+        if name == 'rt_loop: loop' and 'window_max_gap_ms' in values:
+            self.loop_gaps.append((t, float(values['window_max_gap_ms'])))
+        if name == 'motor_driver: loop' and 'thread_window_max_gap_ms' in values:
+            self.driver_gaps.append((t, float(values['thread_window_max_gap_ms'])))
+        if name in ('rt_loop: loop', 'motor_driver: loop'):
+            for key in ('rate_hz', 'loop_rate_hz'):
+                if float(values.get(key, 0.0)) > 0.0:
+                    self.loop_rates.append((t, float(values[key])))
+        if name == 'mock_hardware: plant':
+            if 'plant_window_max_gap_ms' in values:
+                self.plant_gaps.append((t, float(values['plant_window_max_gap_ms'])))
+            self.torque_off_s.update(float(x) for x in values.get('torque_off_at_s', '').split())
+
+    def zero_time(self, t0: float, until: float) -> float | None:
+        """Seconds from t0 to the first plant step in (t0, until] at which the torque stopped
+        on every joint (the mock's own edges, wall clock)."""
+        return min((t - t0 for t in self.torque_off_s if t0 < t <= until), default=None)
+
+    def worst_loop_gap_ms(self, since: float, until: float) -> float | None:
+        """The longest cycle gap of the loop (the driver's thread where no loop runs: in the
+        loop the driver has no thread and reports 0) reported between since and until + 1.2 s
+        (its 1 s window ends after the event); None: no report then."""
+        gaps = self.loop_gaps or self.driver_gaps
+        return max((g for t, g in gaps if since <= t <= until + 1.2), default=None)
+
+    def worst_plant_gap_ms(self, since: float, until: float) -> float | None:
+        """The longest step gap of the mock's plant reported over the same time."""
+        return max((g for t, g in self.plant_gaps if since <= t <= until + 1.2), default=None)
+
+    def slowest_cycle_s(self, since: float, until: float) -> float | None:
+        """The mean cycle [s] of the slowest loop window reported over the same time."""
+        rate = min((r for t, r in self.loop_rates if since <= t <= until + 1.2), default=None)
+        return None if rate is None else 1.0 / rate
+
+
+def timeline_from_bag(bag: Path) -> Timeline | None:
+    """The session's Timeline from its bag's /diagnostics (the recorder takes them from every
+    process, each once), keyed by each message's stamp; None without the mock's plant status
+    in it. A bench starved by its host can miss reports live; the bag has them all."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    from exo_teleop.bag.reader import read_messages
+    if not (bag / 'metadata.yaml').exists():
+        return None
+    timeline = Timeline()
+    for m in read_messages(bag, ['/diagnostics']):
+        msg = deserialize_message(m.data, DiagnosticArray)
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        for st in msg.status:
+            timeline.add(stamp, st.name, {v.key: v.value for v in st.values})
+    return timeline if timeline.plant_gaps else None
+
+
 class World:
     """The bench's rclpy node: truth, diagnostics, feedback torque; services and parameters."""
 
@@ -127,10 +198,7 @@ class World:
         self.node = rclpy.create_node('bench_faults')
         self.lock = threading.Lock()
         self.truth = []  # (stamp s, max |tau|)
-        self.torque_off_s = set()  # the mock's plant steps at which the torque stopped
-        self.loop_gaps = []  # (receipt s, the loop's or driver's worst cycle gap [ms])
-        self.plant_gaps = []  # (receipt s, the mock plant's worst step gap [ms])
-        self.loop_rates = []  # (receipt s, the loop's or driver's rate in its window [Hz])
+        self.timeline = Timeline()  # as heard live (the bag's is read after the session)
         self.diag = {}  # status name -> (level, message, values)
         self.errors = []  # (stamp s, 'name: message') of each new motor_driver ERROR
         self._error_text = {}  # status name -> its current ERROR message (latched: repeated)
@@ -168,18 +236,7 @@ class World:
                 self.diag[st.name] = (st.level, st.message, values)
                 if st.name == 'rt_loop: loop' and 'rate_hz' in values:
                     self.loop_rates_hz.append(float(values['rate_hz']))
-                if st.name in ('rt_loop: loop', 'motor_driver: loop'):
-                    for key in ('window_max_gap_ms', 'thread_window_max_gap_ms'):
-                        if key in values:
-                            self.loop_gaps.append((now, float(values[key])))
-                    for key in ('rate_hz', 'loop_rate_hz'):
-                        if float(values.get(key, 0.0)) > 0.0:
-                            self.loop_rates.append((now, float(values[key])))
-                if st.name == 'mock_hardware: plant':
-                    if 'plant_window_max_gap_ms' in values:
-                        self.plant_gaps.append((now, float(values['plant_window_max_gap_ms'])))
-                    self.torque_off_s.update(float(t) for t in
-                                             values.get('torque_off_at_s', '').split())
+                self.timeline.add(now, st.name, values)
                 if st.name.startswith('motor_driver'):
                     text = st.message if st.level == b'\x02' else None
                     if text is not None and text != self._error_text.get(st.name):
@@ -231,30 +288,6 @@ class World:
                 msg.wrench.force.z = 50.0
                 self.wrench_pub.publish(msg)
             time.sleep(0.01)
-
-    def zero_time(self, t0: float, until: float) -> float | None:
-        """Seconds from t0 to the first plant step in (t0, until] at which the torque stopped
-        on every joint (the mock's own edges, wall clock)."""
-        with self.lock:
-            return min((t - t0 for t in self.torque_off_s if t0 < t <= until), default=None)
-
-    def worst_loop_gap_ms(self, since: float, until: float) -> float | None:
-        """The longest cycle gap of the loop (or the driver's thread) that its diagnostics
-        reported between since and until + 1.2 s (its 1 s window ends after the event)."""
-        with self.lock:
-            return max((g for t, g in self.loop_gaps if since <= t <= until + 1.2), default=None)
-
-    def worst_plant_gap_ms(self, since: float, until: float) -> float | None:
-        """The longest step gap of the mock's plant reported over the same time."""
-        with self.lock:
-            return max((g for t, g in self.plant_gaps if since <= t <= until + 1.2),
-                       default=None)
-
-    def slowest_cycle_s(self, since: float, until: float) -> float | None:
-        """The mean cycle [s] of the slowest loop window reported over the same time."""
-        with self.lock:
-            rate = min((r for t, r in self.loop_rates if since <= t <= until + 1.2), default=None)
-        return None if rate is None else 1.0 / rate
 
     def mock_fault_changed_at(self, since: float, timeout_s: float = 2.5) -> float | None:
         """The mock's wall-clock stamp of its last fault change at or after `since` (from its
@@ -408,24 +441,25 @@ def inject(world, children, argv, envs, fault, out, counts) -> dict:
     return record
 
 
-def zero_times(world: World, records: list[dict], faults: list[dict]) -> None:
+def zero_times(timeline: Timeline, records: list[dict], faults: list[dict]) -> None:
     """Time to zero torque of each timed injection, from the mock's plant edges (which reach
     the bench on its 1 Hz diagnostics, so read after the session), and the loop's worst cycle
     gap around it."""
     timed = {f['name'] for f in faults if 'zero_bound_s' in f}
     for r in records:
         if r['fault'] in timed:
-            r['zero_s'] = world.zero_time(r['t_s'], r['until_s'])
+            r['zero_s'] = timeline.zero_time(r['t_s'], r['until_s'])
 
 
-def cycle_bounds(world: World, records: list[dict], faults: list[dict], period: float) -> None:
+def cycle_bounds(timeline: Timeline, records: list[dict], faults: list[dict],
+                 period: float) -> None:
     """For each timed injection: the loop's worst gap and slowest window around it."""
     for r in records:
         if r.get('zero_s') is not None:
             end = r['t_s'] + r['zero_s']
-            r['loop_gap_ms'] = world.worst_loop_gap_ms(r['t_s'], end)
-            r['plant_gap_ms'] = world.worst_plant_gap_ms(r['t_s'], end)
-            r['cycle_ms'] = 1e3 * (world.slowest_cycle_s(r['t_s'], end) or period)
+            r['loop_gap_ms'] = timeline.worst_loop_gap_ms(r['t_s'], end)
+            r['plant_gap_ms'] = timeline.worst_plant_gap_ms(r['t_s'], end)
+            r['cycle_ms'] = 1e3 * (timeline.slowest_cycle_s(r['t_s'], end) or period)
     score(records, faults, period)
 
 
@@ -675,9 +709,12 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
     false_by_cause = false_faults_by_cause(out / 'bag', false_faults)
     bag = bag_counts(out / 'bag')
     detections_from_log(out / 'compose.log', records, faults)
-    zero_times(world, records, faults)
+    timeline = timeline_from_bag(out / 'bag')
+    timing_from = 'bag' if timeline is not None else 'live'
+    zero_times(timeline or world.timeline, records, faults)
     feedback_zero_times(out / 'bag', records, faults)
-    cycle_bounds(world, records, faults, 1.0 / config['motor_driver']['rate_hz'])
+    cycle_bounds(timeline or world.timeline, records, faults,
+                 1.0 / config['motor_driver']['rate_hz'])
     published = compose_published(out / 'compose.log').get('/exo/joint_states', 0)
     by_cause = link_losses_by_cause(out, records,
                                     config['teleop_bridge'].get('link_timeout_s', 0.1),
@@ -685,7 +722,7 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
     return {'phase': phase, 'rate_hz': config['motor_driver']['rate_hz'],
             'loop_rate_hz': {'p50': rates[len(rates) // 2], 'min': rates[0]},
             'duration_s': time.time() - t_start, 'injections': len(records),
-            'session_end_s': session_end_s,
+            'session_end_s': session_end_s, 'timing_from': timing_from,
             'rows': summarize(records, faults), 'crashes': crashes,
             'false_faults': false_faults, 'false_faults_by_cause': false_by_cause,
             'joint_states_published': published,
@@ -781,9 +818,16 @@ def rescore(path: Path, settings: list[str]) -> int:
         faults = [f for f in fault_list(config) if PHASES[result['phase']]['faults'](f)]
         detections_from_log(path.parent / result['phase'] / 'compose.log', result['records'],
                             faults)
+        bag = path.parent / result['phase'] / 'bag'
+        timeline = timeline_from_bag(bag)
+        if timeline is not None:  # else the live timing the run recorded
+            result['timing_from'] = 'bag'
+            zero_times(timeline, result['records'], faults)
+            feedback_zero_times(bag, result['records'], faults)
+            cycle_bounds(timeline, result['records'], faults,
+                         1.0 / config['motor_driver']['rate_hz'])
         score(result['records'], faults, 1.0 / config['motor_driver']['rate_hz'])
         result['rows'] = summarize(result['records'], faults)
-        bag = path.parent / result['phase'] / 'bag'
         result['false_faults'] = sorted({without_joint(f) for f in result['false_faults']})
         result['false_faults_by_cause'] = false_faults_by_cause(bag, result['false_faults'])
         if (path.parent / result['phase'] / 'compose.log').exists():

@@ -72,3 +72,23 @@ def test_a_restarted_node_counts_on_from_its_earlier_incarnation():
     assert world.counters[name] == 48 + 45
     world._count(name, 45)  # unchanged: still 93
     assert world.counters[name] == 93
+
+
+def test_the_timeline_takes_the_loops_gap_not_the_threadless_drivers_zero():
+    """In the loop the driver has no thread of its own and reports a 0 ms gap: the loop's 7 ms
+    is the gap around an injection at 100.0 s; a window with no report has none (None); the
+    mock's torque edges come as a space-separated list of wall-clock steps."""
+    timeline = bench().Timeline()
+    timeline.add(100.6, 'rt_loop: loop', {'window_max_gap_ms': '7.00', 'rate_hz': '800.0'})
+    timeline.add(100.7, 'motor_driver: loop', {'thread_window_max_gap_ms': '0.00',
+                                              'loop_rate_hz': '801.0'})
+    timeline.add(100.8, 'mock_hardware: plant', {'plant_window_max_gap_ms': '2.50',
+                                                 'torque_off_at_s': '99.5 100.0045 100.2'})
+    assert timeline.worst_loop_gap_ms(100.0, 100.1) == 7.0
+    assert timeline.worst_plant_gap_ms(100.0, 100.1) == 2.5
+    assert abs(timeline.slowest_cycle_s(100.0, 100.1) - 1.0 / 800.0) < 1e-12
+    assert abs(timeline.zero_time(100.0, 101.0) - 0.0045) < 1e-9
+    assert timeline.worst_loop_gap_ms(200.0, 200.1) is None
+    driver_only = bench().Timeline()  # a driver in a process of its own: its thread's gap
+    driver_only.add(100.7, 'motor_driver: loop', {'thread_window_max_gap_ms': '4.00'})
+    assert driver_only.worst_loop_gap_ms(100.0, 100.1) == 4.0
