@@ -33,6 +33,7 @@ env.sh sourced.
 """
 
 import argparse
+import itertools
 import json
 import math
 import os
@@ -107,9 +108,11 @@ def fault_list(config: dict) -> list[dict]:
         {'name': 'teleop link loss', 'kill': 'remote_sim', 'detect': ('counter', 'link_losses'),
          'feedback_bound_s': link_bound(period), 'bound_of': link_bound},
         {'name': 'NaN command (outside publisher)', 'publish': 'nan_command',
-         'detect': ('counter', 'commands_rejected')},
+         'detect': ('counter', 'commands_rejected'),
+         'log': ('/exo/command rejected: ', 'not finite')},
         {'name': 'wrong-frame wrench (outside publisher)', 'publish': 'wrong_frame_wrench',
-         'detect': ('counter', 'rejected_wrenches')},
+         'detect': ('counter', 'rejected_wrenches'),
+         'log': ('/exo/ft/hand rejected: ', 'frame_id')},
         {'name': 'bad parameter at run time', 'parameter': ('motor_driver', 'torque_limit_nm',
                                                             60.0),
          'detect': ('refused',)},
@@ -129,9 +132,13 @@ class Timeline:
         self.driver_gaps = []  # (s, the driver thread's worst cycle gap [ms]; 0: no thread)
         self.plant_gaps = []  # (s, the mock plant's worst step gap [ms])
         self.loop_rates = []  # (s, the loop's or driver's rate in its window [Hz])
+        self.counts = {}  # 'status/key' -> [(s, value)] of every integer value
 
     def add(self, t: float, name: str, values: dict) -> None:
         """One status of a /diagnostics message reported at t."""
+        for key, value in values.items():
+            if value.lstrip('-').isdigit():
+                self.counts.setdefault(f'{name}/{key}', []).append((t, int(value)))
         if name == 'rt_loop: loop' and 'window_max_gap_ms' in values:
             self.loop_gaps.append((t, float(values['window_max_gap_ms'])))
         if name == 'motor_driver: loop' and 'thread_window_max_gap_ms' in values:
@@ -165,6 +172,19 @@ class Timeline:
         """The mean cycle [s] of the slowest loop window reported over the same time."""
         rate = min((r for t, r in self.loop_rates if since <= t <= until + 1.2), default=None)
         return None if rate is None else 1.0 / rate
+
+    def counter_rose(self, word: str, since: float, until: float) -> bool:
+        """Whether a counter named like World.counter's `word` went up from one report to the
+        next within (since, until]: a restarted node's drop to 0 is not a rise, its counting
+        on from there is."""
+        for name, series in self.counts.items():
+            status, _, key = name.partition('/')
+            if not (key.endswith(word) or status.startswith(word)):
+                continue
+            if any(since < t <= until and value > previous
+                   for (_, previous), (t, value) in itertools.pairwise(series)):
+                return True
+        return False
 
 
 def timeline_from_bag(bag: Path) -> Timeline | None:
@@ -550,20 +570,43 @@ def log_events(paths, word: str) -> list[tuple[float, str]]:
     return sorted(events)
 
 
+def log_line_of(fault: dict) -> tuple[str, str] | None:
+    """(how the line starts, a word in it) that the node detecting this fault logs: a driver
+    fault's 'FAULT: ...', or the fault's own `log` (a rejection's warning)."""
+    if fault['detect'][0] == 'driver_error':
+        return 'FAULT: ', fault['detect'][1]
+    return fault.get('log')
+
+
 def detections_from_log(log: Path, records: list[dict], faults: list[dict]) -> None:
-    """A driver fault the bench did not see live (its /diagnostics reached a starved bench
-    after the grace) but that the driver logged within [t - 0.1, until + grace] counts as
-    detected: its log is the graph's own record. Marked `detected_in_log`."""
-    kinds = {f['name']: f['detect'] for f in faults}
-    missed = [r for r in records if not r['detected'] and kinds[r['fault']][0] == 'driver_error']
+    """A fault the bench did not see live (its /diagnostics reached a starved bench after the
+    grace, or a restarted node's first report came after it) but that the node detecting it
+    logged within [t - 0.1, until + grace] counts as detected: the session's logs (`log` and
+    every other *.log beside it: a node apart logs to its own) are the graph's own record.
+    Marked `detected_in_log`."""
+    lines = {f['name']: log_line_of(f) for f in faults}
+    missed = [r for r in records if not r['detected'] and lines[r['fault']]]
     if not missed or not log.exists():
         return
-    logged = log_events([log], 'FAULT: ')
+    logs = sorted(log.parent.glob('*.log'))
     for r in missed:
-        word = kinds[r['fault']][1]
+        start, word = lines[r['fault']]
         if any(r['t_s'] - 0.1 <= t <= r['until_s'] + DETECT_GRACE_S and word in text
-               for t, text in logged):
+               for t, text in log_events(logs, start)):
             r['detected'] = r['detected_in_log'] = True
+
+
+def detections_from_timeline(timeline: Timeline, records: list[dict],
+                             faults: list[dict]) -> None:
+    """A counter fault the bench did not see live (a starved bench can miss the 1 Hz report)
+    whose counter rose in the bag's /diagnostics within (t, until + grace] counts as
+    detected: the bag is the graph's own record. Marked `detected_in_bag`."""
+    kinds = {f['name']: f['detect'] for f in faults}
+    for r in records:
+        kind = kinds[r['fault']]
+        if not r['detected'] and kind[0] == 'counter' and \
+                timeline.counter_rose(kind[1], r['t_s'], r['until_s'] + DETECT_GRACE_S):
+            r['detected'] = r['detected_in_bag'] = True
 
 
 def link_losses_by_cause(out: Path, records: list[dict], link_timeout_s: float,
@@ -711,6 +754,7 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
     detections_from_log(out / 'compose.log', records, faults)
     timeline = timeline_from_bag(out / 'bag')
     timing_from = 'bag' if timeline is not None else 'live'
+    detections_from_timeline(timeline or world.timeline, records, faults)
     zero_times(timeline or world.timeline, records, faults)
     feedback_zero_times(out / 'bag', records, faults)
     cycle_bounds(timeline or world.timeline, records, faults,
@@ -822,6 +866,7 @@ def rescore(path: Path, settings: list[str]) -> int:
         timeline = timeline_from_bag(bag)
         if timeline is not None:  # else the live timing the run recorded
             result['timing_from'] = 'bag'
+            detections_from_timeline(timeline, result['records'], faults)
             zero_times(timeline, result['records'], faults)
             feedback_zero_times(bag, result['records'], faults)
             cycle_bounds(timeline, result['records'], faults,

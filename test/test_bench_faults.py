@@ -60,6 +60,21 @@ def test_a_driver_fault_logged_in_time_counts_as_detected_though_the_bench_misse
     assert records[0]['detected_in_log'] and 'detected_in_log' not in records[1]
 
 
+def test_a_rejection_an_observer_apart_logged_counts_as_detected(tmp_path):
+    """A wrong-frame wrench at 100 s that the restarted observer (its own log, .2) rejected
+    at 100.6 s, before its first /diagnostics; one at 200 s that nobody logged."""
+    (tmp_path / 'compose.log').write_text('compose: published {}\n')
+    (tmp_path / 'momentum_observer.2.log').write_text(
+        "[WARN] [100.600000] [momentum_observer]: /exo/ft/hand rejected: frame_id "
+        "'exo_base', expected 'hand_ft'\n")
+    faults = [{'name': 'wrong-frame wrench', 'detect': ('counter', 'rejected_wrenches'),
+               'log': ('/exo/ft/hand rejected: ', 'frame_id')}]
+    records = [{'fault': 'wrong-frame wrench', 't_s': 100.0, 'until_s': 101.5, 'detected': False},
+               {'fault': 'wrong-frame wrench', 't_s': 200.0, 'until_s': 201.5, 'detected': False}]
+    bench().detections_from_log(tmp_path / 'compose.log', records, faults)
+    assert [r['detected'] for r in records] == [True, False]
+
+
 def test_a_restarted_node_counts_on_from_its_earlier_incarnation():
     """The observer rejected 48 wrenches, was killed and restarted (its diagnostics count from
     0 again), then rejected 45 more: 93 in all, so an injection made at 48 is detected."""
@@ -92,3 +107,20 @@ def test_the_timeline_takes_the_loops_gap_not_the_threadless_drivers_zero():
     driver_only = bench().Timeline()  # a driver in a process of its own: its thread's gap
     driver_only.add(100.7, 'motor_driver: loop', {'thread_window_max_gap_ms': '4.00'})
     assert driver_only.worst_loop_gap_ms(100.0, 100.1) == 4.0
+
+
+def test_a_counter_that_rose_in_the_bag_counts_as_detected_though_the_bench_missed_it():
+    """Wrong-frame wrenches injected at 100 s (hold to 101.5 s): the observer's
+    rejected_wrenches went 48 -> 0 (restarted at 99 s) -> 45 by 101.0 s: detected. Injected at
+    200 s: the counter stayed at 45, so not; nor does a drop count as a rise."""
+    module = bench()
+    timeline = module.Timeline()
+    for t, value in ((98.0, 48), (99.5, 0), (100.4, 0), (101.0, 45), (199.0, 45),
+                     (201.0, 45), (205.0, 3)):
+        timeline.add(t, 'momentum_observer: observer', {'rejected_wrenches': str(value)})
+    faults = [{'name': 'wrong-frame wrench', 'detect': ('counter', 'rejected_wrenches')}]
+    records = [{'fault': 'wrong-frame wrench', 't_s': 100.0, 'until_s': 101.5, 'detected': False},
+               {'fault': 'wrong-frame wrench', 't_s': 200.0, 'until_s': 201.5, 'detected': False}]
+    module.detections_from_timeline(timeline, records, faults)
+    assert [r['detected'] for r in records] == [True, False]
+    assert records[0]['detected_in_bag']
