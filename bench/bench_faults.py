@@ -609,6 +609,12 @@ def detections_from_timeline(timeline: Timeline, records: list[dict],
             r['detected'] = r['detected_in_bag'] = True
 
 
+def session_end_in_log(log: Path) -> float:
+    """A run recorded before 'session_end_s' was: its end is the driver's last 'disabled',
+    the bench's first step in stopping the session (inf: none logged)."""
+    return max((t for t, _ in log_events([log], 'disabled')), default=math.inf)
+
+
 def link_losses_by_cause(out: Path, records: list[dict], link_timeout_s: float,
                          session_end_s: float = math.inf) -> dict:
     """The link losses the bridge logged outside every injected one and before the session's
@@ -879,7 +885,8 @@ def rescore(path: Path, settings: list[str]) -> int:
             result['link_losses_logged_not_injected'] = link_losses_by_cause(
                 path.parent / result['phase'], result['records'],
                 config['teleop_bridge'].get('link_timeout_s', 0.1),
-                result.get('session_end_s', math.inf))
+                result.get('session_end_s', session_end_in_log(
+                    path.parent / result['phase'] / 'compose.log')))
     print_table(results, seed=None)
     return 0
 
