@@ -609,6 +609,24 @@ def detections_from_timeline(timeline: Timeline, records: list[dict],
             r['detected'] = r['detected_in_bag'] = True
 
 
+def score_from_record(out: Path, records: list[dict], faults: list[dict], period: float,
+                      live: Timeline | None = None) -> str:
+    """Detections the bench missed live, times to zero torque and their bounds, from the
+    session's logs and bag (`live`: the bench's own timeline, used where the bag has none).
+    Returns where the timing came from: 'bag', 'live' or 'none' (records left as they are)."""
+    detections_from_log(out / 'compose.log', records, faults)
+    timeline = timeline_from_bag(out / 'bag')
+    source = 'bag' if timeline is not None else 'live' if live is not None else 'none'
+    timeline = timeline or live
+    if timeline is None:
+        return source
+    detections_from_timeline(timeline, records, faults)
+    zero_times(timeline, records, faults)
+    feedback_zero_times(out / 'bag', records, faults)
+    cycle_bounds(timeline, records, faults, period)
+    return source
+
+
 def session_end_in_log(log: Path) -> float:
     """A run recorded before 'session_end_s' was: its end is the driver's last 'disabled',
     the bench's first step in stopping the session (inf: none logged)."""
@@ -757,14 +775,8 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
                            if not any(a <= t <= b + 1.0 for a, b in windows)})
     false_by_cause = false_faults_by_cause(out / 'bag', false_faults)
     bag = bag_counts(out / 'bag')
-    detections_from_log(out / 'compose.log', records, faults)
-    timeline = timeline_from_bag(out / 'bag')
-    timing_from = 'bag' if timeline is not None else 'live'
-    detections_from_timeline(timeline or world.timeline, records, faults)
-    zero_times(timeline or world.timeline, records, faults)
-    feedback_zero_times(out / 'bag', records, faults)
-    cycle_bounds(timeline or world.timeline, records, faults,
-                 1.0 / config['motor_driver']['rate_hz'])
+    timing_from = score_from_record(out, records, faults,
+                                    1.0 / config['motor_driver']['rate_hz'], world.timeline)
     published = compose_published(out / 'compose.log').get('/exo/joint_states', 0)
     by_cause = link_losses_by_cause(out, records,
                                     config['teleop_bridge'].get('link_timeout_s', 0.1),
@@ -866,18 +878,13 @@ def rescore(path: Path, settings: list[str]) -> int:
         config = bringup.load_config(str(bringup.config_path('bringup.yaml')))
         bringup.apply_overrides(config, [*PHASES[result['phase']]['settings'], *settings])
         faults = [f for f in fault_list(config) if PHASES[result['phase']]['faults'](f)]
-        detections_from_log(path.parent / result['phase'] / 'compose.log', result['records'],
-                            faults)
+        period = 1.0 / config['motor_driver']['rate_hz']
         bag = path.parent / result['phase'] / 'bag'
-        timeline = timeline_from_bag(bag)
-        if timeline is not None:  # else the live timing the run recorded
+        if score_from_record(path.parent / result['phase'], result['records'], faults,
+                             period) == 'bag':
             result['timing_from'] = 'bag'
-            detections_from_timeline(timeline, result['records'], faults)
-            zero_times(timeline, result['records'], faults)
-            feedback_zero_times(bag, result['records'], faults)
-            cycle_bounds(timeline, result['records'], faults,
-                         1.0 / config['motor_driver']['rate_hz'])
-        score(result['records'], faults, 1.0 / config['motor_driver']['rate_hz'])
+        else:  # the live timing the run recorded
+            score(result['records'], faults, period)
         result['rows'] = summarize(result['records'], faults)
         result['false_faults'] = sorted({without_joint(f) for f in result['false_faults']})
         result['false_faults_by_cause'] = false_faults_by_cause(bag, result['false_faults'])

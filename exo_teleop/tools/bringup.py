@@ -332,9 +332,12 @@ class Child:
 
 def start_children(args, names: list[str], params: Path, executor: str,
                    log_dir: Path) -> list[Child]:
-    """The processes for `names` in the chosen topology."""
+    """The processes for `names` in the chosen topology (the view, with --view, last in the
+    list but started first: the session starts once it subscribes, so that it shows all of
+    it; a 2 s lockstep session was over before a view started beside it had seen a message)."""
     ros_args = ['--ros-args', '--params-file', str(params)]
     py = [sys.executable, '-m']
+    view = start_view(args, py, log_dir) if getattr(args, 'view', False) else None
     if args.topology == 'loop':
         members = loop_members(args, names)
         own = [n for n in names if n not in members]
@@ -359,12 +362,29 @@ def start_children(args, names: list[str], params: Path, executor: str,
         children.append(Child('compose', py + ['exo_teleop.nodes.compose', '--nodes',
                                                ','.join(members), *compose] + ros_args,
                               log_dir / 'compose.log'))
-    if getattr(args, 'view', False):
-        grpc, web = view_ports(args)
-        children.append(Child('view', py + ['exo_teleop.tools.cli', 'view', '--port', str(grpc),
-                                            '--web-port', str(web)], log_dir / 'view.log'))
-        say(f'view: open {view_cmd.viewer_url(grpc, web)[1]}')
-    return children
+    return children + ([view] if view is not None else [])
+
+
+VIEW_START_TIMEOUT_S = 60.0  # the view's imports and its viewer server, on a loaded host
+
+
+def start_view(args, py: list[str], log_dir: Path) -> Child:
+    """The view child, started and waited for until it says it subscribes ('view: live'),
+    at most VIEW_START_TIMEOUT_S; the session starts after it either way."""
+    grpc, web = view_ports(args)
+    view = Child('view', py + ['exo_teleop.tools.cli', 'view', '--port', str(grpc),
+                               '--web-port', str(web)], log_dir / 'view.log')
+    say(f'view: open {view_cmd.viewer_url(grpc, web)[1]}')
+    end = time.monotonic() + VIEW_START_TIMEOUT_S
+    while view.alive() and time.monotonic() < end:
+        if 'view: live' in view.log_path.read_text(encoding='utf-8', errors='replace'):
+            say('view: live; starting the session')
+            return view
+        time.sleep(0.05)
+    say(f'view: not live after {VIEW_START_TIMEOUT_S:.0f} s (exit code '
+        f'{view.proc.poll()}); starting the session without waiting. Its last lines:\n'
+        f'{view.tail()}')
+    return view
 
 
 def view_ports(args) -> tuple[int, int]:

@@ -345,6 +345,9 @@ def test_bringup_view_opens_the_view_with_the_session(tmp_path):
                           str(tmp_path / 'logs')], capture_output=True, text=True, timeout=180)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
     assert f'view: open http://127.0.0.1:{web}/?url=' in out.stdout, out.stdout
+    # the session starts once the view subscribes, so that the view has all of it
+    assert out.stdout.index('view: live; starting the session') < \
+        out.stdout.index('lockstep: '), out.stdout
     log = (tmp_path / 'logs' / 'view.log').read_text()
     shown = int(log.split('view: ')[-1].split(' messages shown')[0])
     assert shown > 100, log[-2000:]
