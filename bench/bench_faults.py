@@ -834,7 +834,9 @@ def print_table(results: list[dict], seed: int) -> None:
         session = f'{result["phase"]} ({result["rate_hz"]:.0f} Hz)'
         for r in result['rows']:
             zero = '-'
-            if 'zero_bound_ms' in r:
+            if 'zero_bound_ms' in r and not r['zero_n']:
+                zero = f'- (bound {r["zero_bound_ms"]:.0f}; none timed)'
+            elif 'zero_bound_ms' in r:
                 zero = (f'{r.get("zero_p50_ms", math.nan):.0f} / '
                         f'{r.get("zero_max_ms", math.nan):.0f} ({r["zero_bound_ms"]:.0f}; '
                         f'{r["zero_n"]} of {r["injected"]}; '
