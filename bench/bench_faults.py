@@ -173,18 +173,31 @@ class Timeline:
         rate = min((r for t, r in self.loop_rates if since <= t <= until + 1.2), default=None)
         return None if rate is None else 1.0 / rate
 
-    def counter_rose(self, word: str, since: float, until: float) -> bool:
-        """Whether a counter named like World.counter's `word` went up from one report to the
-        next within (since, until]: a restarted node's drop to 0 is not a rise, its counting
-        on from there is."""
+    def _named(self, word: str):
+        """The series of the counters whose key starts or ends with `word`."""
         for name, series in self.counts.items():
-            status, _, key = name.partition('/')
-            if not (key.endswith(word) or status.startswith(word)):
-                continue
-            if any(since < t <= until and value > previous
-                   for (_, previous), (t, value) in itertools.pairwise(series)):
-                return True
-        return False
+            key = name.partition('/')[2]
+            if key.startswith(word) or key.endswith(word):
+                yield series
+
+    def counter(self, word: str) -> int:
+        """The sum of the counters named `word` (_named), each over every incarnation of its
+        node: a count that falls is a restarted node (the bench kills and restarts the
+        controller and the observer) counting from 0 again."""
+        total = 0
+        for series in self._named(word):
+            previous = 0
+            for _, value in series:
+                total += value - previous if value >= previous else value
+                previous = value
+        return total
+
+    def counter_rose(self, word: str, since: float, until: float) -> bool:
+        """Whether a counter named `word` went up from one report to the next within (since,
+        until]: a restarted node's drop to 0 is not a rise, its counting on from there is."""
+        return any(since < t <= until and value > previous
+                   for series in self._named(word)
+                   for (_, previous), (t, value) in itertools.pairwise(series))
 
 
 def timeline_from_bag(bag: Path) -> Timeline | None:
@@ -222,9 +235,6 @@ class World:
         self.diag = {}  # status name -> (level, message, values)
         self.errors = []  # (stamp s, 'name: message') of each new motor_driver ERROR
         self._error_text = {}  # status name -> its current ERROR message (latched: repeated)
-        self.counters = {}  # 'status/key' -> int: the count over every incarnation of a node
-        self._count_now = {}  # 'status/key' -> int, the newest value its node published
-        self._count_before = {}  # 'status/key' -> the counts of its node's earlier incarnations
         self.loop_rates_hz = []  # the loop's own rate, once a second
         self.node.create_subscription(JointState, '/mock/truth/joint_states', self._on_truth,
                                       1000)
@@ -262,22 +272,11 @@ class World:
                     if text is not None and text != self._error_text.get(st.name):
                         self.errors.append((stamp, f'{st.name}: {text}'))
                     self._error_text[st.name] = text
-                for key, value in values.items():
-                    if value.lstrip('-').isdigit():
-                        self._count(f'{st.name}/{key}', int(value))
-
-    def _count(self, name: str, value: int) -> None:
-        """A counter that falls is a restarted node (the bench kills and restarts the
-        controller and the observer): it counts on from what its earlier incarnation had."""
-        if value < self._count_now.get(name, 0):
-            self._count_before[name] = self._count_before.get(name, 0) + self._count_now[name]
-        self._count_now[name] = value
-        self.counters[name] = self._count_before.get(name, 0) + value
 
     def counter(self, word: str) -> int:
+        """Timeline.counter, as heard live."""
         with self.lock:
-            return sum(v for k, v in self.counters.items() if k.endswith(word) or
-                       k.split('/')[1].startswith(word))
+            return self.timeline.counter(word)
 
     def trigger(self, service: str, timeout_s=5.0):
         from exo_teleop.nodes.common import call_trigger
@@ -634,9 +633,11 @@ def session_end_in_log(log: Path) -> float:
 
 
 def link_losses_by_cause(out: Path, records: list[dict], link_timeout_s: float,
-                         session_end_s: float = math.inf) -> dict:
-    """The link losses the bridge logged outside every injected one and before the session's
-    end (its shutdown stops the follower first), each told apart by
+                         session_end_s: float = math.inf,
+                         campaign_start_s: float = -math.inf) -> dict:
+    """The link losses the bridge logged outside every injected one, from the campaign's start
+    (the session engaged: the bridge's counter is read then) to the session's end (its
+    shutdown stops the follower first), each told apart by
     whether the simulated follower itself stalled then (remote_sim logs each gap of its own
     cycles over 50 ms, real time): `follower_starved` when one of at least 0.8 link_timeout_s
     overlaps the loss's last link_timeout_s (+- 0.1 s), else `unexplained` (its time)."""
@@ -644,7 +645,8 @@ def link_losses_by_cause(out: Path, records: list[dict], link_timeout_s: float,
     injected = [(r['t_s'] - 0.1, r['until_s'] + 1.0) for r in records
                 if r['fault'] == 'teleop link loss']
     losses = [t for t, _ in log_events([out / 'compose.log'], 'no follower wrench for')
-              if t < session_end_s and not any(a <= t <= b for a, b in injected)]
+              if campaign_start_s <= t < session_end_s
+              and not any(a <= t <= b for a, b in injected)]
     stalls = []
     for t_end, text in log_events(sorted(out.glob('remote_sim*.log')), STALL_LOG + ' '):
         gap_s = float(text.split()[1]) * 1e-3
@@ -733,11 +735,13 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
     t_start = time.time()
     interrupted = False
     link_losses_before = link_losses = 0
+    campaign_start_s = t_start
     try:  # Ctrl-C ends the campaign early, with the table of what it did
         time.sleep(5.0)
         if not engage(world, 60.0):
             crashes.append('the session never produced torque')
         link_losses_before = world.counter('link_losses')
+        campaign_start_s = time.time()
         order = []
         while not crashes and time.time() - t_start < duration_s:
             if not order:
@@ -780,11 +784,12 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
     published = compose_published(out / 'compose.log').get('/exo/joint_states', 0)
     by_cause = link_losses_by_cause(out, records,
                                     config['teleop_bridge'].get('link_timeout_s', 0.1),
-                                    session_end_s)
+                                    session_end_s, campaign_start_s)
     return {'phase': phase, 'rate_hz': config['motor_driver']['rate_hz'],
             'loop_rate_hz': {'p50': rates[len(rates) // 2], 'min': rates[0]},
             'duration_s': time.time() - t_start, 'injections': len(records),
-            'session_end_s': session_end_s, 'timing_from': timing_from,
+            'campaign_start_s': campaign_start_s, 'session_end_s': session_end_s,
+            'timing_from': timing_from,
             'rows': summarize(records, faults), 'crashes': crashes,
             'false_faults': false_faults, 'false_faults_by_cause': false_by_cause,
             'joint_states_published': published,
@@ -895,7 +900,8 @@ def rescore(path: Path, settings: list[str]) -> int:
                 path.parent / result['phase'], result['records'],
                 config['teleop_bridge'].get('link_timeout_s', 0.1),
                 result.get('session_end_s', session_end_in_log(
-                    path.parent / result['phase'] / 'compose.log')))
+                    path.parent / result['phase'] / 'compose.log')),
+                result.get('campaign_start_s', -math.inf))
     print_table(results, seed=None)
     return 0
 

@@ -36,6 +36,9 @@ def test_a_link_loss_is_the_hosts_only_when_the_follower_stalled_through_it(tmp_
     (tmp_path / 'compose.log').write_text((tmp_path / 'compose.log').read_text().replace(
         'compose: published', loss.format(500.0) + '\ncompose: published'))
     assert bench().link_losses_by_cause(tmp_path, records, 0.1, 450.0) == causes
+    # nor one before the campaign's start (the follower still starting): 200.0 drops out
+    early = bench().link_losses_by_cause(tmp_path, records, 0.1, 450.0, 250.0)
+    assert early['not_injected'] == 2 and early['follower_starved'] == 0
     assert causes['follower_starved'] == 1
     assert causes['unexplained'] == [300.0, 400.0]
     assert sorted(causes['follower_stalls_ms']) == [60, 183, 200]
@@ -78,15 +81,12 @@ def test_a_rejection_an_observer_apart_logged_counts_as_detected(tmp_path):
 def test_a_restarted_node_counts_on_from_its_earlier_incarnation():
     """The observer rejected 48 wrenches, was killed and restarted (its diagnostics count from
     0 again), then rejected 45 more: 93 in all, so an injection made at 48 is detected."""
-    world_class = bench().World
-    world = world_class.__new__(world_class)  # no node: only the counting
-    world.counters, world._count_now, world._count_before = {}, {}, {}
-    name = 'momentum_observer: observer/rejected_wrenches'
-    for value in (0, 30, 48, 48, 0, 20, 45):
-        world._count(name, value)
-    assert world.counters[name] == 48 + 45
-    world._count(name, 45)  # unchanged: still 93
-    assert world.counters[name] == 93
+    timeline = bench().Timeline()
+    for t, value in enumerate((0, 30, 48, 48, 0, 20, 45)):
+        timeline.add(float(t), 'momentum_observer: observer', {'rejected_wrenches': str(value)})
+    assert timeline.counter('rejected_wrenches') == 48 + 45
+    timeline.add(7.0, 'momentum_observer: observer', {'rejected_wrenches': '45'})
+    assert timeline.counter('rejected_wrenches') == 93  # unchanged: still 93
 
 
 def test_the_timeline_takes_the_loops_gap_not_the_threadless_drivers_zero():
@@ -124,3 +124,8 @@ def test_a_counter_that_rose_in_the_bag_counts_as_detected_though_the_bench_miss
     module.detections_from_timeline(timeline, records, faults)
     assert [r['detected'] for r in records] == [True, False]
     assert records[0]['detected_in_bag']
+    # garbage frames: the word 'malformed' names the bus's 'malformed_frames' (a key's start)
+    timeline.add(300.0, 'motor_driver: bus can0', {'malformed_frames': '0'})
+    timeline.add(301.0, 'motor_driver: bus can0', {'malformed_frames': '7'})
+    assert timeline.counter_rose('malformed', 300.0, 302.0)
+    assert timeline.counter('malformed') == 7

@@ -63,7 +63,7 @@ rclpy.shutdown()
 '''
 
 
-def test_the_dds_threads_that_rclpy_init_started_are_promoted_and_only_they():
+def test_the_dds_threads_of_a_node_are_promoted_and_only_they():
     """In a process of its own with a node (its DDS participant starts Fast DDS's `dds.*`
     threads): those at SCHED_FIFO 12 afterwards, read back from the kernel; the main thread
     left as it was."""
