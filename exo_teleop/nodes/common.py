@@ -328,6 +328,11 @@ def run_node(node_class, args=None) -> int:
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # a SIGINT / SIGTERM while the node was starting: rclpy's handler shut the context
+        # down under it (its next rcl call fails); stop as on the signal, cleanly
     finally:
         if node is not None:
             node.close()

@@ -1,4 +1,7 @@
-"""nodes/common.py helpers that talk to other nodes."""
+"""nodes/common.py helpers that talk to other nodes, and run_node's shutdown."""
+
+import subprocess
+import sys
 
 import pytest
 import rclpy
@@ -73,3 +76,36 @@ def test_wait_for_spins_until_done_and_gives_up_after_the_timeout():
     start = time.monotonic()
     assert wait_for(Future(10**9), 0.2) is False  # sleeps 10 ms between looks
     assert 0.2 <= time.monotonic() - start < 5.0
+
+
+SIGTERM_AT_START = r'''
+import os, signal, sys, time
+from rclpy.node import Node
+from exo_teleop.nodes.common import run_node
+
+class Starting(Node):
+    NAME = 'starting_node'
+
+    def __init__(self):
+        super().__init__(self.NAME)
+        os.kill(os.getpid(), signal.SIGTERM)  # a stop that comes while the node starts
+        time.sleep(0.3)  # rclpy's handler shuts the context down meanwhile
+
+    def close(self):
+        print('closed', flush=True)
+
+code = run_node(Starting)
+print('exit', code, flush=True)
+sys.exit(code)
+'''
+
+
+def test_a_sigterm_while_a_node_starts_stops_it_cleanly():
+    """The signal shuts rclpy's context down before run_node declares `executor`; that
+    declaration then fails, and run_node still closes the node and exits 0 (it exited 1 with
+    a traceback: a recorder SIGTERMed as it started lost its bag's close, 2026-12-18)."""
+    out = subprocess.run([sys.executable, '-c', SIGTERM_AT_START], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert out.stdout.split() == ['closed', 'exit', '0'], out.stdout + out.stderr
+    assert 'Traceback' not in out.stderr, out.stderr
