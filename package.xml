@@ -25,6 +25,9 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-mcap</exec_depend>
+  <!-- the teleoperation link across networks (exo_teleop/link): Zenoh from PyPI
+       (eclipse-zenoh; rosdep key python3-eclipse-zenoh-pip) and its certificates -->
+  <exec_depend>python3-cryptography</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

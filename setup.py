@@ -19,6 +19,7 @@ CONSOLE_SCRIPTS = [
     'trajectory = exo_teleop.nodes.trajectory:main',
     'teleop_bridge = exo_teleop.nodes.teleop_bridge:main',
     'remote_sim = exo_teleop.nodes.remote_sim:main',
+    'teleop_link = exo_teleop.nodes.teleop_link:main',
 ]
 
 setup(
@@ -29,6 +30,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml') + glob('config/*.urdf')),
+        ('share/' + PACKAGE + '/config/zenoh', glob('config/zenoh/*.json5')),
     ],
     # Empty as in ROS packages: a ROS install satisfies the dependencies (package.xml);
     # the project venv installs the pinned wheels from requirements.txt.

@@ -9,6 +9,11 @@ directions (round trip = 2 delay_s) and `loss` drops that fraction of the messag
 direction, in the application (this kernel has no netem). Poses that are not finite are
 rejected and counted.
 
+`remote` says how it meets the leader: `dds` (default), its own participant where the ROS
+variables say; `zenoh`, the way a robot uses the project's link: remote_sim stays on this
+host's graph and starts `teleop_link --transport zenoh --side follower` (nodes/
+teleop_link_zenoh.py) with `zenoh_config`, which carries the topics across Zenoh.
+
 A host that stalls this process stops the follower's wrenches like a lost link would: each
 gap of more than STALL_WARN_S between two of its cycles (real time) is logged with its
 length, so that a link loss the leader reports can be told apart from one the host made
@@ -17,7 +22,10 @@ length, so that a link loss the leader reports can be told apart from one the ho
 
 import collections
 import math
+import os
 import random
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -26,7 +34,7 @@ from rclpy.qos import qos_profile_sensor_data
 
 from ..core.remote import FollowerParams, PointFollower
 from ..mock.timing import GapMeter
-from .common import ParameterError, accept, declare, float_list, run_node
+from .common import ParameterError, accept, declare, die_with_parent, float_list, run_node
 from .intra import TopicNode
 
 REF_VELOCITY_HOLD_S = 0.05  # the target velocity (pose differences) is trusted this long
@@ -86,6 +94,33 @@ class RemoteSim(TopicNode):
                                  qos_profile_sensor_data)
         self.add_on_set_parameters_callback(self._on_parameters)
         self.create_timer(1.0 / self.rate_hz, self._tick)
+        self.link = self._start_link()
+
+    def _start_link(self):
+        """The follower's zenoh link process (remote = zenoh), else None."""
+        remote = declare(self, 'remote', 'dds', 'dds | zenoh (through teleop_link)',
+                         read_only=True)
+        if remote not in ('dds', 'zenoh'):
+            raise ParameterError(f"remote: must be one of ('dds', 'zenoh'), got {remote!r}")
+        config = declare(self, 'zenoh_config', '', 'Zenoh JSON5 file (remote: zenoh)',
+                         read_only=True)
+        signed = declare(self, 'require_signature', True, 'refuse unsigned leader samples',
+                         read_only=True)
+        name = declare(self, 'zenoh_name', 'follower', 'common name of this end\'s '
+                       'certificate', read_only=True)
+        peer = declare(self, 'zenoh_peer_name', 'leader', 'common name the leader\'s '
+                       'certificate must have', read_only=True)
+        if remote == 'dds':
+            return None
+        if not config:
+            raise ParameterError('zenoh_config: remote zenoh needs a Zenoh configuration file')
+        child = subprocess.Popen(  # noqa: PLW1509 - prctl only, no locks taken
+            [sys.executable, '-m', 'exo_teleop.nodes.teleop_link', '--transport', 'zenoh',
+             '--side', 'follower', '--zenoh-config', os.path.abspath(config), '--name', name,
+             '--peer-name', peer, '--require-signature', str(signed).lower()],
+            preexec_fn=die_with_parent(os.getpid()))
+        self.get_logger().info(f'zenoh link (pid {child.pid}): {config}')
+        return child
 
     def _on_parameters(self, params):
         for p in params:
@@ -145,7 +180,14 @@ class RemoteSim(TopicNode):
             self.wrench_pub.publish(self.outgoing.popleft()[1])
 
     def close(self) -> None:
-        """Nothing to release."""
+        """Stop the link process, if any."""
+        if self.link is not None and self.link.poll() is None:
+            self.link.terminate()
+            try:
+                self.link.wait(timeout=3.0)
+            except subprocess.TimeoutExpired:
+                self.link.kill()
+                self.link.wait()
 
 
 def main(args=None):

@@ -22,21 +22,15 @@ Link loss: no valid /teleop/follower/wrench for link_timeout_s -> the feedback f
 within fade_down_s (50 ms) and a WARN; it fades back in over fade_up_s. A wrench with a
 non-finite value or another frame_id than follower_frame_id is rejected and counted.
 
-The remote side (`remote`, read-only):
-- `link` (default): the bridge starts `teleop_link` (nodes/teleop_link.py), the one process
-  of the exoskeleton on the network, configured by remote_domain_id, remote_discovery_range,
-  remote_static_peers and remote_interface. /teleop/leader/* go to it over 127.0.0.1 (and
-  are published on this host's graph for the recorder); the follower's wrench comes back from
-  it and is republished here on /teleop/follower/wrench once validated. The remote side sees
-  those three topics and nothing else: no /exo topic, no service, no parameter. The link
-  process runs SCHED_FIFO `link_priority` (30, below the loop and the emulated devices): it
-  relays the haptic feedback, and at normal scheduling a loaded host starved it into link
-  losses.
-- `graph`: the follower is a node of this host's graph (tests that run both in one process).
+The remote side (`remote`, read-only; nodes/bridge_remote.py): `link` (default) starts
+`teleop_link` on DDS, the one process of the exoskeleton on the network; `zenoh` starts it on
+Zenoh (mutual TLS, role certificates, signed samples; across networks through a router);
+`graph` keeps the follower on this host's graph (tests). With a link, /teleop/leader/* go to
+it over 127.0.0.1 (and are published on this host's graph for the recorder); the follower's
+wrench comes back from it and is republished here on /teleop/follower/wrench once validated.
 """
 
 import math
-import os
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -58,14 +52,13 @@ from ..core.teleop import (
     quaternion_xyzw,
     rpy_matrix,
 )
-from ..realtime import fifo_preexec, scheduling_of
 from . import teleop_link
+from .bridge_remote import RemoteLink, declare_remote
 from .common import (
     ParameterError,
     accept,
     declare,
     diag_status,
-    die_with_parent,
     float_list,
     joint_state,
     publish_diagnostics,
@@ -73,14 +66,10 @@ from .common import (
     run_node,
     stamp_s,
 )
-from .dds_scope import remote_env
 from .intra import TopicNode
 
 MAX_DT_S = 0.05
 PASSIVITY_EVERY = 10  # samples between /teleop/passivity messages
-REMOTES = ('link', 'graph')
-LINK_PRIORITY = 30  # SCHED_FIFO of the link process: below the loop (50) and the mock (40)
-LINK_SILENT_S = 2.0  # no hello from the link process this long: it is reported gone
 LEADER_RATE_HZ = 250.0  # default rate of the leader's outputs to the remote robot
 LEADER_TOLERANCE = 0.1  # a sample up to this fraction of a leader period early is due (jitter)
 
@@ -169,71 +158,27 @@ class TeleopBridge(TopicNode):
 
     # -- the remote side ---------------------------------------------------------------------
     def _start_link(self):
-        """The teleop_link process for `remote` = link (module docstring), else None."""
-        remote = declare(self, 'remote', 'link', f'remote side: {" | ".join(REMOTES)}',
-                         read_only=True)
-        if remote not in REMOTES:
-            raise ParameterError(f'remote: must be one of {REMOTES}, got {remote!r}')
-        settings = [
-            declare(self, 'remote_domain_id', 0, 'ROS domain of the remote robot',
-                    read_only=True, min_value=0, max_value=232),
-            declare(self, 'remote_discovery_range', 'SUBNET',
-                    'SUBNET (another host) | LOCALHOST (a follower simulated here)',
-                    read_only=True),
-            declare(self, 'remote_static_peers', '',
-                    'remote hosts to discover by unicast, ";"-separated IPv4', read_only=True),
-            declare(self, 'remote_interface', '',
-                    'IPv4 address of the interface the link uses ("" = every one)',
-                    read_only=True)]
-        if remote == 'graph':
-            return None
-        try:
-            env = remote_env(os.environ, *settings)
-        except ValueError as err:
-            raise ParameterError(str(err)) from err
-        priority = declare(self, 'link_priority', LINK_PRIORITY,
-                           'SCHED_FIFO of the link process, which relays the haptic feedback '
-                           '(below the loop and the emulated devices; 0 = normal)',
-                           read_only=True, min_value=0, max_value=98)
-        link = teleop_link.LinkEnd()
-        link.spawn(env, preexec_fn=fifo_preexec(priority, die_with_parent(os.getpid())))
-        self.counts.update(link_gone=0)
-        self._link_alive = True
-        scheduling = scheduling_of(link.child.pid)
-        self.get_logger().info(
-            f'teleop link (pid {link.child.pid}, {scheduling}): remote domain {settings[0]}, '
-            f'discovery {settings[1]}, peers {settings[2] or "-"}, interface '
-            f'{settings[3] or "all"}')
-        if priority and scheduling == 'normal':
-            self.get_logger().warn(f'link_priority {priority} refused (no right to SCHED_FIFO):'
-                                   ' the link runs at normal scheduling and a loaded host '
-                                   'can starve the feedback (link losses)')
-        return link
+        """The link process for `remote` = link | zenoh (bridge_remote.py), else None."""
+        remote = declare_remote(self)
+        return None if remote == 'graph' else RemoteLink(self, remote)
 
     def _drain_link(self, now: float) -> None:
         """Take the follower's wrenches from the link (every joint state)."""
-        for tag, payload in self.link.drain(now):
-            if tag == teleop_link.FOLLOWER_WRENCH:
-                try:
-                    msg = deserialize_message(payload, WrenchStamped)
-                except Exception:  # noqa: BLE001 - any undecodable payload is dropped
-                    self.link.counts['malformed'] += 1
-                    continue
-                if self._on_wrench(msg):
-                    self.pubs['wrench'].publish(msg)
+        for payload in self.link.drain(now):
+            try:
+                msg = deserialize_message(payload, WrenchStamped)
+            except Exception:  # noqa: BLE001 - any undecodable payload is dropped
+                self.link.counts['malformed'] += 1
+                continue
+            if self._on_wrench(msg):
+                self.pubs['wrench'].publish(msg)
 
     def _watch_link(self) -> None:
         """Timer: drain the link (also without joint states); notice a link process that
         is gone."""
         now = self.now_s()
         self._drain_link(now)
-        alive = self.link.child.poll() is None and now - self.link.last_heard_s <= LINK_SILENT_S
-        if self._link_alive and not alive and self.link.last_heard_s > -math.inf:
-            self.counts['link_gone'] += 1
-            self.get_logger().error(
-                f'teleop link process gone (exit code {self.link.child.poll()}): no follower '
-                'data; feedback fades to zero')
-        self._link_alive = alive or self.link.last_heard_s == -math.inf
+        self.link.watch(now)
 
     def _send_link(self, *messages) -> None:
         for tag, msg in messages:
@@ -366,14 +311,17 @@ class TeleopBridge(TopicNode):
         e = self.pc.energy
         values = dict(self.counts, feedback_gain=self.fade.gain, e_in_j=e.e_in,
                       e_out_j=e.e_out, e_diss_j=e.e_diss)
+        message = 'follower wrench fresh' if self.link_up else 'no follower wrench: feedback off'
         if self.link is not None:
-            values.update({f'link_{k}': v for k, v in self.link.counts.items()})
-            if not self._link_alive:
+            values.update(self.link.diagnostics())
+            if not self.link.up():
                 level = DiagnosticStatus.ERROR
-        publish_diagnostics(self, self.pubs['diag'], diag_status(
-            f'{self.NAME}: link', level,
-            'follower wrench fresh' if self.link_up else 'no follower wrench: feedback off',
-            values))
+                message = f'link down: {self.link.status.get("reason") or "process gone"}'
+            elif values.get('link_require_signature') is False:
+                level = max(level, DiagnosticStatus.WARN)
+                message += '; signatures not required: the router ACL is the only guard'
+        publish_diagnostics(self, self.pubs['diag'], diag_status(f'{self.NAME}: link', level,
+                                                                message, values))
 
     def close(self) -> None:
         """Stop the link process."""

@@ -11,8 +11,13 @@ The node has no parameter services, no /rosout, no /parameter_events and no type
 service, so the remote side sees those three topics and reaches no service or parameter. It
 exits when the bridge dies (PR_SET_PDEATHSIG) or stops answering.
 
-Datagrams between bridge and link: MAGIC (4 bytes) + a topic tag (1 byte) + the CDR bytes.
-Anything else, or from another address than the peer's, is dropped and counted.
+Datagrams between bridge and link: MAGIC (4 bytes) + a tag (1 byte) + the CDR bytes (or, for
+STATUS, the Zenoh link's state as JSON). Anything else, or from another address than the
+peer's, is dropped and counted.
+
+`--transport zenoh` runs the link on Zenoh instead (nodes/teleop_link_zenoh.py): the bridge's
+end as here (`--side leader --bridge-port P`), or the robot's end (`--side follower`), which
+bridges the robot's host-local ROS graph.
 """
 
 import argparse
@@ -23,7 +28,7 @@ import threading
 import time
 
 MAGIC = b'EXL1'
-HELLO, LEADER_JOINTS, LEADER_POSE, FOLLOWER_WRENCH = 0, 1, 2, 3
+HELLO, LEADER_JOINTS, LEADER_POSE, FOLLOWER_WRENCH, STATUS = 0, 1, 2, 3, 4
 TOPICS = {LEADER_JOINTS: '/teleop/leader/joint_states', LEADER_POSE: '/teleop/leader/pose',
           FOLLOWER_WRENCH: '/teleop/follower/wrench'}
 MAX_DATAGRAM = 65507
@@ -39,7 +44,7 @@ class LinkError(ValueError):
 
 def encode(tag: int, payload: bytes) -> bytes:
     """One link datagram."""
-    if tag not in (HELLO, *TOPICS):
+    if tag not in (HELLO, STATUS, *TOPICS):
         raise LinkError(f'unknown tag {tag}')
     if len(payload) + 5 > MAX_DATAGRAM:
         raise LinkError(f'payload of {len(payload)} bytes does not fit a datagram')
@@ -51,7 +56,7 @@ def decode(datagram: bytes) -> tuple[int, bytes]:
     if len(datagram) < 5 or datagram[:4] != MAGIC:
         raise LinkError('not a link datagram (magic)')
     tag = datagram[4]
-    if tag not in (HELLO, *TOPICS):
+    if tag not in (HELLO, STATUS, *TOPICS):
         raise LinkError(f'unknown tag {tag}')
     return tag, bytes(datagram[5:])
 
@@ -108,11 +113,11 @@ class LinkEnd:
             elif item is not None:
                 out.append(item)
 
-    def spawn(self, env: dict, preexec_fn=None) -> None:
+    def spawn(self, env: dict, preexec_fn=None, extra_args: tuple = ()) -> None:
         """Start the link process that talks to this end (the bridge's)."""
         self.child = subprocess.Popen(  # noqa: PLW1509 - prctl only, no locks taken
             [sys.executable, '-m', 'exo_teleop.nodes.teleop_link',
-             '--bridge-port', str(self.port)], env=env, preexec_fn=preexec_fn)
+             '--bridge-port', str(self.port), *extra_args], env=env, preexec_fn=preexec_fn)
 
     def close(self) -> None:
         if self.child is not None and self.child.poll() is None:
@@ -147,7 +152,49 @@ def _relay_to_remote(end: LinkEnd, publishers: dict, stop: threading.Event) -> N
             stop.set()
 
 
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog='teleop_link', description=__doc__.split('\n')[0])
+    p.add_argument('--bridge-port', type=int,
+                   help='the bridge\'s datagram port on 127.0.0.1 (the leader\'s end)')
+    p.add_argument('--transport', choices=('dds', 'zenoh'), default='dds')
+    p.add_argument('--side', choices=('leader', 'follower'), default='leader')
+    p.add_argument('--zenoh-config', help='Zenoh JSON5 configuration (transport zenoh)')
+    p.add_argument('--name', default='', help='this end\'s certificate common name '
+                   '(default: the side)')
+    p.add_argument('--peer-name', default='', help='the common name expected of the other '
+                   'end (default: the other side)')
+    p.add_argument('--require-signature', type=_bool, default=True,
+                   help='refuse unsigned samples (true; false: the router ACL is the only guard)')
+    p.add_argument('--max-age-s', type=float, default=1.0,
+                   help='refuse samples stamped further from this host\'s clock [s]')
+    args = p.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.transport == 'dds' and (args.bridge_port is None or args.side != 'leader'):
+        p.error('transport dds: the leader\'s end only, with --bridge-port')
+    if args.transport == 'zenoh' and not args.zenoh_config:
+        p.error('transport zenoh needs --zenoh-config')
+    if args.side == 'leader' and args.bridge_port is None:
+        p.error('the leader\'s end needs --bridge-port (teleop_bridge starts it)')
+    return args
+
+
+def _bool(text: str) -> bool:
+    if text.lower() in ('1', 'true', 'yes', 'on'):
+        return True
+    if text.lower() in ('0', 'false', 'no', 'off'):
+        return False
+    raise argparse.ArgumentTypeError(f'not a boolean: {text!r}')
+
+
 def main(argv=None) -> int:
+    args = parse_args(argv)
+    if args.transport == 'zenoh':
+        from . import teleop_link_zenoh
+        return (teleop_link_zenoh.run_leader if args.side == 'leader' else
+                teleop_link_zenoh.run_follower)(args)
+    return run_dds(args)
+
+
+def run_dds(args) -> int:
     import rclpy
     from geometry_msgs.msg import PoseStamped, WrenchStamped
     from rclpy.executors import ExternalShutdownException
@@ -157,9 +204,6 @@ def main(argv=None) -> int:
 
     from .common import make_executor, spin_once
 
-    p = argparse.ArgumentParser(prog='teleop_link', description=__doc__.split('\n')[0])
-    p.add_argument('--bridge-port', type=int, required=True)
-    args = p.parse_args(sys.argv[1:] if argv is None else argv)
     end = LinkEnd(peer_port=args.bridge_port)
     end.last_heard_s = time.monotonic()
     rclpy.init(args=['teleop_link'])

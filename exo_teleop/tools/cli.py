@@ -18,6 +18,7 @@ SUBCOMMANDS = {
     'experiment': 'experiment_cmd',
     'ctl': 'ctl_cmd',
     'view': 'view_cmd',
+    'link': 'link_cmd',
 }
 
 

@@ -213,7 +213,8 @@ def status(session: Session) -> int:
                      f'{loop.get("scheduling", "?")}')
     link = values.get('teleop_bridge: link')
     if link:
-        lines.append(f'teleop      {seen["teleop_bridge: link"].message}')
+        from .link_cmd import describe
+        lines.extend(describe(seen['teleop_bridge: link'].message, link))
     lines.append('')
     lines.append('diagnostics (newest per name):')
     for name in sorted(seen):

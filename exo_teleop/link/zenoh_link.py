@@ -1,0 +1,251 @@
+"""One end of the teleoperation link over Zenoh (no rclpy: the process around it moves the
+CDR bytes to and from ROS).
+
+The leader end sends /teleop/leader/joint_states and /teleop/leader/pose and receives
+/teleop/follower/wrench; the follower end the reverse. Keys: link/zconfig.ros_name_to_key.
+Every sample is signed (link/signing.py) and every received one is checked, unless
+`require_signature` is off (a robot behind the standard zenoh-bridge-ros2dds cannot sign:
+then the router's access-control list is the only guard).
+
+Beside the data each end puts, under its own prefix (`teleop/<side>/link/...`, within what
+the router's ACL lets its role publish):
+- `identity`: its certificate (DER), every IDENTITY_EVERY_S, so the peer can check it;
+- the leader `ping` (its monotonic clock, every PING_EVERY_S), the follower `pong` (the same
+  bytes back): the link's round trip, measured in-band.
+
+The session is opened in a thread of its own and opened again until it succeeds (a client
+cannot open without a router); once open, Zenoh reconnects to the router by itself.
+"""
+
+import struct
+import threading
+import time
+from collections import deque
+
+import numpy as np
+
+from . import signing
+from .zconfig import LinkSettings, other_side, ros_name_to_key
+
+TOPICS = {'leader': ('/teleop/leader/joint_states', '/teleop/leader/pose'),
+          'follower': ('/teleop/follower/wrench',)}
+PING_EVERY_S = 0.2
+PEER_SILENT_S = 2.0  # no identity or echo from the peer this long: the peer is reported gone
+OPEN_RETRY_S = 0.5
+RTT_WINDOW = 100  # round trips kept for the percentiles
+PING = struct.Struct('<Qq')  # seq, sender's monotonic ns
+
+
+def _now_ns() -> int:
+    return time.time_ns()
+
+
+class ZenohLink:
+    """One end of the link; `on_data(ros_name, cdr_bytes)` is called for every accepted
+    sample (from Zenoh's thread)."""
+
+    def __init__(self, settings: LinkSettings, side: str, peer_name: str,
+                 require_signature: bool, on_data, max_age_s: float = signing.MAX_AGE_S,
+                 log=print):
+        self.settings, self.side, self.peer_side = settings, side, other_side(side)
+        self.peer_name = peer_name
+        self.require_signature = require_signature
+        self.on_data = on_data
+        self.log = log
+        self.signer = None
+        if settings.key is not None:
+            self.signer = signing.Signer(settings.key, settings.identity.fingerprint)
+        self.verifier = signing.Verifier(settings.ca, peer_name, max_age_s) \
+            if settings.ca is not None else None
+        own = f'teleop/{side}/link'
+        peer = f'teleop/{self.peer_side}/link'
+        self.keys_out = {name: ros_name_to_key(name) for name in TOPICS[side]}
+        self.keys_in = {ros_name_to_key(name): name for name in TOPICS[self.peer_side]}
+        self.key_identity, self.key_peer_identity = f'{own}/identity', f'{peer}/identity'
+        self.key_ping = 'teleop/leader/link/ping'
+        self.key_pong = 'teleop/follower/link/pong'
+        self.session = None
+        self.publishers = {}
+        self.open_error = ''
+        self.counts = {'sent': 0, 'received': 0, 'accepted_unsigned': 0, 'send_errors': 0}
+        self.rtt_ms = deque(maxlen=RTT_WINDOW)
+        self.peer_heard_mono = -float('inf')
+        self._ping_seq = 0
+        self._last_identity_error = ''
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._send_lock = threading.Lock()
+        self._thread = threading.Thread(target=self._run, name='zenoh-link', daemon=True)
+
+    # -- life ----------------------------------------------------------------------------
+    def start(self) -> None:
+        self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=3.0)
+        with self._lock:
+            session, self.session = self.session, None
+        if session is not None:
+            session.close()
+
+    def _open(self) -> bool:
+        import zenoh
+        try:
+            session = zenoh.open(self.settings.config)
+        except Exception as err:  # noqa: BLE001 - ZError: no router reachable, TLS refused
+            error = str(err).strip().splitlines()[0] if str(err).strip() else repr(err)
+            if error != self.open_error:
+                self.log(f'zenoh link: cannot open the session ({error}); retrying')
+            self.open_error = error
+            return False
+        express = {'congestion_control': zenoh.CongestionControl.DROP, 'express': True}
+        self.publishers = {key: session.declare_publisher(key, **express)
+                           for key in (*self.keys_out.values(), self.key_identity,
+                                       self.key_ping if self.side == 'leader' else
+                                       self.key_pong)}
+        # kept: zenoh undeclares a subscriber whose object is dropped
+        self.subscriber = session.declare_subscriber(f'teleop/{self.peer_side}/**',
+                                                     self._on_sample)
+        with self._lock:
+            self.session = session
+        self.open_error = ''
+        self.log(f'zenoh link: session open ({self.settings.mode}, '
+                 f'{", ".join(self.settings.endpoints)})')
+        return True
+
+    def _run(self) -> None:
+        """Open (retrying), then announce the identity and ping until closed."""
+        while not self._stop.is_set() and not self._open():
+            self._stop.wait(OPEN_RETRY_S)
+        next_identity = next_ping = 0.0
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if now >= next_identity and self.settings.identity is not None:
+                self._put(self.key_identity, self._certificate_der())
+                next_identity = now + signing.IDENTITY_EVERY_S
+            if now >= next_ping and self.side == 'leader':
+                self._ping_seq += 1
+                self._put(self.key_ping, PING.pack(self._ping_seq, time.monotonic_ns()))
+                next_ping = now + PING_EVERY_S
+            self._stop.wait(min(PING_EVERY_S, signing.IDENTITY_EVERY_S) / 2)
+
+    def _certificate_der(self) -> bytes:
+        if not hasattr(self, '_der'):
+            from cryptography.hazmat.primitives import serialization
+
+            from .certs import load_certificate
+            path = self.settings.cert_paths['connect_certificate']
+            self._der = load_certificate(path).public_bytes(serialization.Encoding.DER)
+        return self._der
+
+    # -- sending -------------------------------------------------------------------------
+    def send(self, ros_name: str, payload: bytes) -> bool:
+        """Put one sample of a topic of this side; False when the session is not open."""
+        key = self.keys_out[ros_name]
+        ok = self._put(key, payload)
+        if ok:
+            self.counts['sent'] += 1
+        return ok
+
+    def _put(self, key: str, payload: bytes) -> bool:
+        publisher = self.publishers.get(key)
+        if publisher is None or self.session is None:
+            return False
+        with self._send_lock:  # one sequence for every key: numbered in the order put
+            attachment = None
+            if self.signer is not None:
+                attachment = self.signer.attachment(key, payload, _now_ns())
+            try:
+                publisher.put(payload, attachment=attachment)
+            except Exception:  # noqa: BLE001 - closing, or the router refused
+                self.counts['send_errors'] += 1
+                return False
+        return True
+
+    # -- receiving -----------------------------------------------------------------------
+    def _on_sample(self, sample) -> None:
+        key = str(sample.key_expr)
+        payload = sample.payload.to_bytes()
+        attachment = sample.attachment.to_bytes() if sample.attachment is not None else None
+        now_ns = _now_ns()
+        if key == self.key_peer_identity:
+            self._on_identity(key, payload, attachment, now_ns)
+        elif key in self.keys_in:
+            if self._accept(key, payload, attachment, now_ns):
+                self.counts['received'] += 1
+                self.on_data(self.keys_in[key], payload)
+        elif key == self.key_ping and self.side == 'follower':
+            if self._accept(key, payload, attachment, now_ns):
+                self.peer_heard_mono = time.monotonic()
+                self._put(self.key_pong, payload)
+        elif key == self.key_pong and self.side == 'leader':
+            if self._accept(key, payload, attachment, now_ns) and len(payload) == PING.size:
+                self.peer_heard_mono = time.monotonic()
+                _, sent_ns = PING.unpack(payload)
+                self.rtt_ms.append((time.monotonic_ns() - sent_ns) / 1e6)
+
+    def _accept(self, key, payload, attachment, now_ns) -> bool:
+        if not self.require_signature:
+            self.counts['accepted_unsigned'] += attachment is None
+            return True
+        if self.verifier is None:
+            return False
+        reason = self.verifier.check(key, payload, attachment, now_ns)
+        return reason is None
+
+    def _on_identity(self, key, payload, attachment, now_ns) -> None:
+        if self.verifier is None:
+            return
+        known = len(self.verifier.keys)
+        error = self.verifier.offer_identity(payload, now_ns)
+        if error is None and len(self.verifier.keys) > known and \
+                self.settings.identity is not None:
+            self._put(self.key_identity, self._certificate_der())  # a new peer: at once
+        if error is None:
+            if self.verifier.check(key, payload, attachment, now_ns) is None:
+                self.peer_heard_mono = time.monotonic()
+        elif error != self._last_identity_error:
+            self.log(f'zenoh link: peer identity refused: {error}')
+        self._last_identity_error = error or ''
+
+    # -- state ---------------------------------------------------------------------------
+    def connected(self) -> bool:
+        session = self.session
+        if session is None:
+            return False
+        try:
+            return bool(list(session.info.routers_zid()) or list(session.info.peers_zid()))
+        except Exception:  # noqa: BLE001 - closed meanwhile
+            return False
+
+    def status(self) -> dict:
+        """The link's state for /diagnostics: state, reason, peer, round trip, refusals,
+        certificate days left."""
+        connected = self.connected()
+        peer_fresh = time.monotonic() - self.peer_heard_mono <= PEER_SILENT_S
+        if self.session is None:
+            state, reason = 'down', self.open_error or 'opening the session'
+        elif not connected:
+            state, reason = 'down', 'no router connected'
+        elif not peer_fresh and self.require_signature:
+            state, reason = 'down', f'no checked {self.peer_name!r} heard for {PEER_SILENT_S:g} s'
+        else:
+            state, reason = 'up', ''
+        out = {'state': state, 'reason': reason, 'insecure': self.settings.insecure,
+               'require_signature': self.require_signature, 'connected': connected,
+               **self.counts}
+        peer = self.verifier.peer if self.verifier is not None else None
+        out['peer'] = peer.common_name if peer is not None and peer_fresh else ''
+        if peer is not None:
+            out['peer_cert_days_left'] = round(peer.days_left(), 1)
+        if self.settings.identity is not None:
+            out['cert_days_left'] = round(self.settings.identity.days_left(), 1)
+        if self.verifier is not None:
+            out.update({f'refused_{k}': v for k, v in self.verifier.counts.items()})
+        if self.rtt_ms:
+            rtt = np.array(self.rtt_ms)
+            out.update(rtt_ms=round(float(rtt[-1]), 3),
+                       rtt_ms_p50=round(float(np.percentile(rtt, 50)), 3),
+                       rtt_ms_p99=round(float(np.percentile(rtt, 99)), 3))
+        return out
