@@ -42,12 +42,12 @@ class Identity:
     public_key: ed25519.Ed25519PublicKey
 
     def days_left(self, now: datetime.datetime | None = None) -> float:
-        now = now or datetime.datetime.now(datetime.UTC)
+        now = now or datetime.datetime.now(datetime.timezone.utc)
         return (self.not_after - now).total_seconds() / 86400.0
 
 
 def _now() -> datetime.datetime:
-    return datetime.datetime.now(datetime.UTC)
+    return datetime.datetime.now(datetime.timezone.utc)
 
 
 def _write_key(path: Path, key: ed25519.Ed25519PrivateKey) -> None:

@@ -157,4 +157,4 @@ class Verifier:
 
 def _utc(now_ns: int):
     import datetime
-    return datetime.datetime.fromtimestamp(now_ns / 1e9, datetime.UTC)
+    return datetime.datetime.fromtimestamp(now_ns / 1e9, datetime.timezone.utc)

@@ -110,6 +110,11 @@ class RemoteLink:
                                    'can starve the feedback (link losses)')
 
     @property
+    def child(self):
+        """The link process (subprocess.Popen)."""
+        return self.end.child
+
+    @property
     def counts(self) -> dict:
         return self.end.counts
 

@@ -118,8 +118,8 @@ def describe(message: str, values: dict) -> list[str]:
     rtt = values.get('link_rtt_ms_p50')
     rtt_text = f'{float(rtt):.2f} / {float(values["link_rtt_ms_p99"]):.2f} ms p50 / p99' \
         if rtt is not None else 'not measured'
-    lines.append(f'link        {state}{": " + values["link_reason"] if values.get("link_reason") else ""}'
-                 f', peer {peer}, round trip {rtt_text}')
+    reason = f': {values["link_reason"]}' if values.get('link_reason') else ''
+    lines.append(f'link        {state}{reason}, peer {peer}, round trip {rtt_text}')
     refused = {k[len('link_refused_'):]: v for k, v in values.items()
                if k.startswith('link_refused_') and v not in ('0', 0)}
     lines.append('refused     ' + (', '.join(f'{k} {v}' for k, v in refused.items()) or 'none'))

@@ -1,0 +1,47 @@
+"""A deployment's files in one directory: a CA, role certificates and the three Zenoh
+configurations (router with its access-control list, leader, follower), from the templates
+in config/zenoh/. For `exo-teleop link certs --deployment` and the tests."""
+
+import json
+import re
+from pathlib import Path
+
+from ..paths import config_path
+from . import certs
+
+
+def _template(name: str) -> Path:
+    return config_path(f'zenoh/{name}.json5')
+
+
+def write_config(template: str, out: Path, endpoint: str | list[str], certs_dir: str = 'certs',
+                 acl: bool = True, insecure: bool = False) -> Path:
+    """A copy of config/zenoh/<template>.json5 with its endpoint(s) and certificate folder
+    replaced (JSON5 kept: comments stay)."""
+    text = _template(template).read_text()
+    endpoints = [endpoint] if isinstance(endpoint, str) else list(endpoint)
+    text = re.sub(r'endpoints: \[[^\]]*\]', f'endpoints: {json.dumps(endpoints)}', text,
+                  count=1)
+    text = text.replace('"certs/', f'"{certs_dir}/')
+    if not acl:
+        text = text.replace('enabled: true,\n    default_permission', 'enabled: false,\n'
+                            '    default_permission')
+    if insecure:
+        text = text.replace('{\n  mode:', '{\n  metadata: { insecure: true },\n  mode:', 1)
+    out.write_text(text)
+    return out
+
+
+def make_deployment(out: Path, router_endpoints: list[str], hosts: list[str],
+                    names: tuple = ('router', 'leader', 'follower')) -> Path:
+    """CA + role certificates under out/certs, router.json5, leader.json5, follower.json5 in
+    out; clients connect to the first router endpoint."""
+    cert_dir = out / 'certs'
+    certs.make_ca(cert_dir)
+    for name in names:
+        role = name if name in certs.ROLES else 'leader'
+        certs.make_role(cert_dir, cert_dir, role, name, hosts)
+    write_config('router', out / 'router.json5', router_endpoints)
+    for side in ('leader', 'follower'):
+        write_config(side, out / f'{side}.json5', router_endpoints[0])
+    return out

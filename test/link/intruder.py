@@ -1,0 +1,96 @@
+"""An intruder on the router's network, as a script (it runs in a network namespace of its
+own in test_three_hosts) and as functions (test_zenoh_link).
+
+    python intruder.py connect CONFIG            try to open a session; print {"connected"}
+    python intruder.py inject CONFIG SECONDS [--sign] [--replay]
+        put forged wrenches and poses (and, with --replay, copies of the genuine follower
+        wrenches it hears) for SECONDS; print what it sent and heard
+"""
+
+import json
+import sys
+import time
+
+FORGED_FORCE_N = 12345.0  # a value nothing genuine has: the tests look for it
+WRENCH_KEY, POSE_KEY = 'teleop/follower/wrench', 'teleop/leader/pose'
+
+
+def forged_wrench() -> bytes:
+    """CDR of a WrenchStamped (frame 'tool', force x = FORGED_FORCE_N), built by hand: an
+    encapsulation header, stamp, frame_id, force, torque."""
+    import struct
+    frame = b'tool\0'
+    body = struct.pack('<iI', 1, 0) + struct.pack('<I', len(frame)) + frame
+    body += b'\0' * (-len(body) % 8)  # the doubles are 8-aligned (from the body's start)
+    body += struct.pack('<6d', FORGED_FORCE_N, 0.0, 0.0, 0.0, 0.0, 0.0)
+    return b'\x00\x01\x00\x00' + body
+
+
+def forged_pose() -> bytes:
+    import struct
+    frame = b'exo_base\0'
+    body = struct.pack('<iI', 1, 0) + struct.pack('<I', len(frame)) + frame
+    body += b'\0' * (-len(body) % 8)
+    body += struct.pack('<7d', FORGED_FORCE_N, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+    return b'\x00\x01\x00\x00' + body
+
+
+def open_session(config_path: str):
+    import zenoh
+
+    from exo_teleop.link.zconfig import load_config
+    config = load_config(config_path)
+    config.insert_json5('connect/timeout_ms', '3000')
+    return zenoh.open(config)
+
+
+def try_connect(config_path: str) -> dict:
+    try:
+        session = open_session(config_path)
+    except Exception as err:  # noqa: BLE001 - refused at the TLS handshake
+        return {'connected': False, 'error': str(err).splitlines()[0][:200]}
+    connected = bool(list(session.info.routers_zid()))
+    session.close()
+    return {'connected': connected}
+
+
+def inject(config_path: str, seconds: float, sign: bool = False, replay: bool = False,
+           signer=None) -> dict:
+    """Forged wrenches and poses for `seconds` (and replays of what it hears)."""
+    session = open_session(config_path)
+    heard = []
+    sub = session.declare_subscriber(WRENCH_KEY, lambda s: heard.append(
+        (s.payload.to_bytes(), s.attachment.to_bytes() if s.attachment is not None else None)))
+    wrench, pose = forged_wrench(), forged_pose()
+    counts = {'wrenches': 0, 'poses': 0, 'replays': 0}
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        att = signer.attachment(WRENCH_KEY, wrench, time.time_ns()) if signer else None
+        session.put(WRENCH_KEY, wrench, attachment=att)
+        session.put(POSE_KEY, pose)
+        counts['wrenches'] += 1
+        counts['poses'] += 1
+        while replay and heard:
+            payload, attachment = heard.pop(0)
+            if attachment is not None and payload != wrench:
+                session.put(WRENCH_KEY, payload, attachment=attachment)
+                counts['replays'] += 1
+        time.sleep(0.01)
+    counts['heard_genuine'] = sum(1 for p, _ in heard if p != wrench)
+    sub.undeclare()
+    session.close()
+    return counts
+
+
+def main() -> int:
+    mode, config = sys.argv[1], sys.argv[2]
+    if mode == 'connect':
+        out = try_connect(config)
+    else:
+        out = inject(config, float(sys.argv[3]), replay='--replay' in sys.argv)
+    sys.stdout.write(json.dumps(out) + "\n")
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,64 @@
+"""A deployment on 127.0.0.1 for the in-process link tests: a CA, role certificates, a
+router on a free port, and ZenohLink ends; plus the intruders' files."""
+
+import socket
+import time
+
+from exo_teleop.link import certs, deploy
+from exo_teleop.link.zconfig import load_link
+from exo_teleop.link.zenoh_link import ZenohLink
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def make_site(d, acl: bool = True):
+    """The deployment's files in d (router on a free port); the intruders' certificates:
+    viewer (this CA, CN=viewer), rogue/follower (another CA, CN=follower), and a client
+    configuration without any certificate."""
+    port = free_port()
+    endpoint = f'tls/127.0.0.1:{port}'
+    deploy.make_deployment(d, [endpoint], ['127.0.0.1', 'localhost'],
+                           names=('router', 'leader', 'follower', 'viewer'))
+    if not acl:
+        deploy.write_config('router', d / 'router.json5', [endpoint], acl=False)
+    certs.make_ca(d / 'rogue')
+    certs.make_role(d / 'rogue', d / 'rogue', 'follower', hosts=['127.0.0.1'])
+    text = (d / 'follower.json5').read_text()
+    (d / 'viewer.json5').write_text(text.replace('certs/follower.', 'certs/viewer.'))
+    (d / 'rogue.json5').write_text(text.replace('"certs/follower.', '"rogue/follower.'))
+    lines = [line for line in text.splitlines() if 'connect_certificate' not in line
+             and 'connect_private_key' not in line]
+    (d / 'nocert.json5').write_text('\n'.join(lines))
+    return d
+
+
+def open_router(d):
+    import zenoh
+    return zenoh.open(load_link(d / 'router.json5', 'router', None).config)
+
+
+class End:
+    """A ZenohLink end that records what it delivers: [(ros name, bytes)]."""
+
+    def __init__(self, d, side: str, require_signature: bool = True):
+        self.got = []
+        peer = 'follower' if side == 'leader' else 'leader'
+        self.link = ZenohLink(load_link(d / f'{side}.json5', side, side), side, peer,
+                              require_signature, lambda name, data: self.got.append(
+                                  (name, data)), log=lambda line: None)
+        self.link.start()
+
+    def wait_up(self, timeout_s: float = 15.0) -> bool:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if self.link.status()['state'] == 'up':
+                return True
+            time.sleep(0.05)
+        return False
+
+    def close(self):
+        self.link.close()
