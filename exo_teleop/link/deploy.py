@@ -45,3 +45,22 @@ def make_deployment(out: Path, router_endpoints: list[str], hosts: list[str],
     for side in ('leader', 'follower'):
         write_config(side, out / f'{side}.json5', router_endpoints[0])
     return out
+
+
+def local_sim_link(config: dict, out: Path) -> list[str] | None:
+    """`bringup --teleop sim` with teleop_bridge.remote = zenoh and no zenoh_config: a
+    deployment of this session on 127.0.0.1 (a CA, certificates, a router on a free port)
+    in `out`, the bridge's and remote_sim's parameters set to it; returns the router's
+    command line (argv after `python -m`), or None when there is nothing to do."""
+    bridge = config.setdefault('teleop_bridge', {})
+    if bridge.get('remote') != 'zenoh' or bridge.get('zenoh_config'):
+        return None
+    import socket
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]
+    make_deployment(out, [f'tls/127.0.0.1:{port}'], ['127.0.0.1', 'localhost'])
+    bridge['zenoh_config'] = str(out / 'leader.json5')
+    config.setdefault('remote_sim', {}).update(remote='zenoh',
+                                               zenoh_config=str(out / 'follower.json5'))
+    return ['exo_teleop.tools.cli', 'link', 'router', '--config', str(out / 'router.json5')]

@@ -34,6 +34,7 @@ from pathlib import Path
 
 import yaml
 
+from ..link.deploy import local_sim_link
 from ..nodes.common import die_with_parent
 from ..nodes.dds_scope import OPT_IN_VAR, apply_host_local, remote_env
 from ..paths import config_path
@@ -275,8 +276,8 @@ def configure_teleop(args, config: dict) -> None:
     """--teleop sim: the bridge's link talks to remote_sim on this host, on the next domain,
     exactly as it would to a remote robot; --teleop bridge: its teleop_bridge.remote_*
     parameters say where the robot is."""
-    if args.teleop != 'sim':
-        return
+    if args.teleop != 'sim' or config.get('teleop_bridge', {}).get('remote') == 'zenoh':
+        return  # zenoh: link/deploy.local_sim_link, once the log directory is known
     domain = (int(os.environ.get('ROS_DOMAIN_ID', '0')) + REMOTE_SIM_DOMAIN_OFFSET) % 233
     config.setdefault('teleop_bridge', {}).update(
         remote='link', remote_domain_id=domain, remote_discovery_range='LOCALHOST',
@@ -520,6 +521,7 @@ def run(args) -> int:
     configure_teleop(args, config)
     log_dir = Path(args.log_dir or tempfile.mkdtemp(prefix='exo_bringup_'))
     log_dir.mkdir(parents=True, exist_ok=True)
+    router = local_sim_link(config, log_dir / 'zenoh') if args.teleop == 'sim' else None
     params = log_dir / 'params.yaml'
     write_params(config, params)
     stop = StopRequest()
@@ -532,7 +534,11 @@ def run(args) -> int:
     if args.lockstep:
         return run_lockstep(args, names, params, log_dir, stop)
     supervisor = Supervisor()
-    children = start_children(args, names, params, executor, log_dir)
+    # the router stands for the network between the sites: real-time like the follower
+    children = [Child('router', [sys.executable, '-m', *router], log_dir / 'router.log',
+                      priority=REMOTE_SIM_PRIORITY)] \
+        if router else []
+    children += start_children(args, names, params, executor, log_dir)
     topology = 'loop' if args.topology == 'loop' else \
         ('composed, ' if args.compose else '') + f'{executor} executor'
     say(f'started {", ".join(c.label for c in children)} ({topology}); logs in {log_dir}')

@@ -57,26 +57,40 @@ def try_connect(config_path: str) -> dict:
 def inject(config_path: str, seconds: float, sign: bool = False, replay: bool = False,
            signer=None) -> dict:
     """Forged wrenches and poses for `seconds` (and replays of what it hears)."""
+    import zenoh
     session = open_session(config_path)
-    heard = []
-    sub = session.declare_subscriber(WRENCH_KEY, lambda s: heard.append(
-        (s.payload.to_bytes(), s.attachment.to_bytes() if s.attachment is not None else None)))
+    heard, replayed = [], set()
+    # a channel, read in this thread (a callback in zenoh's thread that waits for the GIL
+    # while this one puts can deadlock the two)
+    sub = session.declare_subscriber(WRENCH_KEY, zenoh.handlers.FifoChannel(10000))
     wrench, pose = forged_wrench(), forged_pose()
-    counts = {'wrenches': 0, 'poses': 0, 'replays': 0}
+    publishers = {key: session.declare_publisher(key) for key in (WRENCH_KEY, POSE_KEY)}
+    # a publisher sends once it knows of a subscriber: wait for that (at most 3 s; never,
+    # where the ACL hides the subscriptions from this client)
+    waited = time.monotonic() + 3.0
+    while time.monotonic() < waited and not publishers[WRENCH_KEY].matching_status.matching:
+        time.sleep(0.05)
+    counts = {'wrenches': 0, 'poses': 0, 'replays': 0,
+              'matched': publishers[WRENCH_KEY].matching_status.matching}
     end = time.monotonic() + seconds
     while time.monotonic() < end:
         att = signer.attachment(WRENCH_KEY, wrench, time.time_ns()) if signer else None
-        session.put(WRENCH_KEY, wrench, attachment=att)
-        session.put(POSE_KEY, pose)
+        publishers[WRENCH_KEY].put(wrench, attachment=att)
+        publishers[POSE_KEY].put(pose)
         counts['wrenches'] += 1
         counts['poses'] += 1
+        while (sample := sub.try_recv()) is not None:
+            heard.append((sample.payload.to_bytes(), sample.attachment.to_bytes()
+                          if sample.attachment is not None else None))
         while replay and heard:
             payload, attachment = heard.pop(0)
-            if attachment is not None and payload != wrench:
-                session.put(WRENCH_KEY, payload, attachment=attachment)
+            # each genuine sample once (this session hears its own puts too)
+            if attachment is not None and payload != wrench and attachment not in replayed:
+                replayed.add(attachment)
                 counts['replays'] += 1
+                publishers[WRENCH_KEY].put(payload, attachment=attachment)
         time.sleep(0.01)
-    counts['heard_genuine'] = sum(1 for p, _ in heard if p != wrench)
+    counts['heard_genuine'] = len(replayed) + sum(1 for p, _ in heard if p != wrench)
     sub.undeclare()
     session.close()
     return counts

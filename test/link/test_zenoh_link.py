@@ -63,6 +63,25 @@ def test_a_certified_viewer_moves_nothing_through_the_acl(site):
     assert leader.link.status()['refused_unsigned'] == 0  # stopped at the router
 
 
+def test_the_acl_refuses_a_viewer_that_sends_at_the_router(tmp_path):
+    """A client that knows of the subscriptions does send (a modified client would send
+    anyway): the router's ingress rule is what drops its puts."""
+    d = make_site(tmp_path, viewer_sees_subscribers=True)
+    router = open_router(d)
+    leader, follower = End(d, 'leader'), End(d, 'follower')
+    try:
+        assert leader.wait_up() and follower.wait_up()
+        sent = inject(str(d / 'viewer.json5'), 1.0)
+        assert sent['matched'] and sent['wrenches'] > 20, sent  # it did send
+        time.sleep(0.3)
+        assert not [data for _, data in leader.got if data == forged_wrench()]
+        assert not follower.got
+    finally:
+        leader.close()
+        follower.close()
+        router.close()
+
+
 def test_without_the_acl_the_leader_refuses_by_reason(tmp_path):
     d = make_site(tmp_path, acl=False)
     router = open_router(d)
@@ -89,7 +108,7 @@ def test_without_the_acl_the_leader_refuses_by_reason(tmp_path):
         thread.join()
         time.sleep(0.3)
         status = leader.link.status()
-        assert unsigned['replays'] > 10 and signed['wrenches'] > 10
+        assert unsigned['matched'] and unsigned['replays'] > 10 and signed['wrenches'] > 10
         assert status['refused_unsigned'] >= unsigned['wrenches'] * 0.9
         assert status['refused_replayed'] >= unsigned['replays'] * 0.9
         assert status['refused_unknown_signer'] >= signed['wrenches'] * 0.9

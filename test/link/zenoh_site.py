@@ -15,7 +15,7 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def make_site(d, acl: bool = True):
+def make_site(d, acl: bool = True, viewer_sees_subscribers: bool = False):
     """The deployment's files in d (router on a free port); the intruders' certificates:
     viewer (this CA, CN=viewer), rogue/follower (another CA, CN=follower), and a client
     configuration without any certificate."""
@@ -25,6 +25,12 @@ def make_site(d, acl: bool = True):
                            names=('router', 'leader', 'follower', 'viewer'))
     if not acl:
         deploy.write_config('router', d / 'router.json5', [endpoint], acl=False)
+    if viewer_sees_subscribers:  # its puts then reach the router: the ingress rule decides
+        text = (d / 'router.json5').read_text().replace(
+            '    subjects: [', '    subjects: [\n      { id: "viewer", cert_common_names: ["viewer"] },')
+        text = text.replace('    policies: [', '    policies: [\n      { subjects: ["viewer"], '
+                            'rules: ["follower_matches", "leader_matches"] },')
+        (d / 'router.json5').write_text(text)
     certs.make_ca(d / 'rogue')
     certs.make_role(d / 'rogue', d / 'rogue', 'follower', hosts=['127.0.0.1'])
     text = (d / 'follower.json5').read_text()

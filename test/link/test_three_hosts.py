@@ -1,0 +1,192 @@
+"""Three hosts and an intruder, each a network namespace (test/link/netstar.py): the
+leader (a mock bringup whose teleop_bridge has `remote: zenoh`), the router's host (the hub,
+`exo-teleop link router`), the follower (remote_sim with `remote: zenoh`, behind its own
+teleop_link) and an intruder on the router's network. Root only; skipped otherwise.
+
+One session, in phases: the link works and the intruders are kept out (ACL on); the router
+is killed (the feedback fades) and started again without its ACL (the link resumes; now the
+intruder's wrenches reach the leader's link and are refused there, by reason). A capture on
+the hub's interfaces holds the whole session: TLS records only, no pose in the clear."""
+
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from intruder import FORGED_FORCE_N
+from netstar import HUB_ADDR, Output, in_ns, stop
+from repo_paths import REPO
+
+from exo_teleop.link import certs, deploy
+from exo_teleop.realtime import fifo_preexec
+
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
+HERE = Path(__file__).parent
+PORT = 7447
+LINK_TIMEOUT_S, FADE_DOWN_S = 0.1, 0.05  # teleop_bridge's defaults
+
+
+def make_files(d: Path) -> Path:
+    """The deployment: the router on every hub address, each client to its own; intruders'
+    files (no certificate; another CA with CN=follower; this CA with CN=viewer)."""
+    endpoints = [f'tls/{addr}:{PORT}' for addr in HUB_ADDR.values()]
+    deploy.make_deployment(d, endpoints, list(HUB_ADDR.values()),
+                           names=('router', 'leader', 'follower', 'viewer'))
+    deploy.write_config('router', d / 'router_open.json5', endpoints, acl=False)
+    for host in ('leader', 'follower'):
+        deploy.write_config(host, d / f'{host}.json5', f'tls/{HUB_ADDR[host]}:{PORT}')
+    intruder = f'tls/{HUB_ADDR["intruder"]}:{PORT}'
+    deploy.write_config('follower', d / 'viewer.json5', intruder)
+    text = (d / 'viewer.json5').read_text()
+    (d / 'viewer.json5').write_text(text.replace('certs/follower.', 'certs/viewer.'))
+    certs.make_ca(d / 'rogue')
+    certs.make_role(d / 'rogue', d / 'rogue', 'follower', hosts=list(HUB_ADDR.values()))
+    (d / 'rogue.json5').write_text(text.replace('"certs/follower.', '"rogue/follower.'))
+    (d / 'nocert.json5').write_text('\n'.join(
+        line for line in text.splitlines() if 'connect_certificate' not in line and
+        'connect_private_key' not in line))
+    return d
+
+
+def env_of(domain: int) -> dict:
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+
+
+def router(d: Path, config: str) -> tuple:
+    proc = in_ns('hub', [sys.executable, '-m', 'exo_teleop.tools.cli', 'link', 'router',
+                         '--config', str(d / config)], preexec_fn=fifo_preexec(25))
+    out = Output(proc)
+    return proc, out, out.wait_for('listening on', 60.0)
+
+
+def intruder(d: Path, *args: str) -> dict:
+    proc = in_ns('intruder', [sys.executable, str(HERE / 'intruder.py'), args[0],
+                              str(d / args[1]), *args[2:]])
+    out, _ = proc.communicate(timeout=60)
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def read_bag(bag: Path) -> dict:
+    """Per topic: (log times [unix s], CDR bytes)."""
+    from exo_teleop.bag.reader import read_messages
+    out = {}
+    for m in read_messages(bag):
+        t, data = out.setdefault(m.topic, ([], []))
+        t.append(m.log_time_ns * 1e-9)
+        data.append(m.data)
+    return out
+
+
+def decoded(bag: dict, topic: str, cls) -> list:
+    from rclpy.serialization import deserialize_message
+    return [deserialize_message(data, cls) for data in bag[topic][1]]
+
+
+def test_three_hosts_and_an_intruder(star, tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import WrenchStamped
+    from sensor_msgs.msg import JointState
+    d = make_files(tmp_path / 'site')
+    domain = int(os.environ['ROS_DOMAIN_ID'])
+    capture = in_ns('hub', [sys.executable, str(HERE / 'capture_tls.py'), str(tmp_path / 'cap')],
+                    preexec_fn=fifo_preexec(20))
+    Output(capture).wait_for('capture: ready', 30.0)
+    hub, hub_out, _ = router(d, 'router.json5')
+    follower = in_ns('follower', [
+        sys.executable, '-m', 'exo_teleop.nodes.remote_sim', '--ros-args',
+        '-p', 'remote:=zenoh', '-p', f'zenoh_config:={d / "follower.json5"}',
+        '-p', 'wall_point_m:=[0.0, 0.0, 10.0]', '-p', 'wall_normal:=[0.0, 0.0, -1.0]',
+        '-p', 'wall_stiffness_n_m:=10.0'], env=env_of(domain + 1),
+        preexec_fn=fifo_preexec(25))
+    follower_out = Output(follower)
+    probe = in_ns('follower', [sys.executable, str(HERE / 'pose_probe.py'), '300',
+                               str(FORGED_FORCE_N)], env=env_of(domain + 1))
+    probe_out = Output(probe)
+    bag = tmp_path / 'bag'
+    leader = in_ns('leader', [
+        sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup', '--teleop', 'bridge',
+        '--config', str(REPO / 'config' / 'demo.yaml'), '--duration', '300',
+        '--record', str(bag), '--log-dir', str(tmp_path / 'logs'),
+        '--set', 'teleop_bridge.remote=zenoh',
+        '--set', f'teleop_bridge.zenoh_config={d / "leader.json5"}'], env=env_of(domain))
+    leader_out = Output(leader)
+    try:
+        leader_out.wait_for('motors enabled', 120.0)
+        time.sleep(4.0)  # the link up, the follower in contact
+        # phase 1, ACL on: who gets in
+        nocert = intruder(d, 'connect', 'nocert.json5')
+        rogue = intruder(d, 'connect', 'rogue.json5')
+        viewer = intruder(d, 'inject', 'viewer.json5', '3')
+        # phase 2: the router goes away, and comes back without its ACL
+        killed_s = time.time()
+        stop(hub, signal.SIGKILL)
+        time.sleep(2.0)
+        restart_s = time.time()
+        hub, hub_out, back_s = router(d, 'router_open.json5')
+        time.sleep(3.0)
+        open_viewer = intruder(d, 'inject', 'viewer.json5', '3', '--replay')
+        time.sleep(2.0)
+    finally:
+        leader_text = stop(leader, signal.SIGINT, 90.0) if leader.poll() is None else ''
+        probe_text = stop(probe, signal.SIGINT)
+        follower_text = stop(follower, signal.SIGINT)
+        stop(hub)
+        stop(capture, timeout_s=60.0)
+    logs = leader_out.text() + leader_text
+    assert leader.returncode == 0, logs[-3000:]
+    assert not nocert['connected'] and not rogue['connected'], (nocert, rogue)
+    assert viewer['wrenches'] > 50 and viewer['heard_genuine'] == 0, viewer
+    b = read_bag(bag)
+    wrench_t = np.array(b['/teleop/follower/wrench'][0])
+    wrenches = decoded(b, '/teleop/follower/wrench', WrenchStamped)
+    # the follower's wrench crossed, became feedback torque, and none of the intruder's did
+    assert (wrench_t < killed_s).sum() > 200, follower_out.text()[-3000:]
+    assert not [w for w in wrenches if w.wrench.force.x == FORGED_FORCE_N]
+    torque_t = np.array(b['/teleop/feedback_torque'][0])
+    torque = np.array([m.effort for m in decoded(b, '/teleop/feedback_torque', JointState)])
+    assert np.abs(torque[torque_t < killed_s]).max() > 0.1
+    # none of the viewer's poses reached the follower's graph, the leader's did
+    counts = json.loads(probe_out.text().strip().splitlines()[-1])
+    assert counts['poses'] > 200 and counts['forged'] == 0, counts
+    # router loss: the feedback faded within fade_down_s + 20 ms of the link's timeout
+    last = wrench_t[wrench_t < killed_s + 0.5].max()
+    zero_by = last + LINK_TIMEOUT_S + FADE_DOWN_S + 0.02
+    after = (torque_t > zero_by) & (torque_t < restart_s)
+    assert after.sum() > 100 and np.abs(torque[after]).max() == 0.0, (last, killed_s)
+    # and resumed within 2 s of the router's restart (its 'listening' line, as this process
+    # read it), without restarting the bridge
+    resumed = wrench_t[wrench_t > restart_s]
+    assert len(resumed) > 100 and resumed[0] - back_s < 2.0, (resumed[0] - restart_s,
+                                                              back_s - restart_s)
+    # without the ACL the viewer's wrenches reached the leader's link: refused there
+    assert open_viewer['matched'] and open_viewer['replays'] > 20, open_viewer
+    reports = [({v.key: v.value for v in st.values}, t) for msg, t in
+               zip(decoded(b, '/diagnostics', DiagnosticArray), b['/diagnostics'][0],
+                   strict=True) for st in msg.status if st.name == 'teleop_bridge: link']
+    values = reports[-1][0]
+    timeline = [(round(t - restart_s, 2), v['link_refused_unsigned'], v['samples'])
+                for v, t in reports]
+    assert int(values['link_refused_unsigned']) >= 0.9 * open_viewer['wrenches'], timeline
+    assert int(values['link_refused_replayed']) >= 0.9 * open_viewer['replays'], values
+    assert values['link_peer'] == 'follower' and float(values['link_rtt_ms_p50']) > 0.0
+    # nothing in the clear: every connection through the hub is TLS records from its start,
+    # and none of the leader's poses (their CDR bytes, from the bag) is in any of them
+    flows = json.loads((tmp_path / 'cap' / 'flows.json').read_text())
+    flows = [f for f in flows if f['from_syn']]
+    assert len(flows) >= 6, flows  # leader, follower, viewer x 2 routers, both ways
+    from capture_tls import tls_records_only
+    streams = [(tmp_path / 'cap' / f['file']).read_bytes() for f in flows]
+    parsed = [tls_records_only(s, f['holes']) for s, f in zip(streams, flows, strict=True)]
+    assert all(ok for ok, _ in parsed), list(zip(flows, parsed, strict=True))
+    total = sum(f['bytes'] for f in flows)
+    assert sum(f['missed'] for f in flows) < 0.01 * total, flows  # the capture kept up
+    assert sum(n for _, n in parsed) > 1000
+    poses = b['/teleop/leader/pose'][1]
+    assert len(poses) > 200
+    joined = b''.join(streams)
+    assert not [p for p in poses[::10] if p in joined]
