@@ -1,31 +1,37 @@
-"""Teleoperation round trip on loopback, no added delay: teleop_bridge and remote_sim as
-separate processes; this process plays the exoskeleton (publishes /exo/joint_states at
-500 Hz) and moves the hand 7 mm down, into the follower's floor 0.1 mm below it, and out
-again every 0.1 s. The follower weighs 10 g, so its own motion adds about 1 ms.
+"""Teleoperation round trip through each link, in one run and one harness: today's DDS link
+and the Zenoh link (mutual TLS through a router, every sample signed and checked), both on
+loopback with no added delay. teleop_bridge and remote_sim run as processes (each with its
+link process; Zenoh: plus `exo-teleop link router`); this process plays the exoskeleton
+(publishes /exo/joint_states at 500 Hz) and moves the hand 7 mm down, into the follower's
+floor 0.1 mm below it, and out again every 0.1 s. The follower weighs 10 g, so its own
+motion adds about 1 ms.
 
 Round trip = first /teleop/feedback_torque with contact torque - the joint state that moved
-the hand into the floor: exo -> bridge -> (pose, 127.0.0.1 datagram) -> teleop_link ->
-(DDS, the follower's domain) -> remote_sim -> (wrench) -> teleop_link -> bridge -> (torque)
--> exo: four DDS hops and two datagrams, plus one remote_sim tick and one bridge sample (the
-bridge reads the link at each joint state). Also the
-rates achieved: feedback torques and follower wrenches received per second. Asserts
-nothing.
+the hand into the floor: exo -> bridge -> link -> (DDS, or Zenoh via the router) -> the
+follower's side -> remote_sim -> back, plus one remote_sim tick and one bridge sample. Also:
+feedback torques and follower wrenches received per second, the CPU of each link process,
+and for Zenoh the link's own in-band round trip (its ping, on /diagnostics). Asserts nothing.
 
-Run: `python bench/bench_teleop.py [--duration 30]` with env.sh sourced (or `make bench`).
+Run: `python bench/bench_teleop.py [--duration 20]` with env.sh sourced (or `make bench`);
+writes bench/results/bench_teleop.json.
 """
 
 import argparse
-import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import benchlib  # noqa: E402
+
 RATE_HZ = 500.0
 STEP_EVERY = 50  # samples (0.1 s) between in and out
+TICKS = os.sysconf('SC_CLK_TCK')
 
 
 def postures():
@@ -44,38 +50,73 @@ def postures():
     return q_out, q_in, floor_z
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--duration', type=float, default=30.0)
-    parser.add_argument('--out', default='out/bench_teleop.json')
-    args = parser.parse_args()
+def cpu_s(pid: int) -> float:
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    except OSError:
+        return float('nan')
+    return (int(fields[11]) + int(fields[12])) / TICKS
+
+
+def link_pids(procs: dict) -> dict:
+    """{label: pid} of the link processes (children of the bridge and of remote_sim)."""
+    out = {}
+    for label, proc in procs.items():
+        if label == 'router':
+            out['router'] = proc.pid
+            continue
+        for task in Path(f'/proc/{proc.pid}/task').iterdir():
+            for child in (task / 'children').read_text().split():
+                out[f'{label}_link'] = int(child)
+    return out
+
+
+def start(kind: str, floor_z: float, tmp: Path) -> dict:
+    """The processes of one link: {label: Popen}."""
+    py = [sys.executable, '-m']
+    sim = ['-p', f'wall_point_m:=[0.0, 0.0, {floor_z}]', '-p', 'wall_normal:=[0.0, 0.0, -1.0]',
+           '-p', 'rate_hz:=1000.0', '-p', 'mass_kg:=0.01', '-p', 'damping_n_s_m:=6.0']
+    bridge = ['-p', 'passivity:=false', '-p', 'fade_up_s:=0.001']
+    quiet = {'stdout': subprocess.DEVNULL, 'stderr': subprocess.DEVNULL}
+    procs = {}
+    if kind == 'dds':
+        from exo_teleop.tools.bringup import REMOTE_SIM_DOMAIN_OFFSET, remote_sim_env
+        domain = (int(os.environ.get('ROS_DOMAIN_ID', '0')) + REMOTE_SIM_DOMAIN_OFFSET) % 233
+        procs['remote_sim'] = subprocess.Popen(
+            py + ['exo_teleop.nodes.remote_sim', '--ros-args', *sim], env=remote_sim_env(),
+            **quiet)
+        bridge += ['-p', f'remote_domain_id:={domain}', '-p',
+                   'remote_discovery_range:=LOCALHOST']
+    else:
+        from exo_teleop.link.deploy import local_sim_link
+        config = {'teleop_bridge': {'remote': 'zenoh'}}
+        router = local_sim_link(config, tmp / 'zenoh')
+        procs['router'] = subprocess.Popen(py + router, **quiet)
+        time.sleep(1.0)
+        procs['remote_sim'] = subprocess.Popen(
+            py + ['exo_teleop.nodes.remote_sim', '--ros-args', *sim, '-p', 'remote:=zenoh',
+                  '-p', f'zenoh_config:={config["remote_sim"]["zenoh_config"]}'],
+            env=dict(os.environ, ROS_DOMAIN_ID=str(
+                (int(os.environ.get('ROS_DOMAIN_ID', '0')) + 1) % 233)), **quiet)
+        bridge += ['-p', 'remote:=zenoh', '-p',
+                   f'zenoh_config:={config["teleop_bridge"]["zenoh_config"]}']
+    procs['bridge'] = subprocess.Popen(
+        py + ['exo_teleop.nodes.teleop_bridge', '--ros-args', *bridge], **quiet)
+    return procs
+
+
+def measure(kind: str, duration_s: float, tmp: Path) -> dict:
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import WrenchStamped
     from sensor_msgs.msg import JointState
 
     from exo_teleop.nodes.common import joint_state
-    from exo_teleop.tools.bringup import REMOTE_SIM_DOMAIN_OFFSET, remote_sim_env
     q_out, q_in, floor_z = postures()
-    # the follower on the next domain, reached through the bridge's teleop_link (as bringup
-    # --teleop sim does): the path a remote robot's data takes
-    remote_domain = (int(os.environ.get('ROS_DOMAIN_ID', '0')) + REMOTE_SIM_DOMAIN_OFFSET) % 233
-    py = [sys.executable, '-m']
-    procs = [
-        subprocess.Popen(py + ['exo_teleop.nodes.remote_sim', '--ros-args', '-p',
-                               f'wall_point_m:=[0.0, 0.0, {floor_z}]', '-p',
-                               'wall_normal:=[0.0, 0.0, -1.0]', '-p', 'rate_hz:=1000.0',
-                               # a 10 g follower (316 rad/s): its motion adds ~1 ms, not 30
-                               '-p', 'mass_kg:=0.01', '-p', 'damping_n_s_m:=6.0'],
-                         env=remote_sim_env(),
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
-        subprocess.Popen(py + ['exo_teleop.nodes.teleop_bridge', '--ros-args', '-p',
-                               'passivity:=false', '-p', 'fade_up_s:=0.001', '-p',
-                               f'remote_domain_id:={remote_domain}', '-p',
-                               'remote_discovery_range:=LOCALHOST'],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
-    rclpy.init()
-    node = rclpy.create_node('bench_teleop')
-    state = {'k': 0, 'inside': False, 'sent_at': None, 'rtt': [], 'torques': 0, 'wrenches': 0}
+    procs = start(kind, floor_z, tmp)
+    node = rclpy.create_node(f'bench_teleop_{kind}')
+    state = {'k': 0, 'inside': False, 'sent_at': None, 'rtt': [], 'torques': 0, 'wrenches': 0,
+             'link': {}}
 
     def on_torque(msg):
         state['torques'] += 1
@@ -85,6 +126,11 @@ def main() -> int:
 
     def on_wrench(msg):
         state['wrenches'] += 1
+
+    def on_diag(msg):
+        for st in msg.status:
+            if st.name == 'teleop_bridge: link':
+                state['link'] = {v.key: v.value for v in st.values}
 
     def tick():
         k = state['k'] = state['k'] + 1
@@ -96,36 +142,78 @@ def main() -> int:
     pub = node.create_publisher(JointState, '/exo/joint_states', 10)
     node.create_subscription(JointState, '/teleop/feedback_torque', on_torque, 10)
     node.create_subscription(WrenchStamped, '/teleop/follower/wrench', on_wrench, 10)
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
     node.create_timer(1.0 / RATE_HZ, tick)
     measuring = False
     try:
-        end = time.monotonic() + 3.0
+        end = time.monotonic() + 4.0
         while time.monotonic() < end:  # discovery, the follower settles at the first pose
             rclpy.spin_once(node, timeout_sec=0.01)
         measuring = True
         state['torques'] = state['wrenches'] = 0
+        pids = link_pids(procs)
+        cpu0 = {label: cpu_s(pid) for label, pid in pids.items()}
         t0 = time.monotonic()
-        while time.monotonic() - t0 < args.duration:
+        while time.monotonic() - t0 < duration_s:
             rclpy.spin_once(node, timeout_sec=0.01)
         span = time.monotonic() - t0
+        cpu = {label: (cpu_s(pid) - cpu0[label]) / span * 100.0 for label, pid in pids.items()}
     finally:
         node.destroy_node()
-        rclpy.shutdown()
-        for proc in procs:
+        for proc in reversed(list(procs.values())):
             proc.terminate()
             proc.wait(timeout=10)
     rtt_ms = np.array(state['rtt']) * 1e3
-    row = {'contacts': int(len(rtt_ms)), 'rtt_p50_ms': float(np.percentile(rtt_ms, 50)),
-           'rtt_p99_ms': float(np.percentile(rtt_ms, 99)), 'rtt_max_ms': float(rtt_ms.max()),
-           'feedback_hz': state['torques'] / span, 'wrench_hz': state['wrenches'] / span}
-    print(f'\nteleop round trip on loopback, {args.duration:g} s, joint states at '
+    row = {'link': kind, 'contacts': int(len(rtt_ms)),
+           'rtt_p50_ms': float(np.percentile(rtt_ms, 50)) if len(rtt_ms) else None,
+           'rtt_p99_ms': float(np.percentile(rtt_ms, 99)) if len(rtt_ms) else None,
+           'rtt_max_ms': float(rtt_ms.max()) if len(rtt_ms) else None,
+           'feedback_hz': state['torques'] / span, 'wrench_hz': state['wrenches'] / span,
+           'cpu_pct': {k: round(v, 1) for k, v in cpu.items()}}
+    if kind == 'zenoh':
+        link = state['link']
+        row['in_band_rtt_p50_ms'] = float(link.get('link_rtt_ms_p50', 'nan'))
+        row['in_band_rtt_p99_ms'] = float(link.get('link_rtt_ms_p99', 'nan'))
+        row['refused'] = {k: int(v) for k, v in link.items() if k.startswith('link_refused_')}
+    return row
+
+
+def fmt(value, spec='.2f') -> str:
+    return '-' if value is None else format(value, spec)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--duration', type=float, default=20.0)
+    parser.add_argument('--links', default='dds,zenoh')
+    args = parser.parse_args()
+    import rclpy
+    rclpy.init()
+    rows = []
+    try:
+        with tempfile.TemporaryDirectory(prefix='bench_teleop_') as tmp:
+            for kind in args.links.split(','):
+                rows.append(measure(kind, args.duration, Path(tmp)))
+    finally:
+        rclpy.shutdown()
+    print(f'\nteleop round trip on loopback, {args.duration:g} s per link, joint states at '
           f'{RATE_HZ:g} Hz, remote_sim at 1 kHz\n')
-    print('| contacts | round trip p50 / p99 / max ms | feedback torque Hz | follower wrench Hz |')
-    print('|---|---|---|---|')
-    print(f"| {row['contacts']} | {row['rtt_p50_ms']:.2f} / {row['rtt_p99_ms']:.2f} / "
-          f"{row['rtt_max_ms']:.1f} | {row['feedback_hz']:.0f} | {row['wrench_hz']:.0f} |")
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(row, indent=2))
+    print('| link | contacts | round trip p50 / p99 / max ms | feedback torque Hz | '
+          'follower wrench Hz | CPU % (link processes) |')
+    print('|---|---|---|---|---|---|')
+    for r in rows:
+        cpu = ', '.join(f'{k} {v:.0f}' for k, v in r['cpu_pct'].items())
+        print(f"| {r['link']} | {r['contacts']} | {fmt(r['rtt_p50_ms'])} / "
+              f"{fmt(r['rtt_p99_ms'])} / {fmt(r['rtt_max_ms'], '.1f')} | "
+              f"{r['feedback_hz']:.0f} | {r['wrench_hz']:.0f} | {cpu} |")
+    zenoh = [r for r in rows if r['link'] == 'zenoh']
+    if zenoh:
+        print(f"\nzenoh link, its own in-band round trip (ping through the router): "
+              f"{zenoh[0]['in_band_rtt_p50_ms']:.2f} / {zenoh[0]['in_band_rtt_p99_ms']:.2f} ms "
+              f"p50 / p99")
+    path = benchlib.write('bench_teleop', {'duration_s': args.duration, 'rate_hz': RATE_HZ,
+                                           'rows': rows})
+    print(f'\n{path}')
     return 0
 
 

@@ -243,9 +243,10 @@ class ZenohLink:
             out['cert_days_left'] = round(self.settings.identity.days_left(), 1)
         if self.verifier is not None:
             out.update({f'refused_{k}': v for k, v in self.verifier.counts.items()})
-        if self.rtt_ms:
+        if self.rtt_ms:  # the newest only while the peer answers; the window's percentiles
             rtt = np.array(self.rtt_ms)
-            out.update(rtt_ms=round(float(rtt[-1]), 3),
-                       rtt_ms_p50=round(float(np.percentile(rtt, 50)), 3),
+            if peer_fresh:
+                out['rtt_ms'] = round(float(rtt[-1]), 3)
+            out.update(rtt_ms_p50=round(float(np.percentile(rtt, 50)), 3),
                        rtt_ms_p99=round(float(np.percentile(rtt, 99)), 3))
         return out

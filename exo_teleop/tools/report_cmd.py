@@ -57,6 +57,25 @@ def _deserialize(m, classes: dict):
     return deserialize_message(m.data, cls)
 
 
+LINK_RTT = 'link round trip'  # series key: the Zenoh link's in-band round trip [ms]
+
+
+def _link_rtt(m, classes: dict, t0: int, out: dict) -> None:
+    """The teleop link's newest round trip (link_rtt_ms) from a /diagnostics message."""
+    try:
+        msg = _deserialize(m, classes)
+    except Exception:  # noqa: BLE001 - a corrupt payload is skipped, not fatal
+        return
+    for st in msg.status:
+        if st.name != 'teleop_bridge: link':
+            continue
+        value = next((v.value for v in st.values if v.key == 'link_rtt_ms'), None)
+        if value is not None:
+            out['t'].append((m.log_time_ns - t0) * 1e-9)
+            out['stamp'].append(m.log_time_ns * 1e-9)
+            out['values']['rtt_ms'].append(float(value))
+
+
 def load_series(bag, messages: list | None = None) -> dict:
     """Per topic: t [s since the first message] and arrays (JointState in chain order);
     `messages`: the bag's, already read (read_messages), to read it only once. A payload that
@@ -64,8 +83,12 @@ def load_series(bag, messages: list | None = None) -> dict:
     messages = read_messages(bag) if messages is None else messages
     t0 = messages[0].log_time_ns
     series, classes, counts, orders = {}, {}, {}, {}
+    rtt = {'t': [], 'stamp': [], 'values': {'rtt_ms': []}}
     for m in messages:
         counts[m.topic] = counts.get(m.topic, 0) + 1
+        if m.topic == '/diagnostics':
+            _link_rtt(m, classes, t0, rtt)
+            continue
         wrench = m.topic in WRENCH_TOPICS
         if not wrench and m.topic not in JOINT_TOPICS:
             continue
@@ -90,6 +113,8 @@ def load_series(bag, messages: list | None = None) -> dict:
         for field, values in zip(('position', 'velocity', 'effort'), decoded[2:], strict=True):
             if len(values) == len(names):
                 entry['values'].setdefault(field, []).append([values[i] for i in order])
+    if rtt['t']:
+        series[LINK_RTT] = rtt
     for entry in series.values():
         entry['t'] = np.asarray(entry['t'])
         entry['stamp'] = np.asarray(entry['stamp'])
@@ -135,6 +160,10 @@ def metrics(data: dict) -> dict:
         force = np.linalg.norm(contact['values']['wrench'][:, :3], axis=1)
         out['follower_contact_force_max_N'] = float(force.max())
         out['follower_contact_fraction'] = float(np.mean(force > 1e-6))
+    if LINK_RTT in s:
+        rtt = s[LINK_RTT]['values']['rtt_ms']
+        out['link_rtt_ms'] = {'p50': float(np.median(rtt)), 'p99': float(np.percentile(rtt, 99)),
+                              'max': float(rtt.max())}
     ref = s.get('/exo/reference')
     if js is not None and ref is not None and 'position' in ref['values']:
         q_ref = np.column_stack([np.interp(js['t'], ref['t'], ref['values']['position'][:, j])
@@ -180,6 +209,10 @@ def window_metrics(data: dict, start_s: float, end_s: float) -> dict:
                 stacked = np.hstack([forces[0][:n], forces[1][:n]])
                 out['cuff_force_rms_N'] = float(np.sqrt(np.mean(np.sum(stacked ** 2, axis=1))))
             break
+    if LINK_RTT in s:
+        rtt = s[LINK_RTT]['values']['rtt_ms']
+        out['link_rtt_ms'] = {'p50': float(np.median(rtt)), 'p99': float(np.percentile(rtt, 99)),
+                              'max': float(rtt.max())}
     ref = s.get('/exo/reference')
     if js is not None and ref is not None and 'position' in ref['values']:
         mask = _window(js, start_s, end_s)
@@ -246,6 +279,16 @@ def figures(data: dict, out: Path) -> list[tuple[str, str]]:
         fig.savefig(out / 'interaction_forces.png', dpi=110)
         plt.close(fig)
         written.append(('interaction_forces.png', 'Interaction forces at the cuffs [N]'))
+    if LINK_RTT in s:
+        fig, ax = plt.subplots(figsize=(9, 3.5))
+        ax.plot(s[LINK_RTT]['t'], s[LINK_RTT]['values']['rtt_ms'], '.-', lw=0.8)
+        ax.set(xlabel='t [s]', ylabel='round trip [ms]',
+               title='Teleoperation link round trip (in-band, once a second)')
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out / 'link_round_trip.png', dpi=110)
+        plt.close(fig)
+        written.append(('link_round_trip.png', 'Teleoperation link round trip [ms]'))
     js = s.get('/exo/joint_states')
     if js is not None and len(js['stamp']) > 2:
         period_ms = np.diff(js['stamp']) * 1e3

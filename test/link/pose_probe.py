@@ -1,6 +1,6 @@
 """On the follower's host: every /teleop/leader/pose its local graph carries, for SECONDS;
-prints {"poses", "forged"} (forged: position x = the intruder's value) then, or at SIGINT /
-SIGTERM. Usage: pose_probe.py SECONDS FORGED_X"""
+prints {"poses", "forged", "first_unix_s"} (forged: position x = the intruder's value)
+then, or at SIGINT / SIGTERM. Usage: pose_probe.py SECONDS FORGED_X"""
 
 import json
 import signal
@@ -18,10 +18,11 @@ def main() -> int:
         signal.signal(sig, lambda *a: stopped.append(1))
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = rclpy.create_node('pose_probe')
-    counts = {'poses': 0, 'forged': 0}
+    counts = {'poses': 0, 'forged': 0, 'first_unix_s': None}
 
     def on_pose(msg):
         counts['poses'] += 1
+        counts['first_unix_s'] = counts['first_unix_s'] or time.time()
         counts['forged'] += msg.pose.position.x == forged_x
     node.create_subscription(PoseStamped, '/teleop/leader/pose', on_pose,
                              qos_profile_sensor_data)

@@ -105,7 +105,8 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
         preexec_fn=fifo_preexec(25))
     follower_out = Output(follower)
     probe = in_ns('follower', [sys.executable, str(HERE / 'pose_probe.py'), '300',
-                               str(FORGED_FORCE_N)], env=env_of(domain + 1))
+                               str(FORGED_FORCE_N)], env=env_of(domain + 1),
+                  preexec_fn=fifo_preexec(20))  # beside the session: not starved
     probe_out = Output(probe)
     bag = tmp_path / 'bag'
     leader = in_ns('leader', [
@@ -121,6 +122,7 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
         # phase 1, ACL on: who gets in
         nocert = intruder(d, 'connect', 'nocert.json5')
         rogue = intruder(d, 'connect', 'rogue.json5')
+        viewer_s = time.time()
         viewer = intruder(d, 'inject', 'viewer.json5', '3')
         # phase 2: the router goes away, and comes back without its ACL
         killed_s = time.time()
@@ -133,8 +135,8 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
         time.sleep(2.0)
     finally:
         leader_text = stop(leader, signal.SIGINT, 90.0) if leader.poll() is None else ''
-        probe_text = stop(probe, signal.SIGINT)
-        follower_text = stop(follower, signal.SIGINT)
+        stop(probe, signal.SIGINT)
+        stop(follower, signal.SIGINT)
         stop(hub)
         stop(capture, timeout_s=60.0)
     logs = leader_out.text() + leader_text
@@ -153,6 +155,7 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
     # none of the viewer's poses reached the follower's graph, the leader's did
     counts = json.loads(probe_out.text().strip().splitlines()[-1])
     assert counts['poses'] > 200 and counts['forged'] == 0, counts
+    assert counts['first_unix_s'] < viewer_s, counts  # it was listening meanwhile
     # router loss: the feedback faded within fade_down_s + 20 ms of the link's timeout
     last = wrench_t[wrench_t < killed_s + 0.5].max()
     zero_by = last + LINK_TIMEOUT_S + FADE_DOWN_S + 0.02

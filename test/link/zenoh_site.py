@@ -27,7 +27,8 @@ def make_site(d, acl: bool = True, viewer_sees_subscribers: bool = False):
         deploy.write_config('router', d / 'router.json5', [endpoint], acl=False)
     if viewer_sees_subscribers:  # its puts then reach the router: the ingress rule decides
         text = (d / 'router.json5').read_text().replace(
-            '    subjects: [', '    subjects: [\n      { id: "viewer", cert_common_names: ["viewer"] },')
+            '    subjects: [',
+            '    subjects: [\n      { id: "viewer", cert_common_names: ["viewer"] },')
         text = text.replace('    policies: [', '    policies: [\n      { subjects: ["viewer"], '
                             'rules: ["follower_matches", "leader_matches"] },')
         (d / 'router.json5').write_text(text)
