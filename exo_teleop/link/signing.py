@@ -1,124 +1,183 @@
-"""End-to-end signatures of the teleoperation link (pure: bytes in, bytes out).
+"""End-to-end authentication of the teleoperation link (pure: bytes in, bytes out).
 
 A router forwards every message, so mutual TLS alone lets a misconfigured or compromised
-router forge any of them. Each link process therefore signs what it sends with the Ed25519
+router forge any of them. Each link process therefore authenticates what it sends with the
 key of its own role certificate, and checks what it receives against the certificate of the
 peer it expects. The payload stays the plain CDR a standard zenoh-bridge-ros2dds expects; the
-signature travels in the sample's attachment:
+proof travels in the sample's attachment, in one of two forms:
 
-    ATTACHMENT = MAGIC (4) | boot id (8) | seq (u64 LE) | stamp (i64 LE, unix ns) |
-                 key id (8: the first bytes of the signer certificate's SHA-256) |
-                 Ed25519 signature (64)
-    signed     = MAGIC | key expression (UTF-8) | 0x00 | boot id | seq | stamp | key id |
-                 payload
+    signed: MAGIC_SIGNED (4) | boot (8) | seq (u64 LE) | stamp (i64 LE, unix ns) |
+            key id (8: the first bytes of the signer certificate's SHA-256) |
+            Ed25519 signature (64) over MAGIC | key expression | 0x00 | the header | payload
+    MAC'd:  MAGIC_MAC (4) | boot | seq | stamp | key id | the receiver's boot (8) |
+            HMAC-SHA256 tag, first 16 bytes, over the same bytes (with the receiver's boot)
 
-The boot id is random per link process, so a restarted peer's sequence starts afresh. A
-receiver accepts a sample only when its signature verifies with the key of a certificate it
-checked (the CA's signature, validity, the expected common name: link/certs.py), its stamp
-is within `max_age_s` of the receiver's clock (both hosts keep UTC, e.g. NTP), and its
-sequence number is above every one seen before from that signer and boot. Every refusal is
-counted under its reason (REASONS).
+Each link process has a random boot id and an ephemeral X25519 key. Its identity, put on
+`teleop/<side>/link/identity` every IDENTITY_EVERY_S, is its certificate (DER) and that X25519
+public key, signed as above with the certificate's Ed25519 key. Once both ends have checked
+each other's identity, each direction has a key only the two certified ends can derive,
+HKDF-SHA256(X25519(own, peer), info = both fingerprints and boots, the direction), and the
+samples carry its MAC (2 us to check, against 120 us for an Ed25519 signature); until then,
+and for the identity itself, they are signed.
 
-Certificates travel in-band: each link puts its own certificate (DER, signed as above) on
-`<prefix>/link/identity` every IDENTITY_EVERY_S; the receiver checks it once and keeps the
-key.
+A receiver accepts a sample only when its proof verifies with a key of a certificate it
+checked (the CA's signature, validity, the expected common name: link/certs.py), its stamp is
+within `max_age_s` of the receiver's clock (both hosts keep UTC, e.g. NTP), and its sequence
+number is above every one seen before from that sender and boot. Every refusal is counted
+under its reason (REASONS).
 """
 
+import hashlib
+import hmac
 import os
 import struct
 from collections import OrderedDict
+from dataclasses import dataclass
 
 from cryptography import x509
 from cryptography.exceptions import InvalidSignature
-from cryptography.hazmat.primitives.asymmetric import ed25519
+from cryptography.hazmat.primitives import hashes, serialization
+from cryptography.hazmat.primitives.asymmetric import ed25519, x25519
+from cryptography.hazmat.primitives.kdf.hkdf import HKDF
 
 from . import certs
 
-MAGIC = b'EXS1'
-HEADER = struct.Struct('<4s8sQq8s')  # magic, boot id, seq, stamp ns, key id
-SIGNATURE_BYTES = 64
-ATTACHMENT_BYTES = HEADER.size + SIGNATURE_BYTES  # 100
+MAGIC_SIGNED, MAGIC_MAC = b'EXS1', b'EXM1'
+HEADER = struct.Struct('<4s8sQq8s')  # magic, boot, seq, stamp ns, key id
+SIGNED_BYTES = HEADER.size + 64  # 100
+MAC_BYTES = HEADER.size + 8 + 16  # 60
+HKDF_INFO = b'exo-teleop link mac v1'
 IDENTITY_EVERY_S = 0.5
 MAX_AGE_S = 1.0
-MAX_BOOTS = 16  # boots remembered per signer (replays from an earlier boot stay refused)
+MAX_BOOTS = 16  # boots remembered per sender (replays from an earlier boot stay refused)
 
 # why a sample was refused; each is a counter on /diagnostics
 REASONS = ('unsigned',        # no attachment, or not one of ours
-           'unknown_signer',  # signed by a key no checked certificate holds
-           'foreign',         # signed by a certificate that failed its check (CA, role, date)
-           'bad_signature',   # the signature does not verify (forged or altered)
-           'stale',           # stamped more than max_age_s away from this host's clock
-           'replayed')        # a sequence number not above the last one of its signer
+           'unknown_signer',  # from a key (or a boot) no checked identity holds
+           'foreign',         # from a certificate that failed its check (CA, role, date)
+           'bad_signature',   # the signature or MAC does not verify (forged or altered)
+           'stale',           # stamped more than max_age_s from this host's clock, or MAC'd
+                              # for an earlier boot of this process
+           'replayed',        # a sequence number not above the last one of its sender
+           'identity')        # a peer certificate refused (counted once per certificate)
 
 
 def key_id(fingerprint: bytes) -> bytes:
     return fingerprint[:8]
 
 
-def _signed_bytes(header: bytes, key_expr: str, payload: bytes) -> bytes:
-    return b''.join((MAGIC, key_expr.encode(), b'\0', header[4:], payload))
+def _proof_bytes(header: bytes, key_expr: str, payload: bytes) -> bytes:
+    return b''.join((header[:4], key_expr.encode(), b'\0', header[4:], payload))
 
 
-class Signer:
-    """Signs the samples one link process sends (one boot id, one increasing sequence)."""
+@dataclass
+class Peer:
+    """A checked identity of the peer, for one of its boots."""
 
-    def __init__(self, key: ed25519.Ed25519PrivateKey, fingerprint: bytes,
-                 boot_id: bytes | None = None):
-        self.key = key
-        self.key_id = key_id(fingerprint)
-        self.boot_id = boot_id or os.urandom(8)
-        self.seq = 0
-
-    def attachment(self, key_expr: str, payload: bytes, stamp_ns: int) -> bytes:
-        """The attachment for payload on key_expr, stamped stamp_ns [unix ns]."""
-        self.seq += 1
-        header = HEADER.pack(MAGIC, self.boot_id, self.seq, stamp_ns, self.key_id)
-        return header + self.key.sign(_signed_bytes(header, key_expr, payload))
+    identity: certs.Identity
+    boot: bytes
+    x25519_public: bytes
+    send_key: bytes  # this end -> that boot of the peer
+    receive_key: bytes  # that boot of the peer -> this end
 
 
-class Verifier:
-    """Checks received samples (module docstring); `counts` holds the refusals by reason."""
+class Channel:
+    """This end's proofs and the peer's checks (module docstring)."""
 
-    def __init__(self, ca: x509.Certificate, peer_name: str, max_age_s: float = MAX_AGE_S):
-        self.ca = ca
-        self.peer_name = peer_name
+    def __init__(self, key: ed25519.Ed25519PrivateKey, fingerprint: bytes, ca: x509.Certificate,
+                 peer_name: str, max_age_s: float = MAX_AGE_S, boot: bytes | None = None,
+                 certificate_der: bytes = b''):
+        self.key, self.fingerprint, self.key_id = key, fingerprint, key_id(fingerprint)
+        self.boot = boot or os.urandom(8)
+        self.ca, self.peer_name = ca, peer_name
         self.max_age_ns = int(max_age_s * 1e9)
-        self.keys: dict[bytes, certs.Identity] = {}  # key id -> checked peer identity
-        self.refused_ids: dict[bytes, str] = {}  # key id -> why its certificate was refused
-        self.last_seq: dict[bytes, OrderedDict] = {}  # key id -> boot id -> last seq
+        self.certificate_der = certificate_der
+        self._x25519 = x25519.X25519PrivateKey.generate()
+        self.seq = 0
+        self.peers: dict[tuple[bytes, bytes], Peer] = {}  # (key id, boot) -> the peer then
+        self.newest: Peer | None = None  # the boot this end sends to
+        self.refused_ids: set[bytes] = set()
+        self.last_seq: dict[bytes, OrderedDict] = {}  # key id -> boot -> last seq
         self.counts = dict.fromkeys(REASONS, 0)
-        self.counts['identity'] = 0  # peer certificates refused
 
-    # -- certificates ------------------------------------------------------------------------
-    def offer_identity(self, der: bytes, now_ns: int) -> str | None:
-        """Check a peer's certificate (DER); keep its key if it is the expected peer's.
-        Returns why it was refused (one line), or None."""
+    # -- sending -----------------------------------------------------------------------------
+    def identity_payload(self) -> bytes:
+        """This end's certificate (DER) and its X25519 public key."""
+        x_public = self._x25519.public_key().public_bytes(serialization.Encoding.Raw,
+                                                          serialization.PublicFormat.Raw)
+        return struct.pack('<H', len(self.certificate_der)) + self.certificate_der + x_public
+
+    def attachment(self, key_expr: str, payload: bytes, stamp_ns: int,
+                   sign: bool = False) -> bytes:
+        """The proof for payload on key_expr: MAC'd for the peer's newest boot once known,
+        else (or with sign) signed."""
+        self.seq += 1
+        peer = None if sign else self.newest
+        magic = MAGIC_SIGNED if peer is None else MAGIC_MAC
+        header = HEADER.pack(magic, self.boot, self.seq, stamp_ns, self.key_id)
+        if peer is None:
+            return header + self.key.sign(_proof_bytes(header, key_expr, payload))
+        header += peer.boot
+        tag = hmac.new(peer.send_key, _proof_bytes(header, key_expr, payload),
+                       hashlib.sha256).digest()[:16]
+        return header + tag
+
+    # -- receiving ---------------------------------------------------------------------------
+    def offer_identity(self, key_expr: str, payload: bytes, attachment: bytes | None,
+                       now_ns: int) -> str | None:
+        """Check a peer's identity sample; keep it when it is the expected peer's. Returns
+        why it was refused (one line), or None."""
         try:
+            (length,) = struct.unpack_from('<H', payload)
+            der, x_public = payload[2:2 + length], payload[2 + length:]
             cert = x509.load_der_x509_certificate(der)
-        except ValueError:
+            if len(x_public) != 32:
+                raise ValueError
+        except (struct.error, ValueError):
             self.counts['identity'] += 1
-            return 'an identity that is not a certificate'
-        kid = key_id(certs.fingerprint(cert))
-        if kid in self.keys:
-            return None
+            return 'an identity that is not a certificate and a key'
+        fingerprint = certs.fingerprint(cert)
+        kid = key_id(fingerprint)
         try:
-            now = _utc(now_ns)
             identity = certs.verify_certificate(cert, self.ca, 'peer certificate',
-                                                self.peer_name, now)
+                                                self.peer_name, _utc(now_ns))
         except certs.CertError as err:
             if kid not in self.refused_ids:
                 self.counts['identity'] += 1
-            self.refused_ids[kid] = str(err)
+                self.refused_ids.add(kid)
             return str(err)
-        self.keys[kid] = identity
+        if attachment is None or len(attachment) != SIGNED_BYTES or \
+                attachment[:4] != MAGIC_SIGNED:
+            self.counts['unsigned'] += 1
+            return 'an identity that is not signed'
+        _, boot, seq, stamp_ns, att_kid = HEADER.unpack(attachment[:HEADER.size])
+        if att_kid != kid:
+            self.counts['bad_signature'] += 1
+            return 'an identity signed by another key'
+        reason = self._check_signed(identity, key_expr, payload, attachment, now_ns)
+        if reason is not None:
+            self.counts[reason] += 1
+            return f'identity {reason}'
+        if (kid, boot) not in self.peers:
+            self.peers[(kid, boot)] = self._peer(identity, boot, x_public)
+        self.newest = self.peers[(kid, boot)]
         return None
+
+    def _peer(self, identity: certs.Identity, boot: bytes, x_public: bytes) -> Peer:
+        shared = self._x25519.exchange(x25519.X25519PublicKey.from_public_bytes(x_public))
+
+        def derive(sender_fp, sender_boot, receiver_fp, receiver_boot) -> bytes:
+            info = HKDF_INFO + sender_fp + sender_boot + receiver_fp + receiver_boot
+            return HKDF(hashes.SHA256(), 32, None, info).derive(shared)
+        return Peer(identity, boot, x_public,
+                    derive(self.fingerprint, self.boot, identity.fingerprint, boot),
+                    derive(identity.fingerprint, boot, self.fingerprint, self.boot))
 
     @property
     def peer(self) -> certs.Identity | None:
         """The newest checked identity of the peer."""
-        return max(self.keys.values(), key=lambda i: i.not_after, default=None)
+        return self.newest.identity if self.newest is not None else None
 
-    # -- samples -----------------------------------------------------------------------------
     def check(self, key_expr: str, payload: bytes, attachment: bytes | None,
               now_ns: int) -> str | None:
         """None when the sample is accepted, else the reason it is refused (counted)."""
@@ -128,19 +187,41 @@ class Verifier:
         return reason
 
     def _reason(self, key_expr, payload, attachment, now_ns) -> str | None:
-        if attachment is None or len(attachment) != ATTACHMENT_BYTES or \
-                attachment[:4] != MAGIC:
+        if attachment is None or len(attachment) < HEADER.size:
             return 'unsigned'
+        magic, boot, _, _, kid = HEADER.unpack(attachment[:HEADER.size])
+        if magic == MAGIC_SIGNED and len(attachment) == SIGNED_BYTES:
+            identity = next((p.identity for (k, _), p in self.peers.items() if k == kid), None)
+            if identity is None:
+                return 'foreign' if kid in self.refused_ids else 'unknown_signer'
+            return self._check_signed(identity, key_expr, payload, attachment, now_ns)
+        if magic == MAGIC_MAC and len(attachment) == MAC_BYTES:
+            peer = self.peers.get((kid, boot))
+            if peer is None:
+                return 'foreign' if kid in self.refused_ids else 'unknown_signer'
+            header = attachment[:HEADER.size + 8]
+            if header[HEADER.size:] != self.boot:
+                return 'stale'  # for an earlier boot of this process
+            tag = hmac.new(peer.receive_key, _proof_bytes(header, key_expr, payload),
+                           hashlib.sha256).digest()[:16]
+            if not hmac.compare_digest(tag, attachment[HEADER.size + 8:]):
+                return 'bad_signature'
+            return self._fresh(peer.identity, attachment, now_ns)
+        return 'unsigned'
+
+    def _check_signed(self, identity, key_expr, payload, attachment, now_ns) -> str | None:
         header = attachment[:HEADER.size]
-        _, boot, seq, stamp_ns, kid = HEADER.unpack(header)
-        identity = self.keys.get(kid)
-        if identity is None:
-            return 'foreign' if kid in self.refused_ids else 'unknown_signer'
         try:
             identity.public_key.verify(attachment[HEADER.size:],
-                                       _signed_bytes(header, key_expr, payload))
+                                       _proof_bytes(header, key_expr, payload))
         except InvalidSignature:
             return 'bad_signature'
+        return self._fresh(identity, attachment, now_ns)
+
+    def _fresh(self, identity, attachment, now_ns) -> str | None:
+        """Stale (stamp, certificate expiry) or replayed (sequence), else None (and the
+        sequence number is taken)."""
+        _, boot, seq, stamp_ns, kid = HEADER.unpack(attachment[:HEADER.size])
         if abs(now_ns - stamp_ns) > self.max_age_ns:
             return 'stale'
         if now_ns > int(identity.not_after.timestamp() * 1e9):

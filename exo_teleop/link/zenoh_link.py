@@ -3,13 +3,15 @@ CDR bytes to and from ROS).
 
 The leader end sends /teleop/leader/joint_states and /teleop/leader/pose and receives
 /teleop/follower/wrench; the follower end the reverse. Keys: link/zconfig.ros_name_to_key.
-Every sample is signed (link/signing.py) and every received one is checked, unless
+Every sample carries its proof (link/signing.py: signed, then MAC'd under a key the two
+certified ends agree) and every received one is checked, unless
 `require_signature` is off (a robot behind the standard zenoh-bridge-ros2dds cannot sign:
 then the router's access-control list is the only guard).
 
 Beside the data each end puts, under its own prefix (`teleop/<side>/link/...`, within what
 the router's ACL lets its role publish):
-- `identity`: its certificate (DER), every IDENTITY_EVERY_S, so the peer can check it;
+- `identity`: its certificate (DER) and ephemeral X25519 key, signed, every
+  IDENTITY_EVERY_S and at once when a new peer shows up, so the peer can check it;
 - the leader `ping` (its monotonic clock, every PING_EVERY_S), the follower `pong` (the same
   bytes back): the link's round trip, measured in-band.
 
@@ -52,11 +54,11 @@ class ZenohLink:
         self.require_signature = require_signature
         self.on_data = on_data
         self.log = log
-        self.signer = None
-        if settings.key is not None:
-            self.signer = signing.Signer(settings.key, settings.identity.fingerprint)
-        self.verifier = signing.Verifier(settings.ca, peer_name, max_age_s) \
-            if settings.ca is not None else None
+        self.channel = None  # None: no certificate (insecure, unsigned: tests only)
+        if settings.key is not None and settings.ca is not None:
+            self.channel = signing.Channel(settings.key, settings.identity.fingerprint,
+                                           settings.ca, peer_name, max_age_s,
+                                           certificate_der=self._certificate_der())
         own = f'teleop/{side}/link'
         peer = f'teleop/{self.peer_side}/link'
         self.keys_out = {name: ros_name_to_key(name) for name in TOPICS[side]}
@@ -121,8 +123,8 @@ class ZenohLink:
         next_identity = next_ping = 0.0
         while not self._stop.is_set():
             now = time.monotonic()
-            if now >= next_identity and self.settings.identity is not None:
-                self._put(self.key_identity, self._certificate_der())
+            if now >= next_identity and self.channel is not None:
+                self._put_identity()
                 next_identity = now + signing.IDENTITY_EVERY_S
             if now >= next_ping and self.side == 'leader':
                 self._ping_seq += 1
@@ -131,13 +133,14 @@ class ZenohLink:
             self._stop.wait(min(PING_EVERY_S, signing.IDENTITY_EVERY_S) / 2)
 
     def _certificate_der(self) -> bytes:
-        if not hasattr(self, '_der'):
-            from cryptography.hazmat.primitives import serialization
+        from cryptography.hazmat.primitives import serialization
 
-            from .certs import load_certificate
-            path = self.settings.cert_paths['connect_certificate']
-            self._der = load_certificate(path).public_bytes(serialization.Encoding.DER)
-        return self._der
+        from .certs import load_certificate
+        path = self.settings.cert_paths['connect_certificate']
+        return load_certificate(path).public_bytes(serialization.Encoding.DER)
+
+    def _put_identity(self) -> None:
+        self._put(self.key_identity, self.channel.identity_payload(), sign=True)
 
     # -- sending -------------------------------------------------------------------------
     def send(self, ros_name: str, payload: bytes) -> bool:
@@ -148,14 +151,14 @@ class ZenohLink:
             self.counts['sent'] += 1
         return ok
 
-    def _put(self, key: str, payload: bytes) -> bool:
+    def _put(self, key: str, payload: bytes, sign: bool = False) -> bool:
         publisher = self.publishers.get(key)
         if publisher is None or self.session is None:
             return False
         with self._send_lock:  # one sequence for every key: numbered in the order put
             attachment = None
-            if self.signer is not None:
-                attachment = self.signer.attachment(key, payload, _now_ns())
+            if self.channel is not None:
+                attachment = self.channel.attachment(key, payload, _now_ns(), sign)
             try:
                 publisher.put(payload, attachment=attachment)
             except Exception:  # noqa: BLE001 - closing, or the router refused
@@ -189,22 +192,19 @@ class ZenohLink:
         if not self.require_signature:
             self.counts['accepted_unsigned'] += attachment is None
             return True
-        if self.verifier is None:
+        if self.channel is None:
             return False
-        reason = self.verifier.check(key, payload, attachment, now_ns)
-        return reason is None
+        return self.channel.check(key, payload, attachment, now_ns) is None
 
     def _on_identity(self, key, payload, attachment, now_ns) -> None:
-        if self.verifier is None:
+        if self.channel is None:
             return
-        known = len(self.verifier.keys)
-        error = self.verifier.offer_identity(payload, now_ns)
-        if error is None and len(self.verifier.keys) > known and \
-                self.settings.identity is not None:
-            self._put(self.key_identity, self._certificate_der())  # a new peer: at once
+        known = self.channel.newest
+        error = self.channel.offer_identity(key, payload, attachment, now_ns)
         if error is None:
-            if self.verifier.check(key, payload, attachment, now_ns) is None:
-                self.peer_heard_mono = time.monotonic()
+            self.peer_heard_mono = time.monotonic()
+            if self.channel.newest is not known:
+                self._put_identity()  # a new peer (or boot of it): it learns this end at once
         elif error != self._last_identity_error:
             self.log(f'zenoh link: peer identity refused: {error}')
         self._last_identity_error = error or ''
@@ -235,14 +235,14 @@ class ZenohLink:
         out = {'state': state, 'reason': reason, 'insecure': self.settings.insecure,
                'require_signature': self.require_signature, 'connected': connected,
                **self.counts}
-        peer = self.verifier.peer if self.verifier is not None else None
+        peer = self.channel.peer if self.channel is not None else None
         out['peer'] = peer.common_name if peer is not None and peer_fresh else ''
         if peer is not None:
             out['peer_cert_days_left'] = round(peer.days_left(), 1)
         if self.settings.identity is not None:
             out['cert_days_left'] = round(self.settings.identity.days_left(), 1)
-        if self.verifier is not None:
-            out.update({f'refused_{k}': v for k, v in self.verifier.counts.items()})
+        if self.channel is not None:
+            out.update({f'refused_{k}': v for k, v in self.channel.counts.items()})
         if self.rtt_ms:  # the newest only while the peer answers; the window's percentiles
             rtt = np.array(self.rtt_ms)
             if peer_fresh:

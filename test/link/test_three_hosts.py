@@ -67,7 +67,12 @@ def router(d: Path, config: str) -> tuple:
 def intruder(d: Path, *args: str) -> dict:
     proc = in_ns('intruder', [sys.executable, str(HERE / 'intruder.py'), args[0],
                               str(d / args[1]), *args[2:]])
-    out, _ = proc.communicate(timeout=60)
+    try:
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
     return json.loads(out.strip().splitlines()[-1])
 
 

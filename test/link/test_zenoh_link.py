@@ -92,7 +92,8 @@ def test_without_the_acl_the_leader_refuses_by_reason(tmp_path):
         identity, key = certs.check_role_certificate(
             d / 'certs' / 'ca.pem', d / 'certs' / 'viewer.pem', d / 'certs' / 'viewer.key',
             'viewer')
-        viewer = signing.Signer(key, identity.fingerprint)
+        viewer = signing.Channel(key, identity.fingerprint,
+                                 certs.load_certificate(d / 'certs' / 'ca.pem'), 'leader')
 
         def genuine():
             while not stop:
