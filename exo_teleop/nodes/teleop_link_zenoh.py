@@ -58,6 +58,7 @@ def run_leader(args) -> int:
     settings, error = _settings(args, _log)
     if error is not None:
         _log(f'error: {error}')
+        end.send(dgram.HELLO, b'')  # the bridge learns this end's address from its hello
         end.send(dgram.STATUS, json.dumps({'state': 'down', 'reason': error,
                                            'fatal': True}).encode())
         end.sock.close()
