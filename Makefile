@@ -5,7 +5,7 @@ VENV ?= .venv
 STAMP := $(VENV)/.exo-installed
 RUN := source ./env.sh &&
 
-.PHONY: demo demo-session demo-teleop demo-lockstep test browser-deps bench study urdf lock clean
+.PHONY: demo demo-session demo-teleop demo-teleop-zenoh demo-lockstep test browser-deps bench study urdf lock clean
 
 $(STAMP): requirements.txt requirements.lock setup.py setup.cfg package.xml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -34,6 +34,13 @@ demo-teleop: $(STAMP)
 	$(RUN) exo-teleop bringup --teleop --duration 20 \
 		--record out/demo_teleop/session --report out/demo_teleop/report \
 		--log-dir out/demo_teleop/logs
+
+# the same across the Zenoh link (a deployment and a router on 127.0.0.1, made by bringup)
+demo-teleop-zenoh: $(STAMP)
+	rm -rf out/demo_teleop_zenoh/session
+	$(RUN) exo-teleop bringup --teleop --set teleop_bridge.remote=zenoh --duration 20 \
+		--record out/demo_teleop_zenoh/session --report out/demo_teleop_zenoh/report \
+		--log-dir out/demo_teleop_zenoh/logs
 
 # the same session in lockstep (simulated time, deterministic, as fast as it goes)
 demo-lockstep: $(STAMP)

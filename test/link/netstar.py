@@ -66,17 +66,17 @@ def in_ns(host: str, argv: list[str], env: dict | None = None, **kwargs) -> subp
                             stderr=subprocess.STDOUT, text=True, **kwargs)
 
 
-def stop(proc: subprocess.Popen, sig=None, timeout_s: float = 20.0) -> str:
-    """Its output after a signal (SIGTERM by default); killed if it does not exit."""
+def stop(proc: subprocess.Popen, sig=None, timeout_s: float = 20.0) -> None:
+    """A signal (SIGTERM by default), then SIGKILL if it has not exited within timeout_s.
+    Its output is read by its Output (not here: two readers of one pipe split the lines)."""
     import signal
     if proc.poll() is None:
         proc.send_signal(sig or signal.SIGTERM)
     try:
-        out, _ = proc.communicate(timeout=timeout_s)
+        proc.wait(timeout=timeout_s)
     except subprocess.TimeoutExpired:
         proc.kill()
-        out, _ = proc.communicate()
-    return out or ''
+        proc.wait()
 
 
 class Output:

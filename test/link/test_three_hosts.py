@@ -3,14 +3,17 @@ leader (a mock bringup whose teleop_bridge has `remote: zenoh`), the router's ho
 `exo-teleop link router`), the follower (remote_sim with `remote: zenoh`, behind its own
 teleop_link) and an intruder on the router's network. Root only; skipped otherwise.
 
-One session, in phases: the link works and the intruders are kept out (ACL on); the router
-is killed (the feedback fades) and started again without its ACL (the link resumes; now the
-intruder's wrenches reach the leader's link and are refused there, by reason). A capture on
+One session, in phases: the link works (`exo-teleop link status` and `ctl status` on the
+leader's host show it up, with its peer, round trip and certificates) and the intruders are
+kept out (ACL on); the router is killed (the feedback fades) and started again without its
+ACL (the link resumes; now the intruder's wrenches reach the leader's link and are refused
+there, by reason). A capture on
 the hub's interfaces holds the whole session: TLS records only, no pose in the clear."""
 
 import json
 import os
 import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -18,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from intruder import FORGED_FORCE_N
-from netstar import HUB_ADDR, Output, in_ns, stop
+from netstar import HUB_ADDR, NS, Output, in_ns, stop
 from repo_paths import REPO
 
 from exo_teleop.link import certs, deploy
@@ -76,6 +79,24 @@ def intruder(d: Path, *args: str) -> dict:
     return json.loads(out.strip().splitlines()[-1])
 
 
+def cli(domain: int, *args) -> subprocess.CompletedProcess:
+    """`exo-teleop ARGS` on the leader's host."""
+    return subprocess.run(['ip', 'netns', 'exec', NS['leader'], sys.executable, '-m',
+                           'exo_teleop.tools.cli', *args], capture_output=True, text=True,
+                          timeout=60, env=env_of(domain))
+
+
+def link_status(domain: int, timeout_s: float = 40.0) -> subprocess.CompletedProcess:
+    """`exo-teleop link status` once it shows the link up with a round trip."""
+    end = time.monotonic() + timeout_s
+    while True:
+        out = cli(domain, 'link', 'status', '--timeout', '5')
+        if ('link        up' in out.stdout and 'round trip not' not in out.stdout) or \
+                time.monotonic() > end:
+            return out
+        time.sleep(1.0)
+
+
 def read_bag(bag: Path) -> dict:
     """Per topic: (log times [unix s], CDR bytes)."""
     from exo_teleop.bag.reader import read_messages
@@ -123,7 +144,8 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
     leader_out = Output(leader)
     try:
         leader_out.wait_for('motors enabled', 120.0)
-        time.sleep(4.0)  # the link up, the follower in contact
+        link = link_status(domain)
+        ctl = cli(domain, 'ctl', 'status', '--timeout', '5')
         # phase 1, ACL on: who gets in
         nocert = intruder(d, 'connect', 'nocert.json5')
         rogue = intruder(d, 'connect', 'rogue.json5')
@@ -139,13 +161,21 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
         open_viewer = intruder(d, 'inject', 'viewer.json5', '3', '--replay')
         time.sleep(2.0)
     finally:
-        leader_text = stop(leader, signal.SIGINT, 90.0) if leader.poll() is None else ''
+        stop(leader, signal.SIGINT, 90.0)
         stop(probe, signal.SIGINT)
         stop(follower, signal.SIGINT)
         stop(hub)
         stop(capture, timeout_s=60.0)
-    logs = leader_out.text() + leader_text
+    logs = leader_out.text()
     assert leader.returncode == 0, logs[-3000:]
+    # the link as the operator sees it on the leader's host
+    lines = link.stdout.splitlines()
+    assert any(line.startswith('link        up, peer follower, round trip ') and
+               'ms p50 / p99' in line for line in lines), link
+    assert any(line.startswith('certs       days left: own 365, peer 365') for line in lines), \
+        link.stdout
+    assert 'refused     none' in lines, link.stdout
+    assert ctl.returncode == 0 and 'link        up, peer follower' in ctl.stdout, ctl
     assert not nocert['connected'] and not rogue['connected'], (nocert, rogue)
     assert viewer['wrenches'] > 50 and viewer['heard_genuine'] == 0, viewer
     b = read_bag(bag)

@@ -86,3 +86,23 @@ def test_plaintext_only_with_insecure_in_the_metadata(site):
     path.write_text(path.read_text().replace('"tls/127.0.0.1:7447"', '"tcp/127.0.0.1:7447"'))
     settings = load_link(path, 'leader', 'leader')
     assert settings.insecure and settings.endpoints == ['tcp/127.0.0.1:7447']
+
+
+def test_a_one_host_session_gets_a_deployment_of_its_own(tmp_path):
+    """bringup --teleop with teleop_bridge.remote = zenoh: CA, certificates, a router on a
+    free port of 127.0.0.1, the bridge and remote_sim pointed at it."""
+    import stat
+
+    from exo_teleop.link.deploy import local_sim_link
+    config = {'teleop_bridge': {'remote': 'zenoh'}}
+    router = local_sim_link(config, tmp_path / 'zenoh')
+    assert router[:4] == ['exo_teleop.tools.cli', 'link', 'router', '--config']
+    routed = load_link(router[4], 'router', None)
+    leader = load_link(config['teleop_bridge']['zenoh_config'], 'leader', 'leader')
+    follower = load_link(config['remote_sim']['zenoh_config'], 'follower', 'follower')
+    assert routed.endpoints == leader.endpoints == follower.endpoints
+    assert routed.endpoints[0].startswith('tls/127.0.0.1:')
+    assert config['remote_sim']['remote'] == 'zenoh'
+    assert stat.S_IMODE((tmp_path / 'zenoh' / 'certs' / 'ca.key').stat().st_mode) == 0o600
+    assert local_sim_link(config, tmp_path / 'again') is None  # a file given: left alone
+    assert local_sim_link({'teleop_bridge': {'remote': 'link'}}, tmp_path / 'dds') is None

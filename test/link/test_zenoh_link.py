@@ -169,3 +169,65 @@ def test_the_link_resumes_within_2_s_of_the_router_coming_back(tmp_path):
         leader.close()
         follower.close()
         router.close()
+
+
+def test_with_signatures_off_an_unsigned_follower_wrench_becomes_feedback_torque(ros, tmp_path):
+    """The standard-bridge path end to end: teleop_bridge (require_signature false) and its
+    link process; a plain Zenoh client with the follower's certificate puts the CDR of a
+    WrenchStamped without any attachment, as zenoh-bridge-ros2dds does: the bridge turns it
+    into feedback torque, and says the ACL is the only guard. The viewer's wrench, alone,
+    gives none."""
+    from geometry_msgs.msg import WrenchStamped
+    from intruder import open_session
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import serialize_message
+
+    from exo_teleop.nodes.common import joint_state
+    from exo_teleop.nodes.teleop_bridge import TeleopBridge
+    d = make_site(tmp_path)
+    router = open_router(d)
+    bridge = TeleopBridge(parameter_overrides=[
+        Parameter('remote', value='zenoh'), Parameter('link_priority', value=0),
+        Parameter('zenoh_config', value=str(d / 'leader.json5')),
+        Parameter('require_signature', value=False), Parameter('fade_up_s', value=0.01)])
+    torques, diags = [], []
+    bridge.pubs['torque'].publish = torques.append
+    bridge.pubs['diag'].publish = diags.append
+    executor = SingleThreadedExecutor()
+    executor.add_node(bridge)
+    msg = WrenchStamped()
+    msg.header.frame_id = 'tool'
+    msg.wrench.force.z = 8.0
+    cdr = serialize_message(msg)
+    assert cdr[:4] == b'\x00\x01\x00\x00'
+
+    def run(session, seconds, payload):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            session.put('teleop/follower/wrench', payload)
+            bridge._on_joint_state(joint_state(bridge.get_clock().now().to_msg(),
+                                               [0.0, 0.3, 0.0, 0.6], [0.0] * 4, [0.0] * 4))
+            executor.spin_once(timeout_sec=0.005)
+    viewer = open_session(str(d / 'viewer.json5'))
+    robot = open_session(str(d / 'follower.json5'))
+    try:
+        time.sleep(1.0)
+        run(viewer, 2.0, forged_wrench())
+        viewer_torque = max(max(map(abs, t.effort)) for t in torques)
+        torques.clear()
+        run(robot, 2.0, cdr)
+        bridge._publish_diagnostics()
+    finally:
+        viewer.close()
+        robot.close()
+        executor.remove_node(bridge)
+        bridge.close()
+        bridge.destroy_node()
+        router.close()
+    assert viewer_torque == 0.0
+    assert max(max(map(abs, t.effort)) for t in torques) > 0.1
+    status = diags[-1].status[0]
+    values = {v.key: v.value for v in status.values}
+    assert int(values['link_accepted_unsigned']) > 50, values
+    assert 'the router ACL is the only guard' in status.message and status.level == b'\x01'
