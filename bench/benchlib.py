@@ -27,12 +27,17 @@ def host() -> dict:
 
 
 def commit() -> str:
+    """The short commit id, '-dirty' when a tracked file differs from it (the index is
+    refreshed first: `git describe --dirty` alone calls a file that was only touched dirty)."""
+    def git(*args) -> str:
+        return subprocess.run(['git', *args], capture_output=True, text=True,
+                              cwd=RESULTS.parent, check=True).stdout.strip()
     try:
-        out = subprocess.run(['git', 'describe', '--always', '--dirty'], capture_output=True,
-                             text=True, cwd=RESULTS.parent, check=True)
+        head = git('rev-parse', '--short', 'HEAD')
+        dirty = git('status', '--porcelain', '--untracked-files=no')
     except (OSError, subprocess.CalledProcessError):
         return 'unknown'
-    return out.stdout.strip()
+    return head + ('-dirty' if dirty else '')
 
 
 def write(bench: str, result: dict) -> Path:
