@@ -129,13 +129,18 @@ def make_role(ca_dir: Path, out_dir: Path, role: str, name: str | None = None,
 
 
 # -- reading and checking --------------------------------------------------------------------
-def load_certificate(path: Path) -> x509.Certificate:
+def _read(path: Path, what: str) -> bytes:
+    """The file's bytes; CertError '<path>: <what> file missing' (or unreadable)."""
     try:
-        data = Path(path).read_bytes()
+        return Path(path).read_bytes()
     except FileNotFoundError:
-        raise CertError(f'{path}: certificate file missing') from None
+        raise CertError(f'{path}: {what} file missing') from None
     except OSError as err:
-        raise CertError(f'{path}: cannot read the certificate ({err.strerror})') from None
+        raise CertError(f'{path}: cannot read the {what} ({err.strerror})') from None
+
+
+def load_certificate(path: Path) -> x509.Certificate:
+    data = _read(path, 'certificate')
     try:
         return x509.load_pem_x509_certificate(data)
     except ValueError:
@@ -143,12 +148,7 @@ def load_certificate(path: Path) -> x509.Certificate:
 
 
 def _load_key(path: Path) -> ed25519.Ed25519PrivateKey:
-    try:
-        data = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise CertError(f'{path}: private key file missing') from None
-    except OSError as err:
-        raise CertError(f'{path}: cannot read the private key ({err.strerror})') from None
+    data = _read(path, 'private key')
     try:
         key = serialization.load_pem_private_key(data, password=None)
     except (ValueError, TypeError):
@@ -156,10 +156,6 @@ def _load_key(path: Path) -> ed25519.Ed25519PrivateKey:
     if not isinstance(key, ed25519.Ed25519PrivateKey):
         raise CertError(f'{path}: the key is not Ed25519 (make it with exo-teleop link certs)')
     return key
-
-
-def load_private_key(path: Path) -> ed25519.Ed25519PrivateKey:
-    return _load_key(path)
 
 
 def common_name(cert: x509.Certificate) -> str:
@@ -214,9 +210,3 @@ def check_role_certificate(ca_path: Path, cert_path: Path, key_path: Path,
 
 def now_after(cert: x509.Certificate) -> bool:
     return _now() > cert.not_valid_after_utc
-
-
-def days_left(path: Path) -> float:
-    """Days until the certificate in path expires (negative: expired)."""
-    cert = load_certificate(path)
-    return (cert.not_valid_after_utc - _now()).total_seconds() / 86400.0

@@ -3,11 +3,11 @@ to the hub (the router's host) by a veth pair on a /30 of its own (root only; sk
 the reason otherwise). Everything created is deleted at the end."""
 
 import os
-import shutil
 import subprocess
 import uuid
 
 import pytest
+from namespaces import ip, why_not
 
 TAG = uuid.uuid4().hex[:6]
 LEAVES = ('leader', 'follower', 'intruder')
@@ -17,28 +17,9 @@ HUB_ADDR = {name: f'10.233.{i}.1' for i, name in enumerate(LEAVES, start=1)}
 LEAF_ADDR = {name: f'10.233.{i}.2' for i, name in enumerate(LEAVES, start=1)}
 
 
-def ip(*args):
-    subprocess.run(['ip', *args], check=True, capture_output=True, text=True)
-
-
-def why_not() -> str:
-    """'' when namespaces can be made here, else why not."""
-    if os.geteuid() != 0:
-        return 'needs root (ip netns, veth)'
-    if shutil.which('ip') is None:
-        return 'needs the ip tool (iproute2)'
-    probe = f'exo_p{TAG}'
-    try:
-        ip('netns', 'add', probe)
-        ip('netns', 'del', probe)
-    except (subprocess.CalledProcessError, OSError) as err:
-        return f'cannot create a network namespace: {err}'
-    return ''
-
-
 @pytest.fixture
 def star():
-    reason = why_not()
+    reason = why_not(f'exo_p{TAG}')
     if reason:
         pytest.skip(reason)
     try:

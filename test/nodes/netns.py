@@ -1,11 +1,10 @@
 """Two "hosts" on one machine: network namespaces joined by a veth pair (root only)."""
 
-import os
-import shutil
 import subprocess
 import uuid
 
 import pytest
+from namespaces import ip, why_not
 
 TAG = uuid.uuid4().hex[:6]
 NS = {'leader': f'exo_l_{TAG}', 'follower': f'exo_f_{TAG}'}
@@ -13,23 +12,9 @@ VETH = (f'exl{TAG}', f'exf{TAG}')
 ADDR = {'leader': '10.231.7.1', 'follower': '10.231.7.2'}
 
 
-def ip(*args):
-    subprocess.run(['ip', *args], check=True, capture_output=True, text=True)
-
-
 def can_make_namespaces() -> str:
     """'' if this test can run, else why not."""
-    if os.geteuid() != 0:
-        return 'needs root (ip netns, veth)'
-    if shutil.which('ip') is None:
-        return 'needs the ip tool (iproute2)'
-    probe = f'exo_probe_{TAG}'
-    try:
-        ip('netns', 'add', probe)
-        ip('netns', 'del', probe)
-    except (subprocess.CalledProcessError, OSError) as err:
-        return f'cannot create a network namespace: {err}'
-    return ''
+    return why_not(f'exo_probe_{TAG}')
 
 
 @pytest.fixture
