@@ -1,10 +1,15 @@
-"""Teleoperation round trip through each link, in one run and one harness: today's DDS link
-and the Zenoh link (mutual TLS through a router, every sample signed and checked), both on
-loopback with no added delay. teleop_bridge and remote_sim run as processes (each with its
-link process; Zenoh: plus `exo-teleop link router`); this process plays the exoskeleton
+"""Teleoperation round trip through each link, in one run and one harness, on loopback with
+no added delay:
+- `dds`: today's DDS link (the bridge's link process, remote_sim on the next domain);
+- `zenoh`: the Zenoh link, mutual TLS through `exo-teleop link router`, every sample
+  proven and checked; remote_sim is the follower's end of the link (`remote: zenoh`);
+- `zenoh-graph`: the same, with the follower's end as a robot without the project's code in
+  its nodes has it: `teleop_link --side follower` beside remote_sim on that host's graph.
+teleop_bridge and remote_sim run as processes; this process plays the exoskeleton
 (publishes /exo/joint_states at 500 Hz) and moves the hand 7 mm down, into the follower's
-floor 0.1 mm below it, and out again every 0.1 s. The follower weighs 10 g, so its own
-motion adds about 1 ms.
+floor 0.1 mm below it, and out again every 50 ms. The follower weighs 10 g, so its own
+motion adds about 1 ms. The links take turns (`--rounds`), so that what else the host does
+falls on each alike; each link's round trips are pooled over its rounds.
 
 Round trip = first /teleop/feedback_torque with contact torque - the joint state that moved
 the hand into the floor: exo -> bridge -> link -> (DDS, or Zenoh via the router) -> the
@@ -12,8 +17,8 @@ follower's side -> remote_sim -> back, plus one remote_sim tick and one bridge s
 feedback torques and follower wrenches received per second, the CPU of each link process,
 and for Zenoh the link's own in-band round trip (its ping, on /diagnostics). Asserts nothing.
 
-Run: `python bench/bench_teleop.py [--duration 20]` with env.sh sourced (or `make bench`);
-writes bench/results/bench_teleop.json.
+Run: `python bench/bench_teleop.py [--duration 30] [--rounds 3]` with env.sh sourced (or
+`make bench`); writes bench/results/bench_teleop.json.
 """
 
 import argparse
@@ -30,8 +35,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import benchlib  # noqa: E402
 
 RATE_HZ = 500.0
-STEP_EVERY = 50  # samples (0.1 s) between in and out
+STEP_EVERY = 25  # samples (50 ms) between in and out
 TICKS = os.sysconf('SC_CLK_TCK')
+LINKS = ('dds', 'zenoh', 'zenoh-graph')
 
 
 def postures():
@@ -59,11 +65,14 @@ def cpu_s(pid: int) -> float:
 
 
 def link_pids(procs: dict) -> dict:
-    """{label: pid} of the link processes (children of the bridge and of remote_sim)."""
+    """{label: pid} of the link processes: the router, a follower's link, and the children
+    of the bridge (its link)."""
     out = {}
     for label, proc in procs.items():
-        if label == 'router':
-            out['router'] = proc.pid
+        if label in ('router', 'follower_link'):
+            out[label] = proc.pid
+            continue
+        if label != 'bridge':
             continue
         for task in Path(f'/proc/{proc.pid}/task').iterdir():
             for child in (task / 'children').read_text().split():
@@ -71,14 +80,19 @@ def link_pids(procs: dict) -> dict:
     return out
 
 
-def start(kind: str, floor_z: float, tmp: Path) -> dict:
-    """The processes of one link: {label: Popen}."""
+def start(kind: str, floor_z: float, tmp: Path, procs: dict) -> None:
+    """Start the processes of one link into `procs` ({label: Popen}; filled as they start,
+    so that the caller stops what did start)."""
     py = [sys.executable, '-m']
     sim = ['-p', f'wall_point_m:=[0.0, 0.0, {floor_z}]', '-p', 'wall_normal:=[0.0, 0.0, -1.0]',
            '-p', 'rate_hz:=1000.0', '-p', 'mass_kg:=0.01', '-p', 'damping_n_s_m:=6.0']
     bridge = ['-p', 'passivity:=false', '-p', 'fade_up_s:=0.001']
+    from exo_teleop.realtime import fifo_preexec
+    from exo_teleop.tools.bringup import REMOTE_SIM_PRIORITY
     quiet = {'stdout': subprocess.DEVNULL, 'stderr': subprocess.DEVNULL}
-    procs = {}
+    # the router stands for the network between the sites: SCHED_FIFO as in `bringup --teleop
+    # sim` (the bridge's link has its link_priority; the rest runs at normal scheduling)
+    network = dict(quiet, preexec_fn=fifo_preexec(REMOTE_SIM_PRIORITY))
     if kind == 'dds':
         from exo_teleop.tools.bringup import REMOTE_SIM_DOMAIN_OFFSET, remote_sim_env
         domain = (int(os.environ.get('ROS_DOMAIN_ID', '0')) + REMOTE_SIM_DOMAIN_OFFSET) % 233
@@ -91,18 +105,23 @@ def start(kind: str, floor_z: float, tmp: Path) -> dict:
         from exo_teleop.link.deploy import local_sim_link
         config = {'teleop_bridge': {'remote': 'zenoh'}}
         router = local_sim_link(config, tmp / 'zenoh')
-        procs['router'] = subprocess.Popen(py + router, **quiet)
+        procs['router'] = subprocess.Popen(py + router, **network)
         time.sleep(1.0)
+        follower_config = config['remote_sim']['zenoh_config']
+        env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(
+            (int(os.environ.get('ROS_DOMAIN_ID', '0')) + 1) % 233))
+        if kind == 'zenoh':  # remote_sim is the follower's end of the link itself
+            sim += ['-p', 'remote:=zenoh', '-p', f'zenoh_config:={follower_config}']
+        else:  # a robot's graph: teleop_link --side follower beside it
+            procs['follower_link'] = subprocess.Popen(
+                py + ['exo_teleop.nodes.teleop_link', '--transport', 'zenoh', '--side',
+                      'follower', '--zenoh-config', follower_config], env=env, **quiet)
         procs['remote_sim'] = subprocess.Popen(
-            py + ['exo_teleop.nodes.remote_sim', '--ros-args', *sim, '-p', 'remote:=zenoh',
-                  '-p', f'zenoh_config:={config["remote_sim"]["zenoh_config"]}'],
-            env=dict(os.environ, ROS_DOMAIN_ID=str(
-                (int(os.environ.get('ROS_DOMAIN_ID', '0')) + 1) % 233)), **quiet)
+            py + ['exo_teleop.nodes.remote_sim', '--ros-args', *sim], env=env, **quiet)
         bridge += ['-p', 'remote:=zenoh', '-p',
                    f'zenoh_config:={config["teleop_bridge"]["zenoh_config"]}']
     procs['bridge'] = subprocess.Popen(
         py + ['exo_teleop.nodes.teleop_bridge', '--ros-args', *bridge], **quiet)
-    return procs
 
 
 def measure(kind: str, duration_s: float, tmp: Path) -> dict:
@@ -113,8 +132,8 @@ def measure(kind: str, duration_s: float, tmp: Path) -> dict:
 
     from exo_teleop.nodes.common import joint_state
     q_out, q_in, floor_z = postures()
-    procs = start(kind, floor_z, tmp)
-    node = rclpy.create_node(f'bench_teleop_{kind}')
+    node = rclpy.create_node(f"bench_teleop_{kind.replace('-', '_')}")
+    procs = {}
     state = {'k': 0, 'inside': False, 'sent_at': None, 'rtt': [], 'torques': 0, 'wrenches': 0,
              'link': {}}
 
@@ -146,6 +165,7 @@ def measure(kind: str, duration_s: float, tmp: Path) -> dict:
     node.create_timer(1.0 / RATE_HZ, tick)
     measuring = False
     try:
+        start(kind, floor_z, tmp, procs)
         end = time.monotonic() + 4.0
         while time.monotonic() < end:  # discovery, the follower settles at the first pose
             rclpy.spin_once(node, timeout_sec=0.01)
@@ -163,14 +183,10 @@ def measure(kind: str, duration_s: float, tmp: Path) -> dict:
         for proc in reversed(list(procs.values())):
             proc.terminate()
             proc.wait(timeout=10)
-    rtt_ms = np.array(state['rtt']) * 1e3
-    row = {'link': kind, 'contacts': int(len(rtt_ms)),
-           'rtt_p50_ms': float(np.percentile(rtt_ms, 50)) if len(rtt_ms) else None,
-           'rtt_p99_ms': float(np.percentile(rtt_ms, 99)) if len(rtt_ms) else None,
-           'rtt_max_ms': float(rtt_ms.max()) if len(rtt_ms) else None,
+    row = {'rtt_ms': np.array(state['rtt']) * 1e3,
            'feedback_hz': state['torques'] / span, 'wrench_hz': state['wrenches'] / span,
-           'cpu_pct': {k: round(v, 1) for k, v in cpu.items()}}
-    if kind == 'zenoh':
+           'cpu_pct': cpu}
+    if kind != 'dds':
         link = state['link']
         row['in_band_rtt_p50_ms'] = float(link.get('link_rtt_ms_p50', 'nan'))
         row['in_band_rtt_p99_ms'] = float(link.get('link_rtt_ms_p99', 'nan'))
@@ -182,37 +198,72 @@ def fmt(value, spec='.2f') -> str:
     return '-' if value is None else format(value, spec)
 
 
+def table(record: dict) -> str:
+    """The docs' table of a result (bench/results/bench_teleop.json)."""
+    lines = [f"Round trip on loopback, {record['duration_s']:g} s per link in "
+             f"{record.get('rounds', 1)} rounds, joint states at {record['rate_hz']:g} Hz, "
+             f"remote_sim at 1 kHz ({benchlib.provenance(record)}):", '',
+             '| link | contacts | round trip p50 / p99 / max ms | feedback torque Hz | '
+             'follower wrench Hz | CPU % (link processes) | in-band round trip p50 / p99 ms |',
+             '|---|---|---|---|---|---|---|']
+    for r in record['rows']:
+        cpu = ', '.join(f'{k} {v:.0f}' for k, v in r['cpu_pct'].items())
+        in_band = (f"{fmt(r['in_band_rtt_p50_ms'])} / {fmt(r['in_band_rtt_p99_ms'])}"
+                   if 'in_band_rtt_p50_ms' in r else '-')
+        lines.append(f"| {r['link']} | {r['contacts']} | {fmt(r.get('rtt_p50_ms'))} / "
+                     f"{fmt(r.get('rtt_p99_ms'))} / {fmt(r.get('rtt_max_ms'), '.1f')} | "
+                     f"{r['feedback_hz']:.0f} | {r['wrench_hz']:.0f} | {cpu} | {in_band} |")
+    return '\n'.join(lines)
+
+
+def pooled(kind: str, parts: list) -> dict:
+    """One row from the rounds of a link: round trips pooled, rates and CPU averaged."""
+    rtt_ms = np.concatenate([p.pop('rtt_ms') for p in parts])
+    row = {'link': kind, 'rounds': len(parts), 'contacts': int(len(rtt_ms))}
+    if len(rtt_ms):
+        row.update(rtt_p50_ms=float(np.percentile(rtt_ms, 50)),
+                   rtt_p99_ms=float(np.percentile(rtt_ms, 99)), rtt_max_ms=float(rtt_ms.max()))
+    for key in ('feedback_hz', 'wrench_hz'):
+        row[key] = float(np.mean([p[key] for p in parts]))
+    row['cpu_pct'] = {k: round(float(np.mean([p['cpu_pct'][k] for p in parts])), 1)
+                      for k in parts[0]['cpu_pct']}
+    if 'in_band_rtt_p50_ms' in parts[-1]:
+        for key in ('in_band_rtt_p50_ms', 'in_band_rtt_p99_ms'):
+            row[key] = float(np.mean([p[key] for p in parts]))
+        row['refused'] = {k: sum(p['refused'][k] for p in parts) for k in parts[-1]['refused']}
+    return row
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--duration', type=float, default=20.0)
-    parser.add_argument('--links', default='dds,zenoh')
+    parser.add_argument('--duration', type=float, default=30.0,
+                        help='seconds measured per link, split over the rounds')
+    parser.add_argument('--rounds', type=int, default=3,
+                        help='the links take turns this many times (the host\'s load then '
+                             'falls on each alike)')
+    parser.add_argument('--links', default=','.join(LINKS))
     args = parser.parse_args()
+    kinds = args.links.split(',')
+    unknown = sorted(set(kinds) - set(LINKS))
+    if unknown:
+        parser.error(f'--links: unknown {unknown}; choose from {",".join(LINKS)}')
     import rclpy
     rclpy.init()
-    rows = []
+    parts = {kind: [] for kind in kinds}
     try:
         with tempfile.TemporaryDirectory(prefix='bench_teleop_') as tmp:
-            for kind in args.links.split(','):
-                rows.append(measure(kind, args.duration, Path(tmp)))
+            for _ in range(args.rounds):
+                for kind in kinds:
+                    out = Path(tempfile.mkdtemp(dir=tmp))  # a deployment of its own
+                    parts[kind].append(measure(kind, args.duration / args.rounds, out))
     finally:
         rclpy.shutdown()
-    print(f'\nteleop round trip on loopback, {args.duration:g} s per link, joint states at '
-          f'{RATE_HZ:g} Hz, remote_sim at 1 kHz\n')
-    print('| link | contacts | round trip p50 / p99 / max ms | feedback torque Hz | '
-          'follower wrench Hz | CPU % (link processes) |')
-    print('|---|---|---|---|---|---|')
-    for r in rows:
-        cpu = ', '.join(f'{k} {v:.0f}' for k, v in r['cpu_pct'].items())
-        print(f"| {r['link']} | {r['contacts']} | {fmt(r['rtt_p50_ms'])} / "
-              f"{fmt(r['rtt_p99_ms'])} / {fmt(r['rtt_max_ms'], '.1f')} | "
-              f"{r['feedback_hz']:.0f} | {r['wrench_hz']:.0f} | {cpu} |")
-    zenoh = [r for r in rows if r['link'] == 'zenoh']
-    if zenoh:
-        print(f"\nzenoh link, its own in-band round trip (ping through the router): "
-              f"{zenoh[0]['in_band_rtt_p50_ms']:.2f} / {zenoh[0]['in_band_rtt_p99_ms']:.2f} ms "
-              f"p50 / p99")
-    path = benchlib.write('bench_teleop', {'duration_s': args.duration, 'rate_hz': RATE_HZ,
-                                           'rows': rows})
+    rows = [pooled(kind, parts[kind]) for kind in kinds]
+    result = {'duration_s': args.duration, 'rounds': args.rounds, 'rate_hz': RATE_HZ,
+              'rows': rows}
+    path = benchlib.write('bench_teleop', result)
+    print('\n' + table(benchlib.read('bench_teleop')))
+    benchlib.update_docs('bench_teleop', table)
     print(f'\n{path}')
     return 0
 

@@ -1,14 +1,24 @@
 """What every benchmark writes: bench/results/<bench>.json with the date, the commit and
-the host it ran on, so that a figure in the docs names where it came from."""
+the host it ran on, so that a figure in the docs names where it came from; and the docs'
+table of it, generated between two markers in the page that shows it:
+
+    <!-- bench_teleop table: generated from bench/results/bench_teleop.json -->
+    ...
+    <!-- end bench_teleop table -->
+
+A bench rewrites its block when it writes its result (`update_docs`);
+test/test_bench_tables.py fails when a block and its result file disagree."""
 
 import datetime
 import json
 import os
 import platform
+import re
 import subprocess
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / 'results'
+DOCS = RESULTS.parent.parent / 'docs'
 
 
 def host() -> dict:
@@ -49,3 +59,41 @@ def write(bench: str, result: dict) -> Path:
               'commit': commit(), 'host': host(), **result}
     path.write_text(json.dumps(record, indent=2) + '\n')
     return path
+
+
+def read(bench: str) -> dict:
+    return json.loads((RESULTS / f'{bench}.json').read_text())
+
+
+def provenance(record: dict) -> str:
+    """'bench/results/<bench>.json: <date>, commit <c>, <cores> cores <cpu>'."""
+    h = record['host']
+    return (f"`bench/results/{record['bench']}.json`: {record['date'][:10]}, commit "
+            f"{record['commit']}, {h['cores']} cores {h['cpu']}, kernel {h['kernel']}")
+
+
+def _block(bench: str) -> re.Pattern:
+    return re.compile(rf'(<!-- {bench} table: generated from bench/results/{bench}\.json -->\n)'
+                      rf'(.*?)(\n<!-- end {bench} table -->)', re.S)
+
+
+def docs_blocks(bench: str) -> list[tuple[Path, str]]:
+    """(page, the block's text) for every docs page that shows the bench's table."""
+    out = []
+    for page in sorted(DOCS.glob('*.md')):
+        for m in _block(bench).finditer(page.read_text()):
+            out.append((page, m.group(2)))
+    return out
+
+
+def update_docs(bench: str, table) -> list[Path]:
+    """Rewrite each docs block of `bench` with table(its result file); the pages changed."""
+    text_of = table(read(bench))
+    changed = []
+    for page, _ in docs_blocks(bench):
+        old = page.read_text()
+        new = _block(bench).sub(lambda m: m.group(1) + text_of + m.group(3), old)
+        if new != old:
+            page.write_text(new)
+            changed.append(page)
+    return changed

@@ -4,15 +4,22 @@ Subscribes /teleop/leader/pose (PoseStamped, the leader hand in exo_base after t
 workspace scaling); a point robot tracks it with impedance control and touches a virtual
 wall; publishes /teleop/follower/wrench (WrenchStamped in `frame_id`, the wall's force on
 the tool). The follower starts at the first pose it receives; its target velocity is the
-difference of the last two poses (zero once no pose came for 50 ms). `delay_s` delays both
-directions (round trip = 2 delay_s) and `loss` drops that fraction of the messages in each
-direction, in the application (this kernel has no netem). Poses that are not finite are
+difference of the last two poses over the difference of their stamps (the leader's clock: a
+burst of poses after a network stall is not a fast motion; over their arrival times when the
+stamps do not advance), zero once no pose came for 50 ms. `delay_s` delays both
+directions (round trip = 2 delay_s), `loss` drops that fraction of the messages in each
+direction, and `stall_prob` holds that fraction `stall_ms` longer, with what follows it (order
+is kept, as TCP keeps it: link/relay.py does the same to a TCP stream), all in the
+application (this kernel has no netem). Poses that are not finite are
 rejected and counted.
 
 `remote` says how it meets the leader: `dds` (default), its own participant where the ROS
-variables say; `zenoh`, the way a robot uses the project's link: remote_sim stays on this
-host's graph and starts `teleop_link --transport zenoh --side follower` (nodes/
-teleop_link_zenoh.py) with `zenoh_config`, which carries the topics across Zenoh.
+variables say (a robot's own graph: `teleop_link --transport zenoh --side follower` beside
+it carries that graph's topics across Zenoh); `zenoh`, the follower's end of the Zenoh link
+(link/zenoh_link.py, the same end teleop_link runs) in this process, configured by
+`zenoh_config`: poses come from the link and wrenches go to it, signed and checked as
+there. Its topics are published on its own graph too; its link's status is logged every
+LINK_STATUS_LOG_S.
 
 A host that stalls this process stops the follower's wrenches like a lost link would: each
 gap of more than STALL_WARN_S between two of its cycles (real time) is logged with its
@@ -21,25 +28,26 @@ length, so that a link loss the leader reports can be told apart from one the ho
 """
 
 import collections
+import json
 import math
-import os
 import random
-import subprocess
-import sys
 import time
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.serialization import deserialize_message, serialize_message
 
 from ..core.remote import FollowerParams, PointFollower
 from ..mock.timing import GapMeter
-from .common import ParameterError, accept, declare, die_with_parent, float_list, run_node
+from .common import ParameterError, accept, declare, float_list, run_node
 from .intra import TopicNode
 
 REF_VELOCITY_HOLD_S = 0.05  # the target velocity (pose differences) is trusted this long
 STALL_WARN_S = 0.05  # a gap between two cycles longer than this is logged (real time)
 STALL_LOG = 'stalled'  # the word of that log line: 'stalled 183 ms: ...'
+LINK_STATUS_LOG_S = 10.0
+LINK_POSE_BACKLOG = 64  # poses from the link kept for the next cycle (newest win)
 
 
 class RemoteSim(TopicNode):
@@ -81,13 +89,20 @@ class RemoteSim(TopicNode):
         self.frame_id = declare(self, 'frame_id', 'tool', 'frame of the published wrench',
                                 read_only=True)
         self.robot = PointFollower(params)
-        self._rng = random.Random(declare(self, 'seed', 0, 'seed of the loss', read_only=True))
-        self.incoming = collections.deque()  # (due time, position)
+        self.stall_prob = declare(self, 'stall_prob', 0.0, 'fraction of messages held stall_ms '
+                                  'longer, with those after them, per direction',
+                                  min_value=0.0, max_value=1.0)
+        self.stall_ms = declare(self, 'stall_ms', 40.0, 'how long a stall holds [ms]',
+                                min_value=0.0, max_value=5000.0)
+        self._rng = random.Random(declare(self, 'seed', 0, 'seed of the loss and the stalls',
+                                          read_only=True))
+        self._last_due = {'in': 0.0, 'out': 0.0}  # the latest due time queued, per direction
+        self.incoming = collections.deque()  # (due time, stamp [s], position)
         self.outgoing = collections.deque()  # (due time, message)
         self.x_ref = None
         self._last_ref = None
         self.v_ref = np.zeros(3)
-        self.counts = {'poses': 0, 'rejected_poses': 0, 'dropped': 0, 'stalls': 0}
+        self.counts = {'poses': 0, 'rejected_poses': 0, 'dropped': 0, 'held': 0, 'stalls': 0}
         self.cycle_gaps = GapMeter()  # real time between two cycles [s]
         self.wrench_pub = self.create_publisher(WrenchStamped, '/teleop/follower/wrench', 10)
         self.create_subscription(PoseStamped, '/teleop/leader/pose', self._on_pose,
@@ -97,8 +112,8 @@ class RemoteSim(TopicNode):
         self.link = self._start_link()
 
     def _start_link(self):
-        """The follower's zenoh link process (remote = zenoh), else None."""
-        remote = declare(self, 'remote', 'dds', 'dds | zenoh (through teleop_link)',
+        """The follower's end of the Zenoh link (remote = zenoh), else None."""
+        remote = declare(self, 'remote', 'dds', 'dds | zenoh (the link in this process)',
                          read_only=True)
         if remote not in ('dds', 'zenoh'):
             raise ParameterError(f"remote: must be one of ('dds', 'zenoh'), got {remote!r}")
@@ -114,19 +129,40 @@ class RemoteSim(TopicNode):
             return None
         if not config:
             raise ParameterError('zenoh_config: remote zenoh needs a Zenoh configuration file')
-        child = subprocess.Popen(  # noqa: PLW1509 - prctl only, no locks taken
-            [sys.executable, '-m', 'exo_teleop.nodes.teleop_link', '--transport', 'zenoh',
-             '--side', 'follower', '--zenoh-config', os.path.abspath(config), '--name', name,
-             '--peer-name', peer, '--require-signature', str(signed).lower()],
-            preexec_fn=die_with_parent(os.getpid()))
-        self.get_logger().info(f'zenoh link (pid {child.pid}): {config}')
-        return child
+        from ..link.zenoh_link import ZenohLink
+        from .teleop_link_zenoh import link_settings
+        log = self.get_logger()
+        settings, error = link_settings(config, name, 'follower', signed, log.warn)
+        if error is not None:
+            raise ParameterError(f'zenoh_config: {error}')
+        self.link_poses = collections.deque(maxlen=LINK_POSE_BACKLOG)  # CDR, from Zenoh's thread
+        link = ZenohLink(settings, 'follower', peer, signed, self._on_link_sample, log=log.info)
+        link.start()
+        self.create_timer(LINK_STATUS_LOG_S, lambda: log.info(
+            f'zenoh link status {json.dumps(link.status())}'))
+        log.info(f'zenoh link: {config}')
+        return link
+
+    def _on_link_sample(self, ros_name: str, payload: bytes) -> None:
+        """Zenoh's thread: keep the pose's bytes for the next cycle (decoded there)."""
+        if ros_name == '/teleop/leader/pose':
+            self.link_poses.append(payload)
 
     def _on_parameters(self, params):
         for p in params:
-            if p.name in ('delay_s', 'loss'):
+            if p.name in ('delay_s', 'loss', 'stall_prob', 'stall_ms'):
                 setattr(self, p.name, p.value)
         return accept()
+
+    def _due(self, direction: str, now: float) -> float:
+        """When a message queued now goes out: after delay_s (and a stall, sometimes), never
+        before the one queued ahead of it."""
+        due = now + self.delay_s
+        if self.stall_prob > 0.0 and self._rng.random() < self.stall_prob:
+            due += self.stall_ms / 1e3
+            self.counts['held'] += 1
+        self._last_due[direction] = max(due, self._last_due[direction])
+        return self._last_due[direction]
 
     def _drop(self) -> bool:
         if self.loss > 0.0 and self._rng.random() < self.loss:
@@ -143,7 +179,8 @@ class RemoteSim(TopicNode):
         if self._drop():
             return
         self.counts['poses'] += 1
-        self.incoming.append((self.now_s() + self.delay_s, position))
+        stamp_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.incoming.append((self._due('in', self.now_s()), stamp_s, position))
 
     def _note_cycle(self) -> None:
         """Measure the real time since the previous cycle; log a stall."""
@@ -156,15 +193,22 @@ class RemoteSim(TopicNode):
 
     def _tick(self) -> None:
         self._note_cycle()
+        while self.link is not None and self.link_poses:
+            self._on_pose(deserialize_message(self.link_poses.popleft(), PoseStamped))
         now = self.now_s()
         dt = 1.0 / self.rate_hz
         while self.incoming and self.incoming[0][0] <= now:
-            position = np.array(self.incoming.popleft()[1])
+            _, stamp_s, position = self.incoming.popleft()
+            position = np.array(position)
             if self.x_ref is None:
                 self.robot.reset(position)
             elif self._last_ref is not None:
-                self.v_ref = (position - self._last_ref[1]) / max(now - self._last_ref[0], dt)
-            self.x_ref, self._last_ref = position, (now, position)
+                last_s, last_stamp_s, last_position = self._last_ref
+                span_s = stamp_s - last_stamp_s
+                if span_s <= 0.0:
+                    span_s = max(now - last_s, dt)
+                self.v_ref = (position - last_position) / span_s
+            self.x_ref, self._last_ref = position, (now, stamp_s, position)
         if self.x_ref is None:
             return
         if now - self._last_ref[0] > REF_VELOCITY_HOLD_S:
@@ -175,19 +219,21 @@ class RemoteSim(TopicNode):
         msg.header.frame_id = self.frame_id
         msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = force.tolist()
         if not self._drop():
-            self.outgoing.append((now + self.delay_s, msg))
+            self.outgoing.append((self._due('out', now), msg))
         while self.outgoing and self.outgoing[0][0] <= now:
-            self.wrench_pub.publish(self.outgoing.popleft()[1])
+            self._publish_wrench(self.outgoing.popleft()[1])
+
+    def _publish_wrench(self, msg: WrenchStamped) -> None:
+        """On this graph, and to the link."""
+        self.wrench_pub.publish(msg)
+        if self.link is not None:
+            self.link.send('/teleop/follower/wrench', serialize_message(msg))
 
     def close(self) -> None:
-        """Stop the link process, if any."""
-        if self.link is not None and self.link.poll() is None:
-            self.link.terminate()
-            try:
-                self.link.wait(timeout=3.0)
-            except subprocess.TimeoutExpired:
-                self.link.kill()
-                self.link.wait()
+        """Close the link, if any."""
+        if self.link is not None:
+            self.link.close()
+            self.link.log(f'zenoh link status {json.dumps(self.link.status())}')
 
 
 def main(args=None):

@@ -28,22 +28,27 @@ STATUS_EVERY_S = 0.5
 FOLLOWER_STATUS_LOG_S = 10.0
 
 
-def _settings(args, log):
-    """(settings, None) or (None, the one-line error)."""
+def link_settings(config_path: str, name: str, side: str, require_signature: bool, log):
+    """(settings, None) or (None, the one-line error); warns through `log` about what
+    weakens the link (plaintext allowed, signatures off)."""
     try:
-        settings = load_link(args.zenoh_config, args.name or args.side, args.side)
+        settings = load_link(config_path, name or side, side)
     except (LinkConfigError, CertError) as err:
         return None, str(err)
     if settings.insecure:
-        log(f'WARN: {args.zenoh_config}: metadata insecure: true: plaintext endpoints '
+        log(f'WARN: {config_path}: metadata insecure: true: plaintext endpoints '
             'allowed; for tests only')
-    if not args.require_signature:
+    if not require_signature:
         log('WARN: require_signature is off: unsigned samples are accepted and the router\'s '
             'access-control list is the only guard against a forged follower wrench')
     elif settings.key is None:
-        return None, (f'{args.zenoh_config}: require_signature needs this end\'s certificate '
+        return None, (f'{config_path}: require_signature needs this end\'s certificate '
                       'and key (transport/link/tls/connect_certificate, connect_private_key)')
     return settings, None
+
+
+def _settings(args, log):
+    return link_settings(args.zenoh_config, args.name, args.side, args.require_signature, log)
 
 
 def _log(line: str) -> None:

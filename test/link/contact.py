@@ -2,9 +2,16 @@
 frictionless, gravity-compensated exoskeleton pushed by a soft hand (a spring towards a point
 past the wall, as test/nodes/teleop_loop.py does in simulated time), publishing
 /exo/joint_states at RATE_HZ and applying /teleop/feedback_torque; teleop_bridge and
-remote_sim run as processes, joined by the DDS link (remote_sim's own delay_s) or by the
-Zenoh link through a router and the TCP relay (link/relay.py) on 127.0.0.1. Returns the
-contact force the follower reported (the wall's, |f| of /teleop/follower/wrench)."""
+remote_sim run as processes, joined by the DDS link (the delay and stalls remote_sim's own:
+delay_s, stall_prob) or by the Zenoh link through a router and the TCP relay (link/relay.py,
+the same model on the TCP stream) on 127.0.0.1. Returns the
+contact force the follower reported (the wall's, |f| of /teleop/follower/wrench).
+
+Everything runs at the real-time priorities of `bringup --teleop`: the plant and the bridge
+at the loop's, the bridge's link at its own, remote_sim, the router and the relay (the other
+site and the network between) below them. At normal scheduling the 2 cores' load decides
+the result: a starved plant integrates late against old feedback, and the contact rings
+harder for the path with more processes on it, whatever the link does."""
 
 import os
 import subprocess
@@ -18,6 +25,10 @@ import numpy as np
 
 RATE_HZ = 500.0
 WALL_K = 8000.0  # [N/m]
+LOOP_PRIORITY = 50  # the plant and the bridge: the loop's SCHED_FIFO (bringup)
+STALL_MS = 40.0  # a stalled message (DDS: remote_sim's) or chunk (Zenoh: the relay's) [ms]
+TOUCH_N = 1.0  # a follower wrench above this is contact [N]
+CATCH_UP_S = 0.01  # the plant steps lost time up to this quickly; beyond, it waits with the host
 
 
 def _hand_plant():
@@ -37,8 +48,30 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+class LoopPriority:
+    """SCHED_FIFO LOOP_PRIORITY for the calling thread (and the threads it starts) and this
+    process's DDS threads, until undo(); left normal where refused."""
+
+    def __init__(self):
+        from exo_teleop.realtime import promote_dds_threads, try_promote_thread
+        self.errors = []
+        try_promote_thread(LOOP_PRIORITY, self.errors)
+        promote_dds_threads(LOOP_PRIORITY, self.errors)
+
+    def undo(self) -> None:
+        normal = os.sched_param(0)
+        for task in os.listdir('/proc/self/task'):
+            try:
+                if os.sched_getscheduler(int(task)) == os.SCHED_FIFO:
+                    os.sched_setscheduler(int(task), os.SCHED_OTHER, normal)
+            except OSError:
+                pass
+
+
 def start_processes(link: str, passivity: bool, wall_point, direction, tmp: Path,
                     delay_ms: float, stall_prob: float, seed: int) -> list:
+    from exo_teleop.realtime import fifo_preexec
+    from exo_teleop.tools.bringup import REMOTE_SIM_PRIORITY
     py = [sys.executable, '-m']
     domain = int(os.environ.get('ROS_DOMAIN_ID', '0'))
     follower_env = dict(os.environ, ROS_DOMAIN_ID=str((domain + 1) % 233))
@@ -49,9 +82,11 @@ def start_processes(link: str, passivity: bool, wall_point, direction, tmp: Path
               '-p', 'force_scale:=1.0', '-p', 'feedback_torque_limit_nm:=20.0',
               '-p', 'fade_up_s:=0.01', '-p', 'link_timeout_s:=0.3']
     quiet = {'stdout': subprocess.DEVNULL, 'stderr': subprocess.DEVNULL}
+    remote = dict(quiet, preexec_fn=fifo_preexec(REMOTE_SIM_PRIORITY))
     procs = []
     if link == 'dds':
-        sim += ['-p', f'delay_s:={delay_ms / 1e3}']
+        sim += ['-p', f'delay_s:={delay_ms / 1e3}', '-p', f'stall_prob:={stall_prob}',
+                '-p', f'stall_ms:={STALL_MS}', '-p', f'seed:={seed}']
         bridge += ['-p', f'remote_domain_id:={(domain + 1) % 233}',
                    '-p', 'remote_discovery_range:=LOCALHOST']
     else:
@@ -61,16 +96,18 @@ def start_processes(link: str, passivity: bool, wall_point, direction, tmp: Path
                                    ['127.0.0.1'])
         deploy.write_config('leader', d / 'leader.json5', f'tls/127.0.0.1:{relay_port}')
         procs.append(subprocess.Popen(py + ['exo_teleop.tools.cli', 'link', 'router',
-                                            '--config', str(d / 'router.json5')], **quiet))
+                                            '--config', str(d / 'router.json5')], **remote))
         procs.append(subprocess.Popen(py + [
             'exo_teleop.link.relay', '--listen', f'127.0.0.1:{relay_port}', '--upstream',
             f'127.0.0.1:{router_port}', '--delay-ms', str(delay_ms), '--jitter-ms', '1',
-            '--stall-prob', str(stall_prob), '--stall-ms', '40', '--seed', str(seed)], **quiet))
+            '--stall-prob', str(stall_prob), '--stall-ms', str(STALL_MS), '--seed', str(seed)],
+            **remote))
         sim += ['-p', 'remote:=zenoh', '-p', f'zenoh_config:={d / "follower.json5"}']
         bridge += ['-p', 'remote:=zenoh', '-p', f'zenoh_config:={d / "leader.json5"}']
     procs.append(subprocess.Popen(py + ['exo_teleop.nodes.remote_sim', *sim], env=follower_env,
-                                  **quiet))
-    procs.append(subprocess.Popen(py + ['exo_teleop.nodes.teleop_bridge', *bridge], **quiet))
+                                  **remote))
+    procs.append(subprocess.Popen(py + ['exo_teleop.nodes.teleop_bridge', *bridge], **quiet,
+                                  preexec_fn=fifo_preexec(LOOP_PRIORITY)))
     return procs
 
 
@@ -111,6 +148,7 @@ def run_contact(link: str, passivity: bool, delay_ms: float = 50.0, stall_prob: 
         stop = threading.Event()
         spinner = threading.Thread(target=lambda: [executor.spin_once(0.01)
                                                    for _ in iter(stop.is_set, True)])
+        realtime = LoopPriority()  # this thread, and so the spinner, and the DDS threads
         spinner.start()
         try:
             dt = 1.0 / RATE_HZ
@@ -124,6 +162,7 @@ def run_contact(link: str, passivity: bool, delay_ms: float = 50.0, stall_prob: 
             forces.clear()
             t_start = time.monotonic()
             next_s = t_start
+            host_stalls = 0
             pushing_until = t_start + push_s
             end = pushing_until + 2.0
             while time.monotonic() < end:
@@ -139,10 +178,15 @@ def run_contact(link: str, passivity: bool, delay_ms: float = 50.0, stall_prob: 
                 plant.step(st.g + feedback['tau'] + J.T @ f_h, dt)
                 plant.sense()
                 next_s += dt
+                late_s = time.monotonic() - next_s
+                if late_s > CATCH_UP_S:  # the host stalled this process: the plant stalls
+                    next_s += late_s     # with it, not steps the lost time with old feedback
+                    host_stalls += 1
                 time.sleep(max(0.0, next_s - time.monotonic()))
         finally:
             stop.set()
             spinner.join()
+            realtime.undo()
             node.destroy_node()
             for proc in reversed(procs):
                 proc.terminate()
@@ -151,5 +195,8 @@ def run_contact(link: str, passivity: bool, delay_ms: float = 50.0, stall_prob: 
                 except subprocess.TimeoutExpired:
                     proc.kill()
     f = np.array([x for _, x in forces]) if forces else np.zeros(1)
-    return {'force_max_n': float(f.max()), 'samples': len(forces),
+    touching = f[f > TOUCH_N] if (f > TOUCH_N).any() else np.zeros(1)
+    return {'force_max_n': float(f.max()), 'force_p95_n': float(np.percentile(touching, 95)),
+            'samples': len(forces), 'touching': int((f > TOUCH_N).sum()),
+            'host_stalls': host_stalls,
             'feedback_msgs': feedback['n']}

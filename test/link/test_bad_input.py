@@ -47,6 +47,17 @@ def test_the_follower_link_exits_2_with_one_line(site, config, side, text):
     assert text in lines[0] and ('absent' in config or str(site) in lines[0]), lines
 
 
+@pytest.mark.parametrize('config, text', [('leader.json5', "issued to 'leader', expected "
+                                                          "'follower'"),
+                                          ('absent.json5', 'Zenoh configuration file missing')])
+def test_remote_sim_on_the_link_exits_2_with_one_line(site, config, text):
+    out = run('-m', 'exo_teleop.nodes.remote_sim', '--ros-args', '-p', 'remote:=zenoh',
+              '-p', f'zenoh_config:={site / config}')
+    lines = out.stderr.strip().splitlines()
+    assert out.returncode == 2 and len(lines) == 1, out
+    assert lines[0].startswith('remote_sim: error: zenoh_config: ') and text in lines[0], lines
+
+
 def test_the_link_commands_exit_2_with_one_line(site, tmp_path):
     cases = [(['router', '--config', str(site / 'leader.json5')], "mode 'client'"),
              (['router', '--config', str(tmp_path / 'none.json5')], 'file missing'),

@@ -1,22 +1,41 @@
 """A stiff wall (8000 N/m) touched across 100 ms of round trip, in real time (test/link/
-contact.py): on the DDS link the delay is remote_sim's own (delay_s 50 ms each way); on the
-Zenoh link it is the network's, through the TCP relay (50 ms each way, 2 % of the chunks
-stalled 40 ms more) between the leader's link and the router. With the passivity controller
-the contact force across Zenoh stays within twice the DDS link's; without it, it exceeds
-that (the delayed channel hands the operator energy and the contact rings)."""
+contact.py), 50 ms each way with 2 % of the messages held 40 ms more (and what follows them):
+on the DDS link remote_sim's own (delay_s, stall_prob); on the Zenoh link the network's,
+through the TCP relay between the leader's link and the router (2 % of its chunks). With the
+passivity controller the contact force across Zenoh stays within twice the DDS link's;
+without it, it exceeds that (the delayed channel hands the operator energy and the contact
+rings). The contact force compared is the 95th percentile of the follower's force while it
+touches: a stall that lands on an impact makes one peak, which the max alone would judge."""
 
 import pytest
-from contact import run_contact
+from contact import CATCH_UP_S, run_contact
 
 pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
 
 
+ATTEMPTS = 3  # a case the host stalled is measured again, this many times in all
+
+
+def measured(link: str, passivity: bool) -> dict:
+    """One case, on a run the host did not stall (the plant never more than
+    contact.CATCH_UP_S late): a stalled plant pushes on with old feedback, which says
+    nothing about the link. Skips, with the counts, when every attempt was stalled."""
+    stalls = []
+    for _ in range(ATTEMPTS):
+        case = run_contact(link, passivity=passivity, delay_ms=50.0, stall_prob=0.02)
+        if case['host_stalls'] == 0:
+            return case
+        stalls.append(case['host_stalls'])
+    pytest.skip(f'{link} passivity={passivity}: the host stalled the plant in each of '
+                f'{ATTEMPTS} runs ({stalls} times over {CATCH_UP_S * 1e3:.0f} ms): not judged')
+
+
 def test_passivity_keeps_a_stiff_contact_bounded_across_the_zenoh_link(ros):
-    dds = run_contact('dds', passivity=True, delay_ms=50.0)
-    zenoh = run_contact('zenoh', passivity=True, delay_ms=50.0, stall_prob=0.02)
-    unguarded = run_contact('zenoh', passivity=False, delay_ms=50.0, stall_prob=0.02)
-    assert dds['force_max_n'] > 20.0 and dds['samples'] > 500, dds  # it did touch
-    assert zenoh['samples'] > 500, zenoh
-    bound = 2.0 * dds['force_max_n']
-    assert zenoh['force_max_n'] <= bound, (zenoh, dds)
-    assert unguarded['force_max_n'] > bound, (unguarded, dds)
+    dds = measured('dds', passivity=True)
+    zenoh = measured('zenoh', passivity=True)
+    unguarded = measured('zenoh', passivity=False)
+    for case in (dds, zenoh, unguarded):  # each one touched, for a while
+        assert case['force_max_n'] > 20.0 and case['touching'] > 500, (dds, zenoh, unguarded)
+    bound = 2.0 * dds['force_p95_n']
+    assert zenoh['force_p95_n'] <= bound, (zenoh, dds)
+    assert unguarded['force_p95_n'] > bound, (unguarded, dds)

@@ -1,7 +1,8 @@
 """Three hosts and an intruder, each a network namespace (test/link/netstar.py): the
 leader (a mock bringup whose teleop_bridge has `remote: zenoh`), the router's host (the hub,
-`exo-teleop link router`), the follower (remote_sim with `remote: zenoh`, behind its own
-teleop_link) and an intruder on the router's network. Root only; skipped otherwise.
+`exo-teleop link router`), the follower (remote_sim on that host's graph with
+`teleop_link --side follower` beside it, as on a robot) and an intruder on the router's
+network. Root only; skipped otherwise.
 
 One session, in phases: the link works (`exo-teleop link status` and `ctl status` on the
 leader's host show it up, with its peer, round trip and certificates) and the intruders are
@@ -123,9 +124,15 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
                     preexec_fn=fifo_preexec(20))
     Output(capture).wait_for('capture: ready', 30.0)
     hub, hub_out, _ = router(d, 'router.json5')
+    # the robot's host as a robot has it: its own graph (remote_sim), and the project's link
+    # beside it (teleop_link --side follower), host-local there
+    follower_link = in_ns('follower', [
+        sys.executable, '-m', 'exo_teleop.nodes.teleop_link', '--transport', 'zenoh',
+        '--side', 'follower', '--zenoh-config', str(d / 'follower.json5')],
+        env=env_of(domain + 1), preexec_fn=fifo_preexec(25))
+    follower_link_out = Output(follower_link)
     follower = in_ns('follower', [
         sys.executable, '-m', 'exo_teleop.nodes.remote_sim', '--ros-args',
-        '-p', 'remote:=zenoh', '-p', f'zenoh_config:={d / "follower.json5"}',
         '-p', 'wall_point_m:=[0.0, 0.0, 10.0]', '-p', 'wall_normal:=[0.0, 0.0, -1.0]',
         '-p', 'wall_stiffness_n_m:=10.0'], env=env_of(domain + 1),
         preexec_fn=fifo_preexec(25))
@@ -164,6 +171,7 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
         stop(leader, signal.SIGINT, 90.0)
         stop(probe, signal.SIGINT)
         stop(follower, signal.SIGINT)
+        stop(follower_link, signal.SIGINT)
         stop(hub)
         stop(capture, timeout_s=60.0)
     logs = leader_out.text()
@@ -182,7 +190,8 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
     wrench_t = np.array(b['/teleop/follower/wrench'][0])
     wrenches = decoded(b, '/teleop/follower/wrench', WrenchStamped)
     # the follower's wrench crossed, became feedback torque, and none of the intruder's did
-    assert (wrench_t < killed_s).sum() > 200, follower_out.text()[-3000:]
+    assert (wrench_t < killed_s).sum() > 200, (follower_out.text()[-2000:] +
+                                               follower_link_out.text()[-2000:])
     assert not [w for w in wrenches if w.wrench.force.x == FORGED_FORCE_N]
     torque_t = np.array(b['/teleop/feedback_torque'][0])
     torque = np.array([m.effort for m in decoded(b, '/teleop/feedback_torque', JointState)])

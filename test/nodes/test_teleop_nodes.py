@@ -242,6 +242,37 @@ def test_remote_sim_delays_and_pushes_back_from_the_wall(ros, clock):
     node.destroy_node()
 
 
+def stamped_pose(position, stamp_s):
+    msg = pose_msg(position)
+    msg.header.stamp.sec, nanosec = divmod(round(stamp_s * 1e9), 1_000_000_000)
+    msg.header.stamp.nanosec = nanosec
+    return msg
+
+
+def test_remote_sim_holds_a_stalled_pose_and_those_behind_it_in_order(ros, clock):
+    """stall_prob 1 for the first pose only (then 0): delay 10 ms + stall 40 ms = due at 50 ms;
+    the next pose, queued 2 ms later with no stall, is due at 12 ms but waits behind it (TCP's
+    order), and both arrive at 50 ms, the newer last."""
+    node = make(RemoteSim, delay_s=0.01, stall_prob=1.0, stall_ms=40.0, rate_hz=1000.0)
+    t0 = clock.t
+    node._on_pose(stamped_pose([0.1, 0.0, 0.0], 100.000))
+    node.stall_prob = 0.0
+    clock.t += 0.002
+    node._on_pose(stamped_pose([0.1, 0.0, 0.001], 100.002))
+    assert [round(due - t0, 6) for due, _, _ in node.incoming] == [0.05, 0.05]
+    assert node.counts['held'] == 1
+    clock.t = t0 + 0.049
+    node._tick()
+    assert node.x_ref is None
+    clock.t = t0 + 0.0501
+    node._tick()
+    assert node.x_ref[2] == pytest.approx(0.001)
+    # the target's velocity from the poses' stamps (1 mm in 2 ms), not from their arrival
+    # together (which would read as 1 mm in one 1 ms cycle)
+    assert node.v_ref[2] == pytest.approx(0.5)
+    node.destroy_node()
+
+
 def test_remote_sim_logs_each_stall_of_its_own_cycles_with_its_length(ros, monkeypatch):
     """Cycles 2 ms apart in real time, then one 200 ms late (the host): one stall, logged as
     'stalled 200 ms'; 2 ms and 40 ms gaps are not stalls (STALL_WARN_S 50 ms)."""
