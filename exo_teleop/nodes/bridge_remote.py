@@ -15,7 +15,7 @@ import math
 import os
 
 from ..realtime import fifo_preexec, scheduling_of
-from . import teleop_link
+from . import link_datagrams
 from .common import ParameterError, declare, die_with_parent
 from .dds_scope import remote_env
 
@@ -94,7 +94,7 @@ class RemoteLink:
                            'SCHED_FIFO of the link process, which relays the haptic feedback '
                            '(below the loop and the emulated devices; 0 = normal)',
                            read_only=True, min_value=0, max_value=98)
-        self.end = teleop_link.LinkEnd()
+        self.end = link_datagrams.LinkEnd()
         self.end.spawn(env, preexec_fn=fifo_preexec(priority, die_with_parent(os.getpid())),
                        extra_args=tuple(extra))
         self.alive = True
@@ -122,9 +122,9 @@ class RemoteLink:
         """The follower wrenches (CDR) the link delivered; STATUS datagrams are taken."""
         wrenches = []
         for tag, payload in self.end.drain(now_s):
-            if tag == teleop_link.FOLLOWER_WRENCH:
+            if tag == link_datagrams.FOLLOWER_WRENCH:
                 wrenches.append(payload)
-            elif tag == teleop_link.STATUS:
+            elif tag == link_datagrams.STATUS:
                 self._on_status(payload)
         return wrenches
 

@@ -52,7 +52,7 @@ from ..core.teleop import (
     quaternion_xyzw,
     rpy_matrix,
 )
-from . import teleop_link
+from . import link_datagrams
 from .bridge_remote import RemoteLink, declare_remote
 from .common import (
     ParameterError,
@@ -150,7 +150,7 @@ class TeleopBridge(TopicNode):
         else:
             self.pubs['wrench'] = self.create_publisher(WrenchStamped,
                                                         '/teleop/follower/wrench', 10)
-            self.create_timer(teleop_link.HELLO_EVERY_S / 2, self._watch_link)
+            self.create_timer(link_datagrams.HELLO_EVERY_S / 2, self._watch_link)
         self.create_subscription(JointState, '/exo/joint_states', self._on_joint_state, 10)
         self.create_service(SetBool, '~/clutch', self._on_clutch)
         self.add_on_set_parameters_callback(self._on_parameters)
@@ -258,8 +258,8 @@ class TeleopBridge(TopicNode):
         self.pubs['joints'].publish(leader_joints)
         self.pubs['pose'].publish(leader_pose)
         if self.link is not None:
-            self._send_link((teleop_link.LEADER_JOINTS, leader_joints),
-                            (teleop_link.LEADER_POSE, leader_pose))
+            self._send_link((link_datagrams.LEADER_JOINTS, leader_joints),
+                            (link_datagrams.LEADER_POSE, leader_pose))
 
     # -- the feedback -------------------------------------------------------------------
     def _feedback(self, J_hand: np.ndarray, qd: np.ndarray, dt: float, now: float

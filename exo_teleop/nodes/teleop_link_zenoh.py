@@ -1,7 +1,7 @@
 """`teleop_link --transport zenoh`: the link process on Zenoh (link/zenoh_link.py).
 
 - `--side leader --bridge-port P` (started by teleop_bridge with `remote: zenoh`): the
-  bridge's datagrams on 127.0.0.1 (nodes/teleop_link.py: the same tags) to and from Zenoh.
+  bridge's datagrams on 127.0.0.1 (nodes/link_datagrams.py: the same tags) to and from Zenoh.
   No rclpy: nothing of the exoskeleton's graph is in this process. Twice a second it sends
   the bridge a STATUS datagram (JSON: link/zenoh_link.ZenohLink.status), which the bridge puts
   on /diagnostics.
@@ -22,7 +22,7 @@ import time
 from ..link.certs import CertError
 from ..link.zconfig import LinkConfigError, load_link
 from ..link.zenoh_link import TOPICS, ZenohLink
-from . import teleop_link as dgram
+from . import link_datagrams as dgram
 
 STATUS_EVERY_S = 0.5
 FOLLOWER_STATUS_LOG_S = 10.0

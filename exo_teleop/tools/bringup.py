@@ -682,7 +682,7 @@ def shutdown(supervisor: Supervisor, children: list[Child]) -> None:
 
 def write_report(args, timeline: dict) -> int:
     """The session report, with admittance-on / -off windows when --switch-off was used."""
-    from .report_cmd import write
+    from .report_cmd import summary_table, write
     windows = None
     if 'switch_off_unix_s' in timeline:
         windows = {'on': (timeline['enabled_unix_s'], timeline['switch_off_unix_s']),
@@ -692,31 +692,4 @@ def write_report(args, timeline: dict) -> int:
     result = write(args.record, args.report, windows)
     print(summary_table(result))
     return 0
-
-
-def summary_table(result: dict) -> str:
-    """The printed table of `make demo`."""
-    rows = [('loop rate (joint states) [Hz]', 'joint_states_rate_hz'),
-            ('interaction torque RMS per joint [N m]', 'interaction_torque_rms_Nm'),
-            ('interaction torque RMS norm [N m]', 'interaction_torque_rms_norm_Nm'),
-            ('cuff force RMS (elbow+hand) [N]', 'cuff_force_rms_N'),
-            ('joint tracking RMS (q_ref - q) [rad]', 'joint_tracking_rms_rad')]
-    windows = result.get('windows', {})
-    names = list(windows) or ['session']
-    lines = ['| metric | ' + ' | '.join(names) + ' |', '|---|' + '---|' * len(names)]
-    for label, key in rows:
-        cells = []
-        for name in names:
-            value = (windows[name] if windows else result).get(key)
-            cells.append(_fmt(value))
-        lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
-    return '\n'.join(lines)
-
-
-def _fmt(value) -> str:
-    if value is None:
-        return '-'
-    if isinstance(value, list):
-        return ', '.join(f'{v:.3f}' for v in value)
-    return f'{value:.3f}'
 

@@ -213,7 +213,7 @@ def status(session: Session) -> int:
                      f'{loop.get("scheduling", "?")}')
     link = values.get('teleop_bridge: link')
     if link:
-        from .link_cmd import describe
+        from .link_lines import describe
         lines.extend(describe(seen['teleop_bridge: link'].message, link))
     lines.append('')
     lines.append('diagnostics (newest per name):')

@@ -321,7 +321,6 @@ def markdown(bag, result: dict, written: list) -> str:
             value = f'{value:.4f}'
         lines.append(f'| {key} | {value} |')
     if result.get('windows'):
-        from .bringup import summary_table
         lines += ['', '## Windows', '', summary_table(result)]
     lines += ['', '## Topics', '', '| topic | messages |', '|---|---|']
     lines += [f'| `{t}` | {n} |' for t, n in sorted(result['message_counts'].items())]
@@ -362,3 +361,30 @@ def write(bag, out, windows: dict | None = None, relative: bool = False) -> dict
     (out / 'report.md').write_text(markdown(bag, result, written))
     print(f'report: {out / "report.md"} ({len(written)} figures, metrics.json)')
     return result
+
+
+def summary_table(result: dict) -> str:
+    """The printed table of `make demo`."""
+    rows = [('loop rate (joint states) [Hz]', 'joint_states_rate_hz'),
+            ('interaction torque RMS per joint [N m]', 'interaction_torque_rms_Nm'),
+            ('interaction torque RMS norm [N m]', 'interaction_torque_rms_norm_Nm'),
+            ('cuff force RMS (elbow+hand) [N]', 'cuff_force_rms_N'),
+            ('joint tracking RMS (q_ref - q) [rad]', 'joint_tracking_rms_rad')]
+    windows = result.get('windows', {})
+    names = list(windows) or ['session']
+    lines = ['| metric | ' + ' | '.join(names) + ' |', '|---|' + '---|' * len(names)]
+    for label, key in rows:
+        cells = []
+        for name in names:
+            value = (windows[name] if windows else result).get(key)
+            cells.append(_fmt(value))
+        lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def _fmt(value) -> str:
+    if value is None:
+        return '-'
+    if isinstance(value, list):
+        return ', '.join(f'{v:.3f}' for v in value)
+    return f'{value:.3f}'

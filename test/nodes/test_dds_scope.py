@@ -11,7 +11,7 @@ import xml.etree.ElementTree as ET
 import pytest
 from ros_helpers import sockets_of
 
-from exo_teleop.nodes import teleop_link
+from exo_teleop.nodes import link_datagrams
 from exo_teleop.nodes.dds_scope import (
     OPT_IN_VAR,
     PROFILE_VAR,
@@ -103,24 +103,25 @@ def test_a_node_process_listens_on_loopback_only_whatever_the_environment(tmp_pa
 
 
 def test_link_datagrams_by_hand():
-    assert teleop_link.encode(teleop_link.FOLLOWER_WRENCH, b'\x00\x01') == b'EXL1\x03\x00\x01'
-    assert teleop_link.decode(b'EXL1\x01abc') == (teleop_link.LEADER_JOINTS, b'abc')
+    wrench = link_datagrams.FOLLOWER_WRENCH
+    assert link_datagrams.encode(wrench, b'\x00\x01') == b'EXL1\x03\x00\x01'
+    assert link_datagrams.decode(b'EXL1\x01abc') == (link_datagrams.LEADER_JOINTS, b'abc')
     for bad in (b'', b'EXL1', b'XXXX\x01abc', b'EXL1\x09abc'):
-        with pytest.raises(teleop_link.LinkError):
-            teleop_link.decode(bad)
+        with pytest.raises(link_datagrams.LinkError):
+            link_datagrams.decode(bad)
 
 
 def test_a_link_end_drops_malformed_and_foreign_datagrams():
-    bridge = teleop_link.LinkEnd()
-    link = teleop_link.LinkEnd(peer_port=bridge.port)
+    bridge = link_datagrams.LinkEnd()
+    link = link_datagrams.LinkEnd(peer_port=bridge.port)
     stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
-        link.send(teleop_link.HELLO, b'')  # names the link as the bridge's peer
-        link.send(teleop_link.FOLLOWER_WRENCH, b'cdr')
+        link.send(link_datagrams.HELLO, b'')  # names the link as the bridge's peer
+        link.send(link_datagrams.FOLLOWER_WRENCH, b'cdr')
         stranger.sendto(b'EXL1\x03forged', ('127.0.0.1', bridge.port))
         stranger.sendto(b'garbage', ('127.0.0.1', bridge.port))
         time.sleep(0.05)
-        assert bridge.drain(0.0) == [(teleop_link.FOLLOWER_WRENCH, b'cdr')]
+        assert bridge.drain(0.0) == [(link_datagrams.FOLLOWER_WRENCH, b'cdr')]
         assert bridge.counts['foreign'] == 1 and bridge.counts['malformed'] == 1
         time.sleep(0.05)
         assert link.drain(0.0) == []  # the bridge answered the hello

@@ -128,8 +128,8 @@ def loop_held(diag: SessionDiagnostics) -> bool:
 
 def mock_kept_real_time(diag: SessionDiagnostics) -> bool:
     """Whether mock_hardware's plant kept real time: at most 1 % of its steps dropped (its
-    diagnostics in the bag). A host too slow for it (2026-12-17: 8-21 % dropped) measures the
-    simulator, not the controller: control quality is then not judged here."""
+    diagnostics in the bag). A host too slow for it measures the simulator, not the
+    controller: control quality is then not judged here."""
     return diag.plant_dropped is not None and diag.plant_dropped <= 0.01
 
 
@@ -151,19 +151,21 @@ def test_default_session_is_smooth_answers_every_state_and_is_transparent(tmp_pa
         (len(js['stamp']), published)
     assert np.array_equal(js['stamp'], cmd['stamp'][-len(js['stamp']):]) or \
         np.array_equal(js['stamp'], cmd['stamp']), (len(js['stamp']), len(cmd['stamp']))
-    # smooth: no joint at the torque limit in more than 0.5 % of the samples, where the host
-    # held the loop (docs: rate >= 950 Hz, state age p99 <= 5 ms); a host that could not
-    # (a loaded CI machine: one run at 590-985 Hz, age p99 up to 21 ms) is told to use the
-    # fallback, and there only sustained saturation (> 5 %) fails
-    # fallback, and there only sustained saturation (> 5 %) fails; where the mock itself fell
-    # behind real time, the physics is not the arm's and quality is not judged. On any host:
-    # no motor fault (a false trip by a slow host is a bug)
-    # (a silence of the emulated motors themselves, the mock starved by the host, is not the
-    # driver's: session_diagnostics)
+    # on any host: no motor fault (a false trip by a slow host is a bug); a silence of the
+    # emulated motors themselves (the mock starved by the host) is not the driver's
+    # (session_diagnostics). Where the mock fell behind real time, the physics is not the
+    # arm's: quality is not judged, and the test says so.
     diag = read_session_diagnostics(run.bag)
     assert diag.driver_faults() == [], (diag.faults, diag.reply_gap_ms)
-    if diag.faults or not mock_kept_real_time(diag):
-        return
+    if diag.faults:
+        pytest.skip(f'quality not judged: the host starved the emulated motors: '
+                    f'{diag.faults[0]}')
+    if not mock_kept_real_time(diag):
+        pytest.skip(f'quality not judged: the mock dropped {diag.plant_dropped!r} of its plant '
+                    'steps (more than 1 %): not the arm\'s physics')
+    # smooth: no joint at the torque limit in more than 0.5 % of the samples where the host
+    # held the loop (docs: rate >= 950 Hz, state age p99 <= 5 ms); on a host that could not
+    # (told to use the fallback) only sustained saturation (> 5 %) fails
     tau = np.abs(js['values']['effort'])
     at_limit = np.mean(tau >= 0.99 * TORQUE_LIMIT_NM, axis=0)
     held = loop_held(diag)
@@ -174,16 +176,17 @@ def test_default_session_is_smooth_answers_every_state_and_is_transparent(tmp_pa
     steady = tau[window(js, engaged + 1.0, engaged + 6.0)].max()
     assert first <= 1.5 * steady, (first, steady)
     # transparent: the interaction torque with admittance on <= 0.6x that at zero torque
-    # where the loop held (the slow CI run above: 0.61x; then <= 0.85x, the fallback's bound,
-    # down to 600 Hz). Below 600 Hz, a host the docs send to the fallback, it is not judged:
-    # on the VM slowed since 2026-12-17 (the loop at 390-500 Hz in sessions of 2026-12-18) a
-    # CI run gave 0.87x, its rate not recorded; the gains are the paper's, for 1 kHz
+    # where the loop held; <= 0.85x (the fallback's bound) down to 600 Hz. Below 600 Hz (a
+    # host the docs send to the fallback; the gains are the paper's, for 1 kHz) it is not
+    # judged, and the test says so.
     switch = engaged + 7.0
     on = interaction_torque_rms(series, engaged + 2.0, switch)
     off = interaction_torque_rms(series, switch + 1.0, switch + 6.0)
     rate_hz = loop_rate_hz(diag)
-    if held or rate_hz >= 600.0:
-        assert on <= (0.6 if held else 0.85) * off, (on, off, held, rate_hz)
+    if not held and rate_hz < 600.0:
+        pytest.skip(f'transparency not judged: the loop ran at {rate_hz:.0f} Hz (< 600 Hz); '
+                    f'on / off interaction torque {on:.3f} / {off:.3f} N m')
+    assert on <= (0.6 if held else 0.85) * off, (on, off, held, rate_hz)
 
 
 @REALTIME

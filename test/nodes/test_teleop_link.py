@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from exo_teleop.nodes import teleop_link
+from exo_teleop.nodes import link_datagrams
 from exo_teleop.nodes.dds_scope import remote_env
 
 pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
@@ -40,10 +40,10 @@ def test_the_link_exits_when_its_bridge_stops_answering():
                               '--bridge-port', str(bridge.getsockname()[1])], env=link_env())
     try:
         datagram, _ = bridge.recvfrom(100)
-        assert teleop_link.decode(datagram) == (teleop_link.HELLO, b'')
+        assert link_datagrams.decode(datagram) == (link_datagrams.HELLO, b'')
         heard = time.monotonic()
-        assert child.wait(timeout=teleop_link.BRIDGE_SILENT_EXIT_S + 15.0) == 0
-        assert time.monotonic() - heard >= teleop_link.BRIDGE_SILENT_EXIT_S - 1.0
+        assert child.wait(timeout=link_datagrams.BRIDGE_SILENT_EXIT_S + 15.0) == 0
+        assert time.monotonic() - heard >= link_datagrams.BRIDGE_SILENT_EXIT_S - 1.0
     finally:
         if child.poll() is None:
             child.kill()
@@ -52,10 +52,10 @@ def test_the_link_exits_when_its_bridge_stops_answering():
 
 BRIDGE = """
 import os, sys, time
-from exo_teleop.nodes import teleop_link
+from exo_teleop.nodes import link_datagrams
 from exo_teleop.nodes.common import die_with_parent
 from exo_teleop.nodes.dds_scope import remote_env
-end = teleop_link.LinkEnd()
+end = link_datagrams.LinkEnd()
 domain = int(os.environ['ROS_DOMAIN_ID']) % 200 + 1
 end.spawn(remote_env(os.environ, domain, 'LOCALHOST', '', ''),
           preexec_fn=die_with_parent(os.getpid()))
