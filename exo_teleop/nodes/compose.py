@@ -193,6 +193,8 @@ def main(argv=None) -> int:
         pass
     finally:
         close_all(nodes)
+        if hub is not None and hub.broadcaster is not None:
+            hub.broadcaster.close()  # after the nodes: what they publish closing goes out
         if hub is not None:
             counts = {topic: published for topic, (published, _) in hub.counts().items()}
             sys.stdout.write(f'compose: published {json.dumps(counts)}\n')

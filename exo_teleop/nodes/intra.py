@@ -5,8 +5,11 @@ under an active `IntraProcess` hub (`nodes/compose.py --topology loop`):
 
 - `publish(msg)` first hands `msg` to every composed subscription of that topic, in the
   publishing thread, depth-first, in the order the subscriptions were made (composition
-  order), before it returns; then, only if something outside the process is matched on DDS,
-  publishes it there too (the one serialization). With nobody outside nothing is serialized.
+  order), before it returns. Then, with a broadcaster (nodes/broadcast.py: the real-time loop
+  starts one), it hands the message's CDR bytes to it for the subscribers outside the process
+  and never publishes to DDS itself (its topics have no DDS writer in this process); without
+  one, it publishes on DDS only while something outside is matched (nothing is serialized
+  for nobody).
 - A composed subscription on a topic that a composed node publishes takes that topic from
   inside only (no DDS reader, so a message never arrives twice, and nothing on the network
   can inject into the loop's own topics); a topic that no composed node publishes (an outside
@@ -27,6 +30,7 @@ import time
 
 from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 
 from ..bag import cdr
@@ -69,6 +73,25 @@ class LocalSubscription:
             self.dds = None
 
 
+def _serialize(msg) -> bytes:
+    return cdr.serialize(msg, serialize_message)
+
+
+class Unwired:
+    """The stand-in for a composed publisher's DDS writer while a broadcaster carries its
+    topic outside: what a publisher tells about itself, and nobody matched."""
+
+    def __init__(self, msg_type, topic_name: str, qos_profile):
+        self.msg_type, self.topic_name, self.qos_profile = msg_type, topic_name, qos_profile
+
+    def get_subscription_count(self) -> int:
+        return 0
+
+    def publish(self, msg) -> None:
+        raise RuntimeError(f'{self.topic_name}: a composed topic goes out through the '
+                           'broadcaster, not from this process')
+
+
 class IntraPublisher:
     """A publisher that delivers in-process first (see the module docstring)."""
 
@@ -76,6 +99,7 @@ class IntraPublisher:
         self._hub = hub
         self._publisher = publisher
         self.topic = topic
+        self.msg_type, self.qos_profile = publisher.msg_type, publisher.qos_profile
         self._local = hub.subscribers_of(topic)  # the hub's list: later subscribers show up
         self.published = 0
         self.serialized = 0  # messages that went over DDS
@@ -102,7 +126,10 @@ class IntraPublisher:
                 sub.node.get_logger().error(f'{self.topic} callback raised {err!r}',
                                             throttle_duration_sec=1.0)
         self.published += 1
-        if self._publisher.get_subscription_count() > 0:
+        broadcaster = self._hub.broadcaster
+        if broadcaster is not None:
+            broadcaster.offer(self, msg, data, _serialize)
+        elif self._publisher.get_subscription_count() > 0:
             self._publisher.publish(msg)
             self.serialized += 1
 
@@ -125,6 +152,7 @@ class IntraProcess:
         self.finalized = False
         self.errors = 0
         self.loop = None  # the RealTimeLoop that owns the devices, if any
+        self.broadcaster = None  # nodes/broadcast.Broadcaster: the topics' way outside, if any
         self.clock_ns = None  # lockstep: the simulated time the loop last put on /clock [ns]
 
     def __enter__(self):
@@ -216,8 +244,13 @@ class TopicNode(Node):
         return TimeMsg(sec=sec, nanosec=nanosec)
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
-        publisher = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
         hub = active_hub()
+        if hub is not None and hub.broadcaster is not None:
+            qos = qos_profile if isinstance(qos_profile, QoSProfile) else \
+                QoSProfile(depth=int(qos_profile))
+            return hub.add_publisher(self, Unwired(msg_type, self.resolve_topic_name(topic),
+                                                   qos))
+        publisher = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
         return publisher if hub is None else hub.add_publisher(self, publisher)
 
     def create_subscription(self, msg_type, topic, callback, qos_profile, *, raw=False,
@@ -242,4 +275,6 @@ class TopicNode(Node):
     def destroy_publisher(self, publisher) -> bool:
         if isinstance(publisher, IntraPublisher):
             publisher = publisher._publisher
+        if isinstance(publisher, Unwired):
+            return True
         return super().destroy_publisher(publisher)

@@ -5,9 +5,19 @@ read / write stages with it instead of starting threads of their own. It publish
 timing on /diagnostics once a second ('rt_loop: loop': rate, busy time, lateness, overruns,
 state age at send) and, in lockstep, /clock at every cycle.
 
+It also starts the broadcaster (nodes/broadcast.py) before any other node is built, so that
+no composed topic gets a DDS writer in this process: subscribers outside get the topics
+from the broadcaster's process, at most `outside_rate_hz` per publisher (the topics in
+`outside_full_rate` at every message), and the loop thread never publishes to DDS. In
+lockstep there is none (nothing is real time there): the topics are published on DDS while
+someone outside listens.
+
 Parameters (read-only): rate_hz, thread_priority (SCHED_FIFO 1..99, 0 = normal),
-cpu_affinity (CPU numbers, empty = any), freeze_gc.
+cpu_affinity (CPU numbers, empty = any), freeze_gc, broadcast, outside_rate_hz,
+outside_full_rate, broadcast_priority.
 """
+
+import os
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.time import Time
@@ -18,6 +28,8 @@ from .intra import TopicNode
 from .rt_loop import LoopParams, RealTimeLoop
 
 LATE_WARN_FRACTION = 0.005  # more late cycles than this in a second: WARN
+OUTSIDE_RATE_HZ = 100.0  # per publisher: a plot or the live view needs no more
+BROADCAST_PRIORITY = 30  # below the loop (50) and the emulated devices (40)
 
 
 class LoopNode(TopicNode):
@@ -45,6 +57,7 @@ class LoopNode(TopicNode):
             raise ParameterError(str(err)) from err
         if -1 in params.cpu_affinity:
             params = LoopParams(**{**params.__dict__, 'cpu_affinity': ()})
+        self.broadcaster = None if lockstep else self._start_broadcaster(hub)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.clock_pub = self.create_publisher(Clock, '/clock', 10) if lockstep else None
         self.loop = RealTimeLoop(params, self.now_s,
@@ -59,6 +72,32 @@ class LoopNode(TopicNode):
             + (f', {speed:g}x' if lockstep and speed else ', as fast as it goes'
                if lockstep else ''))
 
+    def _start_broadcaster(self, hub):
+        """The composed topics' way outside (nodes/broadcast.py), or None (broadcast off)."""
+        on = declare(self, 'broadcast', True, 'composed topics leave through the broadcaster '
+                     'process (off: the loop publishes to DDS itself while someone listens)',
+                     read_only=True)
+        rate_hz = declare(self, 'outside_rate_hz', OUTSIDE_RATE_HZ, 'messages per second per '
+                          'publisher for subscribers outside (0 = every message)',
+                          read_only=True, min_value=0.0, max_value=1e4)
+        full = [t for t in declare(self, 'outside_full_rate', [''], 'topics that go out at '
+                                   'every message', read_only=True) if t]
+        priority = declare(self, 'broadcast_priority', BROADCAST_PRIORITY, 'SCHED_FIFO of the '
+                           'broadcaster process (0 = normal)', read_only=True, min_value=0,
+                           max_value=98)
+        if not on:
+            return None
+        from ..realtime import fifo_preexec, scheduling_of
+        from .broadcast import Broadcaster
+        from .common import die_with_parent
+        hub.broadcaster = Broadcaster(rate_hz, tuple(full), preexec_fn=fifo_preexec(
+            priority, die_with_parent(os.getpid())))
+        self.get_logger().info(
+            f'broadcaster (pid {hub.broadcaster.pid}, {scheduling_of(hub.broadcaster.pid)}): '
+            f'outside subscribers get {rate_hz:g} Hz per publisher'
+            + (f', every message of {", ".join(full)}' if full else ''))
+        return hub.broadcaster
+
     def _publish_clock(self, t_s: float) -> None:
         """The simulated time to every node's clock; the hub keeps it too, so that now_ns()
         of a node on sim time reads it without rclpy's Clock.now() (a tenth of a lockstep
@@ -71,6 +110,8 @@ class LoopNode(TopicNode):
         self.get_logger().error(text, throttle_duration_sec=1.0)
 
     def _on_stats(self, stats: dict) -> None:
+        if self.broadcaster is not None:
+            stats = {**stats, **{f'outside_{k}': v for k, v in self.broadcaster.counts.items()}}
         self.last_stats = stats
         late = stats['late_cycles']
         level = DiagnosticStatus.OK

@@ -1,0 +1,241 @@
+"""The broadcaster: how the real-time process's topics reach subscribers outside it, without
+the loop thread publishing to DDS (what ros2_control's broadcasters do with
+realtime_tools::RealtimePublisher, here with a process of its own, as the bag writer has).
+
+Loop side (`Broadcaster`, in the composed process; no rclpy): every composed publisher hands
+each message to `offer`, which
+- lets it through at most `outside_rate_hz` per publisher (0 = every message; topics in
+  `full_rate` always), the others counted as `thinned`;
+- sends its CDR bytes (bag/cdr.py, serialized once; the recorder's copy when there is one) as
+  one datagram of an AF_UNIX SOCK_SEQPACKET pair, non-blocking: when the child is behind and
+  the socket's buffer (SEND_BUFFER_BYTES) is full, the message is dropped and counted as
+  `dropped`. The loop never waits.
+Broadcaster side (`python -m exo_teleop.nodes.broadcast --fd N`, node `broadcaster`): it
+publishes what it receives as serialized messages, on the topics, types and QoS of the
+composed publishers. It keeps the newest message of each publisher while it catches up (the
+older ones are counted as `superseded`), and puts its counts on /diagnostics once a second
+(`broadcaster: outside topics`). It exits when the loop's process closes the socket or dies.
+
+Datagrams (little endian): b'T' + JSON {"key", "topic", "type", "qos"} announces publisher
+`key` before its first message; b'M' + u16 key + the CDR bytes is one message.
+"""
+
+import json
+import os
+import socket
+import struct
+import subprocess
+import sys
+import time
+
+TOPIC, MESSAGE = b'T', b'M'
+_KEY = struct.Struct('<H')
+SEND_BUFFER_BYTES = 256 * 1024  # about 0.2 s of every topic at full rate
+MAX_DATAGRAM = 200 * 1024
+STATUS_EVERY_S = 1.0
+
+
+def type_name(msg_type) -> str:
+    """'sensor_msgs/msg/JointState' of a message class."""
+    return f'{msg_type.__module__.split(".")[0]}/msg/{msg_type.__name__}'
+
+
+def qos_to_dict(qos) -> dict:
+    """The policies a publisher's QoS profile is made of, as ints (rclpy's enum values)."""
+    return {'history': int(qos.history), 'depth': int(qos.depth),
+            'reliability': int(qos.reliability), 'durability': int(qos.durability)}
+
+
+def qos_from_dict(values: dict):
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy(values['history']), depth=values['depth'],
+                      reliability=ReliabilityPolicy(values['reliability']),
+                      durability=DurabilityPolicy(values['durability']))
+
+
+class Broadcaster:
+    """The loop's end (see the module docstring). `offer` is called from the publishing
+    threads (the loop's and the executor's): each publisher's state is its own."""
+
+    def __init__(self, outside_rate_hz: float, full_rate: tuple = (), env=None, preexec_fn=None):
+        if outside_rate_hz < 0.0:
+            raise ValueError(f'outside_rate_hz: must be >= 0 (0 = full rate), got '
+                             f'{outside_rate_hz}')
+        self.period_s = 1.0 / outside_rate_hz if outside_rate_hz > 0.0 else 0.0
+        self.full_rate = frozenset(full_rate)
+        self.sock, child_end = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER_BYTES)
+        self.sock.setblocking(False)
+        self.child = subprocess.Popen(  # noqa: PLW1509 - prctl only, no locks taken
+            [sys.executable, '-m', 'exo_teleop.nodes.broadcast', '--fd',
+             str(child_end.fileno())], pass_fds=(child_end.fileno(),), env=env,
+            preexec_fn=preexec_fn, process_group=0)  # Ctrl-C reaches the loop only
+        child_end.close()
+        self.pid = self.child.pid
+        self.keys = {}  # id(IntraPublisher) -> key
+        self.next_due = []  # per key: monotonic time the next message may go [s]
+        self.counts = {'sent': 0, 'thinned': 0, 'dropped': 0}
+        self.closed = False
+
+    def _key(self, publisher) -> int | None:
+        key = self.keys.get(id(publisher))
+        if key is not None:
+            return key
+        key = len(self.next_due)
+        announce = {'key': key, 'topic': publisher.topic, 'type': type_name(publisher.msg_type),
+                    'qos': qos_to_dict(publisher.qos_profile)}
+        try:
+            self.sock.send(TOPIC + json.dumps(announce).encode())  # before its messages
+        except (BlockingIOError, OSError):
+            return None  # not announced: its messages wait for a send that works
+        self.next_due.append(0.0)
+        self.keys[id(publisher)] = key
+        return key
+
+    def offer(self, publisher, msg, data: bytes | None, serialize) -> None:
+        """Hand one message on (or thin, or drop it); `data`: its CDR bytes if made already,
+        else `serialize(msg)` makes them."""
+        if self.closed:
+            return
+        key = self._key(publisher)
+        if key is None:
+            self.counts['dropped'] += 1
+            return
+        if self.period_s and publisher.topic not in self.full_rate:
+            now = time.monotonic()
+            if now < self.next_due[key]:
+                self.counts['thinned'] += 1
+                return
+            # on a fixed grid from the first: a late message does not shift the next one
+            self.next_due[key] = max(self.next_due[key] + self.period_s, now - self.period_s)
+        if data is None:
+            data = serialize(msg)
+        if len(data) > MAX_DATAGRAM:
+            self.counts['dropped'] += 1
+            return
+        try:
+            self.sock.send(MESSAGE + _KEY.pack(key) + data)
+            self.counts['sent'] += 1
+        except (BlockingIOError, InterruptedError):
+            self.counts['dropped'] += 1
+        except OSError:  # the broadcaster is gone: nothing goes out any more
+            self.counts['dropped'] += 1
+            self.closed = True
+
+    def close(self) -> None:
+        """Close the socket (the child then exits) and wait for the child."""
+        self.closed = True
+        self.sock.close()
+        try:
+            self.child.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            self.child.kill()
+            self.child.wait()
+
+
+# -- the broadcaster process -----------------------------------------------------------------
+class Outlet:
+    """The child's state: publishers by key, the newest message of each, counts."""
+
+    def __init__(self, node):
+        self.node = node
+        self.publishers, self.topics = {}, {}
+        self.pending = {}  # key -> the newest CDR bytes not yet published
+        self.counts = {'published': 0, 'superseded': 0, 'malformed': 0}
+
+    def take(self, datagram: bytes) -> None:
+        kind = datagram[:1]
+        if kind == TOPIC:
+            self._announce(json.loads(datagram[1:]))
+        elif kind == MESSAGE and len(datagram) >= 3:
+            key = _KEY.unpack_from(datagram, 1)[0]
+            if key not in self.publishers:
+                self.counts['malformed'] += 1
+                return
+            self.counts['superseded'] += key in self.pending
+            self.pending[key] = datagram[3:]
+        else:
+            self.counts['malformed'] += 1
+
+    def _announce(self, topic: dict) -> None:
+        from .recorder import message_class
+        cls = message_class(topic['type'])
+        self.publishers[topic['key']] = self.node.create_publisher(
+            cls, topic['topic'], qos_from_dict(topic['qos']))
+        self.topics[topic['key']] = topic['topic']
+
+    def publish_pending(self) -> None:
+        for key, data in self.pending.items():
+            self.publishers[key].publish(data)
+            self.counts['published'] += 1
+        self.pending.clear()
+
+
+def serve(sock: socket.socket, outlet: Outlet, publish_status) -> None:
+    """Receive until the loop's end closes: wait for one datagram, take every one waiting
+    (newest wins), publish."""
+    next_status = time.monotonic() + STATUS_EVERY_S
+    while True:
+        sock.settimeout(STATUS_EVERY_S)
+        try:
+            datagram = sock.recv(MAX_DATAGRAM + 16)
+        except TimeoutError:
+            datagram = None
+        except OSError:
+            return
+        if datagram == b'':
+            return
+        if datagram is not None:
+            outlet.take(datagram)
+            sock.setblocking(False)
+            while True:
+                try:
+                    datagram = sock.recv(MAX_DATAGRAM + 16)
+                except (BlockingIOError, InterruptedError):
+                    break
+                if datagram == b'':
+                    outlet.publish_pending()
+                    return
+                outlet.take(datagram)
+            outlet.publish_pending()
+        if time.monotonic() >= next_status:
+            publish_status()
+            next_status = time.monotonic() + STATUS_EVERY_S
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    from .common import diag_status, publish_diagnostics
+    parser = argparse.ArgumentParser(prog='broadcast', description=__doc__.split('\n\n')[0])
+    parser.add_argument('--fd', type=int, required=True)
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    sock = socket.socket(fileno=args.fd)
+    os.set_inheritable(args.fd, False)
+    rclpy.init(args=['broadcast'])
+    node = rclpy.create_node('broadcaster')
+    outlet = Outlet(node)
+    diag_pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+
+    def publish_status() -> None:
+        publish_diagnostics(node, diag_pub, diag_status(
+            'broadcaster: outside topics', DiagnosticStatus.OK,
+            f'{len(outlet.publishers)} publishers', outlet.counts))
+    try:
+        serve(sock, outlet, publish_status)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        sys.stdout.write(f'broadcast: {json.dumps(outlet.counts)}\n')
+        sys.stdout.flush()
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
