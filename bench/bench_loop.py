@@ -25,6 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import benchlib  # noqa: E402
+import outside_client  # noqa: E402
+
 TICKS = os.sysconf('SC_CLK_TCK')
 FLOOR = {'rate_hz': 992, 'busy_p50_ms': 0.574, 'busy_p99_ms': 1.243, 'age_p50_ms': 0.93,
          'age_p99_ms': 3.8, 'cpu_pct': 60}  # research/loop-floor.md, one thread, publishing
@@ -83,8 +87,13 @@ def bag_counts(bag: Path) -> dict:
     return counts
 
 
-def session(tmp: Path, label: str, extra: list[str], duration: float, config: str) -> dict:
-    """One bringup of `duration` s after a 2 s warm-up; figures of the steady part."""
+CLIENT_FIND_S = 3.0
+
+
+def session(tmp: Path, label: str, extra: list[str], duration: float, config: str,
+            clients: int = 0) -> dict:
+    """One bringup of `duration` s after a 2 s warm-up (and the outside clients' start);
+    figures of the steady part."""
     log = tmp / f'latency_{label}.npy'
     argv = [sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup', '--config', config,
             '--duration', str(duration + 3.0), '--log-dir', str(tmp / f'logs_{label}'),
@@ -99,6 +108,8 @@ def session(tmp: Path, label: str, extra: list[str], duration: float, config: st
         if 'motors enabled' in line:
             break
     time.sleep(2.0)
+    outside = outside_client.start(clients, CLIENT_FIND_S)
+    time.sleep(CLIENT_FIND_S + 0.5 if clients else 0.0)
     pids = children(proc.pid)
     cpu0 = {p: cpu_s(p) for p in pids}
     t0 = time.monotonic()
@@ -106,6 +117,7 @@ def session(tmp: Path, label: str, extra: list[str], duration: float, config: st
     n_driver0 = len(found.get('driver', []))
     time.sleep(duration)
     cpu = {pids[p]: 100.0 * (cpu_s(p) - cpu0[p]) / (time.monotonic() - t0) for p in pids}
+    client_hz = [c['hz'] for c in outside_client.stop(outside)]
     loop = found.get('loop', [])[n_loop0:]
     n_driver = len(found.get('driver', []))
     driver = list(found.get('driver', []))
@@ -114,7 +126,9 @@ def session(tmp: Path, label: str, extra: list[str], duration: float, config: st
     proc.wait(timeout=60)
     stop.set()
     thread.join(timeout=5)
-    row = {'label': label, 'cpu_pct': cpu}
+    row = {'label': label, 'cpu_pct': cpu, 'clients': clients}
+    if client_hz:  # per topic, the slowest client's rate
+        row['client_hz'] = {t: min(c.get(t, 0.0) for c in client_hz) for t in client_hz[0]}
     if loop:
         f = {k: np.array([float(v[k]) for v in loop]) for k in loop[0] if k != 'scheduling'}
         cycles = f['cycles'][-1] - f['cycles'][0] + 1e-9
@@ -184,48 +198,22 @@ def fmt(row: dict, key: str, spec: str = '.2f') -> str:
     return '-' if value is None else format(value, spec)
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--duration', type=float, default=20.0)
-    parser.add_argument('--config', default='config/bringup.yaml')
-    parser.add_argument('--out', default='out/bench_loop.json')
-    parser.add_argument('--quick', action='store_true', help='loop rows only')
-    parser.add_argument('--only', default='', help='rows whose label contains this')
-    args = parser.parse_args()
-    rows = []
-    with tempfile.TemporaryDirectory() as tmp_name:
-        tmp = Path(tmp_name)
-        normal = ['--set', 'rt_loop.thread_priority=0']
-        variants = [('loop single, normal', ['--executor', 'single', *normal]),
-                    ('loop events, normal', normal),
-                    ('loop events, SCHED_FIFO 50 (default)', []),
-                    ('loop single, SCHED_FIFO 50', ['--executor', 'single']),
-                    ('default, record inprocess (default)', ['--record', str(tmp / 'bag_in')]),
-                    ('default, record inprocess, teleop (the fault campaign\'s)',
-                     ['--record', str(tmp / 'bag_tel'), '--teleop']),
-                    ('default, record inprocess, normal', ['--record', str(tmp / 'bag_nn'),
-                                                           *normal]),
-                    ('default, record dds', ['--record', str(tmp / 'bag_dds'),
-                                             '--recorder', 'dds'])]
-        if not args.quick:
-            variants += [('separate events', ['--topology', 'separate', '--executor',
-                                              'events'])]
-        for label, extra in variants:
-            if args.only not in label:
-                continue
-            rows.append(session(tmp, label.replace(' ', '_').replace(',', ''), extra,
-                                args.duration, args.config))
-            rows[-1]['label'] = label
-        speeds = [] if args.only else [lockstep_speed(tmp, 10.0, record)
-                                       for record in (False, True)]
-    print(f'\n1 kHz graph, {args.config}, {args.duration:g} s steady, mock in its own process\n')
-    print('(loop rows: the executor of the loop process and the loop thread\'s scheduling; '
+def table(record: dict) -> str:
+    """The docs' tables of a result (bench/results/bench_loop.json)."""
+    lines = []
+
+    def out(text=''):
+        lines.extend(text.split('\n'))
+    rows, speeds = record['rows'], record['lockstep']
+    out(f"1 kHz graph, {record['config']}, {record['duration_s']:g} s steady, mock in its "
+        f"own process ({benchlib.provenance(record)})\n")
+    out('(loop rows: the executor of the loop process and the loop thread\'s scheduling; '
           'default = events, SCHED_FIFO 50)\n')
-    print('| topology | rate Hz | states Hz | busy p50 / p99 ms | loop CPU p50 ms | '
+    out('| topology | rate Hz | states Hz | busy p50 / p99 ms | loop CPU p50 ms | '
           'state age p50 / p99 ms | on time % | overruns | max gap ms | answered % | '
           'CPU % per process |')
-    print('|---|---|---|---|---|---|---|---|---|---|---|')
-    print(f"| floor (one thread, loop-floor.md) | {FLOOR['rate_hz']} | - | "
+    out('|---|---|---|---|---|---|---|---|---|---|---|')
+    out(f"| floor (one thread, loop-floor.md) | {FLOOR['rate_hz']} | - | "
           f"{FLOOR['busy_p50_ms']} / "
           f"{FLOOR['busy_p99_ms']} | - | {FLOOR['age_p50_ms']} / {FLOOR['age_p99_ms']} | - | "
           f"- | - | - | loop {FLOOR['cpu_pct']} |")
@@ -233,28 +221,90 @@ def main() -> int:
         cpu = ', '.join(f'{k} {v:.0f}' for k, v in sorted(r['cpu_pct'].items()))
         age = (f"{fmt(r, 'age_p50_ms')} / {fmt(r, 'age_p99_ms')}" if 'age_p50_ms' in r else
                f"latency {fmt(r, 'latency_p50_ms')} / {fmt(r, 'latency_p99_ms')}")
-        print(f"| {r['label']} | {fmt(r, 'rate_hz', '.0f')} | {fmt(r, 'states_hz', '.0f')} | "
+        out(f"| {r['label']} | {fmt(r, 'rate_hz', '.0f')} | {fmt(r, 'states_hz', '.0f')} | "
               f"{fmt(r, 'busy_p50_ms')} / "
               f"{fmt(r, 'busy_p99_ms')} | {fmt(r, 'cpu_p50_ms')} | {age} | "
               f"{fmt(r, 'on_time_pct', '.2f')} | "
               f"{fmt(r, 'overruns', 'd')} | {fmt(r, 'max_gap_ms', '.1f')} | "
               f"{fmt(r, 'answered_pct', '.2f')} | {cpu} |")
-    print('\n| recording | joint states published / in bag | commands published / in bag |')
-    print('|---|---|---|')
+    out('\n| recording | joint states published / in bag | commands published / in bag |')
+    out('|---|---|---|')
     for r in rows:
         if 'bag_joint_states' in r:
             pub = r.get('published', {})
-            print(f"| {r['label']} | {pub.get('/exo/joint_states', '?')} / "
+            out(f"| {r['label']} | {pub.get('/exo/joint_states', '?')} / "
                   f"{r['bag_joint_states']} | {pub.get('/exo/command', '?')} / "
                   f"{r['bag_commands']} |")
-    print('\n| lockstep (--rate 0) | simulated s | loop wall s | simulated s per wall s | '
+    out('\n| lockstep (--rate 0) | simulated s | loop wall s | simulated s per wall s | '
           'loop CPU ms per cycle |')
-    print('|---|---|---|---|---|')
+    out('|---|---|---|---|---|')
     for s in speeds:
-        print(f"| {s['label']} | {s['sim_s']:.1f} | {s['loop_wall_s']:.2f} | {s['speed']:.2f} | "
+        out(f"| {s['label']} | {s['sim_s']:.1f} | {s['loop_wall_s']:.2f} | {s['speed']:.2f} | "
               f"{s['cpu_ms_per_cycle']:.3f} |")
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps({'rows': rows, 'lockstep': speeds}, indent=2))
+    clients = [r for r in rows if 'client_hz' in r or r['label'].startswith('loop events, '
+                                                                         'SCHED_FIFO 50')]
+    if clients:
+        out('\n| outside clients (each on every /exo topic, SCHED_FIFO 30) | clients | rate Hz | '
+            'overruns | /exo/joint_states, /exo/command Hz at the slowest client |')
+        out('|---|---|---|---|---|')
+        for r in clients:
+            hz = r.get('client_hz') or {}
+            got = ', '.join(f"{hz.get(t, 0.0):.0f}" for t in ('/exo/joint_states',
+                                                               '/exo/command')) if hz else '-'
+            out(f"| {r['label']} | {r.get('clients', 0)} | {fmt(r, 'rate_hz', '.0f')} | "
+                f"{fmt(r, 'overruns', 'd')} | {got} |")
+    return '\n'.join(lines).strip('\n')
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--duration', type=float, default=20.0)
+    parser.add_argument('--config', default='config/bringup.yaml')
+    parser.add_argument('--out', default='', help='also write the rows here (JSON)')
+    parser.add_argument('--quick', action='store_true', help='loop rows only')
+    parser.add_argument('--only', default='', help='rows whose label contains this')
+    args = parser.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        normal = ['--set', 'rt_loop.thread_priority=0']
+        off = ['--set', 'rt_loop.broadcast=false']
+        variants = [('loop single, normal', ['--executor', 'single', *normal], 0),
+                    ('loop events, normal', normal, 0),
+                    ('loop events, SCHED_FIFO 50 (default)', [], 0),
+                    ('loop single, SCHED_FIFO 50', ['--executor', 'single'], 0),
+                    ('default, 1 outside client', [], 1),
+                    ('default, 3 outside clients', [], 3),
+                    ('default, broadcast off (no broadcaster)', off, 0),
+                    ('default, broadcast off, 3 outside clients', off, 3),
+                    ('default, record inprocess (default)', ['--record', str(tmp / 'bag_in')],
+                     0),
+                    ('default, record inprocess, teleop (the fault campaign\'s)',
+                     ['--record', str(tmp / 'bag_tel'), '--teleop'], 0),
+                    ('default, record inprocess, normal', ['--record', str(tmp / 'bag_nn'),
+                                                           *normal], 0),
+                    ('default, record dds', ['--record', str(tmp / 'bag_dds'),
+                                             '--recorder', 'dds'], 0)]
+        if not args.quick:
+            variants += [('separate events', ['--topology', 'separate', '--executor',
+                                              'events'], 0)]
+        for label, extra, clients in variants:
+            if args.only not in label:
+                continue
+            rows.append(session(tmp, label.replace(' ', '_').replace(',', ''), extra,
+                                args.duration, args.config, clients))
+            rows[-1]['label'] = label
+        speeds = [] if args.only else [lockstep_speed(tmp, 10.0, record)
+                                       for record in (False, True)]
+    record_path = benchlib.write('bench_loop', {'config': args.config,
+                                                'duration_s': args.duration, 'rows': rows,
+                                                'lockstep': speeds})
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps({'rows': rows, 'lockstep': speeds}, indent=2))
+    print('\n' + table(benchlib.read('bench_loop')))
+    benchlib.update_docs('bench_loop', table)
+    print(f'\n{record_path}')
     return 0
 
 

@@ -78,9 +78,12 @@ def _block(bench: str) -> re.Pattern:
 
 
 def docs_blocks(bench: str) -> list[tuple[Path, str]]:
-    """(page, the block's text) for every docs page that shows the bench's table."""
+    """(page, the block's text) for every docs page (and the README) that shows the bench's
+    table."""
     out = []
-    for page in sorted(DOCS.glob('*.md')):
+    for page in [DOCS.parent / 'README.md', *sorted(DOCS.glob('*.md'))]:
+        if not page.exists():
+            continue
         for m in _block(bench).finditer(page.read_text()):
             out.append((page, m.group(2)))
     return out

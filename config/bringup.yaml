@@ -23,6 +23,12 @@ rt_loop:                            # the real-time loop process (--topology loo
                                     # CAP_SYS_NICE; else normal, said on /diagnostics); 0 = off
     cpu_affinity: [-1]              # CPUs of the loop thread; [-1] = any
     freeze_gc: true
+    broadcast: true                 # the loop's topics reach outside subscribers through the
+                                    # broadcaster process (docs/node-graph.md), never from the
+                                    # loop thread
+    outside_rate_hz: 50.0           # per publisher, for outside subscribers; 0 = every message
+    outside_full_rate: ['']         # topics that go out at every message ('' = none)
+    broadcast_priority: 30          # SCHED_FIFO of the broadcaster (below the loop, the mock)
 motor_driver:
   ros__parameters:
     can_interface: socketcand       # socketcan (real motors) | virtual | socketcand (mock)

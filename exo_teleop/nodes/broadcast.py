@@ -4,8 +4,8 @@ realtime_tools::RealtimePublisher, here with a process of its own, as the bag wr
 
 Loop side (`Broadcaster`, in the composed process; no rclpy): every composed publisher hands
 each message to `offer`, which
-- lets it through at most `outside_rate_hz` per publisher (0 = every message; topics in
-  `full_rate` always), the others counted as `thinned`;
+- lets it through at up to `outside_rate_hz` per publisher on average, in bursts of up to
+  BURST (0 = every message; topics in `full_rate` always), the others counted as `thinned`;
 - sends its CDR bytes (bag/cdr.py, serialized once; the recorder's copy when there is one) as
   one datagram of an AF_UNIX SOCK_SEQPACKET pair, non-blocking: when the child is behind and
   the socket's buffer (SEND_BUFFER_BYTES) is full, the message is dropped and counted as
@@ -31,8 +31,11 @@ import time
 TOPIC, MESSAGE = b'T', b'M'
 _KEY = struct.Struct('<H')
 SEND_BUFFER_BYTES = 256 * 1024  # about 0.2 s of every topic at full rate
+BURST = 10  # messages a publisher may send at once, above outside_rate_hz
 MAX_DATAGRAM = 200 * 1024
 STATUS_EVERY_S = 1.0
+STATUS_NAME = 'broadcaster: outside topics'
+DIAGNOSTICS_OF = 'diagnostics_of'  # its value: the nodes whose /diagnostics it publishes
 
 
 def type_name(msg_type) -> str:
@@ -61,7 +64,7 @@ class Broadcaster:
         if outside_rate_hz < 0.0:
             raise ValueError(f'outside_rate_hz: must be >= 0 (0 = full rate), got '
                              f'{outside_rate_hz}')
-        self.period_s = 1.0 / outside_rate_hz if outside_rate_hz > 0.0 else 0.0
+        self.rate_hz = outside_rate_hz
         self.full_rate = frozenset(full_rate)
         self.sock, child_end = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER_BYTES)
@@ -73,41 +76,54 @@ class Broadcaster:
         child_end.close()
         self.pid = self.child.pid
         self.keys = {}  # id(IntraPublisher) -> key
-        self.next_due = []  # per key: monotonic time the next message may go [s]
+        self.tokens, self.refilled = [], []  # per key: the bucket's tokens, when refilled [s]
         self.counts = {'sent': 0, 'thinned': 0, 'dropped': 0}
         self.closed = False
 
-    def _key(self, publisher) -> int | None:
+    def announce(self, publisher) -> int | None:
+        """Publisher `publisher`'s key, announced to the broadcaster the first time (which
+        then makes its DDS publisher); None when the socket has no room for it now."""
         key = self.keys.get(id(publisher))
         if key is not None:
             return key
-        key = len(self.next_due)
+        key = len(self.tokens)
         announce = {'key': key, 'topic': publisher.topic, 'type': type_name(publisher.msg_type),
-                    'qos': qos_to_dict(publisher.qos_profile)}
+                    'qos': qos_to_dict(publisher.qos_profile), 'node': publisher.node_name}
         try:
             self.sock.send(TOPIC + json.dumps(announce).encode())  # before its messages
-        except (BlockingIOError, OSError):
-            return None  # not announced: its messages wait for a send that works
-        self.next_due.append(0.0)
+        except OSError:
+            return None  # not announced: it is tried again with its next message
+        self.tokens.append(float(BURST))
+        self.refilled.append(time.monotonic())
         self.keys[id(publisher)] = key
         return key
+
+    def _let_through(self, key: int) -> bool:
+        """A token bucket per publisher: outside_rate_hz on average, bursts of up to BURST
+        (a node that publishes its diagnostics as several messages at once loses none);
+        a stream faster than the rate goes out evenly at the rate."""
+        now = time.monotonic()
+        tokens = min(BURST, self.tokens[key] + (now - self.refilled[key]) * self.rate_hz)
+        self.refilled[key] = now
+        if tokens < 1.0:
+            self.tokens[key] = tokens
+            return False
+        self.tokens[key] = tokens - 1.0
+        return True
 
     def offer(self, publisher, msg, data: bytes | None, serialize) -> None:
         """Hand one message on (or thin, or drop it); `data`: its CDR bytes if made already,
         else `serialize(msg)` makes them."""
         if self.closed:
             return
-        key = self._key(publisher)
+        key = self.announce(publisher)
         if key is None:
             self.counts['dropped'] += 1
             return
-        if self.period_s and publisher.topic not in self.full_rate:
-            now = time.monotonic()
-            if now < self.next_due[key]:
-                self.counts['thinned'] += 1
-                return
-            # on a fixed grid from the first: a late message does not shift the next one
-            self.next_due[key] = max(self.next_due[key] + self.period_s, now - self.period_s)
+        if self.rate_hz and publisher.topic not in self.full_rate and \
+                not self._let_through(key):
+            self.counts['thinned'] += 1
+            return
         if data is None:
             data = serialize(msg)
         if len(data) > MAX_DATAGRAM:
@@ -140,6 +156,7 @@ class Outlet:
     def __init__(self, node):
         self.node = node
         self.publishers, self.topics = {}, {}
+        self.diagnostics_of = set()  # the nodes whose /diagnostics this process publishes
         self.pending = {}  # key -> the newest CDR bytes not yet published
         self.counts = {'published': 0, 'superseded': 0, 'malformed': 0}
 
@@ -163,6 +180,8 @@ class Outlet:
         self.publishers[topic['key']] = self.node.create_publisher(
             cls, topic['topic'], qos_from_dict(topic['qos']))
         self.topics[topic['key']] = topic['topic']
+        if topic['topic'] == '/diagnostics':
+            self.diagnostics_of.add(topic.get('node', ''))
 
     def publish_pending(self) -> None:
         for key, data in self.pending.items():
@@ -222,8 +241,8 @@ def main(argv=None) -> int:
 
     def publish_status() -> None:
         publish_diagnostics(node, diag_pub, diag_status(
-            'broadcaster: outside topics', DiagnosticStatus.OK,
-            f'{len(outlet.publishers)} publishers', outlet.counts))
+            STATUS_NAME, DiagnosticStatus.OK, f'{len(outlet.publishers)} publishers',
+            {**outlet.counts, DIAGNOSTICS_OF: ','.join(sorted(outlet.diagnostics_of))}))
     try:
         serve(sock, outlet, publish_status)
     except KeyboardInterrupt:

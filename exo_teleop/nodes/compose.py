@@ -195,6 +195,7 @@ def main(argv=None) -> int:
         close_all(nodes)
         if hub is not None and hub.broadcaster is not None:
             hub.broadcaster.close()  # after the nodes: what they publish closing goes out
+            sys.stdout.write(f'compose: outside {json.dumps(hub.broadcaster.counts)}\n')
         if hub is not None:
             counts = {topic: published for topic, (published, _) in hub.counts().items()}
             sys.stdout.write(f'compose: published {json.dumps(counts)}\n')

@@ -95,10 +95,10 @@ class Unwired:
 class IntraPublisher:
     """A publisher that delivers in-process first (see the module docstring)."""
 
-    def __init__(self, hub, publisher, topic: str):
+    def __init__(self, hub, publisher, topic: str, node_name: str = ''):
         self._hub = hub
         self._publisher = publisher
-        self.topic = topic
+        self.topic, self.node_name = topic, node_name
         self.msg_type, self.qos_profile = publisher.msg_type, publisher.qos_profile
         self._local = hub.subscribers_of(topic)  # the hub's list: later subscribers show up
         self.published = 0
@@ -173,9 +173,15 @@ class IntraProcess:
         return self._publishers.get(topic, [])
 
     def add_publisher(self, node, publisher) -> IntraPublisher:
-        wrapped = IntraPublisher(self, publisher, publisher.topic_name)
+        wrapped = IntraPublisher(self, publisher, publisher.topic_name, node.get_name())
         self._publishers.setdefault(wrapped.topic, []).append(wrapped)
+        if self.broadcaster is not None:  # its DDS publisher made now, as a node's would be
+            self.broadcaster.announce(wrapped)
         return wrapped
+
+    def composed_topics(self) -> dict:
+        """{topic: [IntraPublisher]} of every composed publisher."""
+        return {topic: list(pubs) for topic, pubs in self._publishers.items()}
 
     def add_subscription(self, sub: LocalSubscription) -> None:
         self.subscribers_of(sub.topic).append(sub)

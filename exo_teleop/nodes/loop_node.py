@@ -28,7 +28,7 @@ from .intra import TopicNode
 from .rt_loop import LoopParams, RealTimeLoop
 
 LATE_WARN_FRACTION = 0.005  # more late cycles than this in a second: WARN
-OUTSIDE_RATE_HZ = 100.0  # per publisher: a plot or the live view needs no more
+OUTSIDE_RATE_HZ = 50.0  # per publisher: what a plot or the live view needs (arm motion < 10 Hz)
 BROADCAST_PRIORITY = 30  # below the loop (50) and the emulated devices (40)
 
 

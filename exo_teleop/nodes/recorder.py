@@ -24,8 +24,9 @@ from std_srvs.srv import Trigger
 from ..bag.msgdefs import DefinitionNotFoundError, has_header
 from ..bag.process import BagError, BagProcess
 from ..bag.writer import qos_dict
+from .broadcast import type_name
 from .common import ParameterError, declare, run_node
-from .intra import TopicNode
+from .intra import TopicNode, active_hub
 
 DEFAULT_PREFIXES = ('/exo', '/teleop', '/mock', '/diagnostics')
 QUEUE_DEPTH = 1000
@@ -102,17 +103,27 @@ class Recorder(TopicNode):
         return any(topic == p or topic.startswith(p + '/') for p in DEFAULT_PREFIXES)
 
     def discover(self) -> None:
-        """Subscribe to wanted topics that have appeared since the last call."""
+        """Subscribe to wanted topics that have appeared since the last call: the composed
+        nodes' topics from the process's hub (they have no DDS writer here when a
+        broadcaster carries them outside), every other from the DDS graph."""
         if self.bag is None:
             return
+        hub = active_hub()
+        composed = hub.composed_topics() if hub is not None else {}
+        for topic, publishers in composed.items():
+            if self._new(topic):
+                self._subscribe(topic, type_name(publishers[0].msg_type), publishers)
         for topic, types in self.get_topic_names_and_types():
-            known = topic in self._raw_subscriptions or topic in self.skipped
-            if known or not self._wanted(topic):
+            if not self._new(topic) or topic in composed:
                 continue
             publishers = self.get_publishers_info_by_topic(topic)
             if not publishers:
                 continue
             self._subscribe(topic, types[0], publishers)
+
+    def _new(self, topic: str) -> bool:
+        known = topic in self._raw_subscriptions or topic in self.skipped
+        return not known and self._wanted(topic)
 
     def _subscribe(self, topic: str, type_name: str, publishers) -> None:
         offered = [qos_dict(history=_policy_name(p.qos_profile.history),

@@ -190,6 +190,8 @@ def plan(args, config: dict) -> list[str]:
     if args.topology == 'loop':
         # the loop runs at the driver's rate (one read and one write per cycle)
         config.setdefault('rt_loop', {})['rate_hz'] = float(driver.get('rate_hz', 1000.0))
+        if args.recorder == 'dds':  # it records what the broadcaster publishes: all of it
+            config['rt_loop'].setdefault('outside_rate_hz', 0.0)
     elif not args.compose and args.executor:
         for section in config.values():
             section['executor'] = args.executor

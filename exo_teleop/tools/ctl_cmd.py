@@ -116,16 +116,21 @@ class Session:
     def diagnostics(self, seconds: float, round_s: float = DIAGNOSTICS_ROUND_S) -> dict:
         """The newest status of every name seen on /diagnostics: waits up to `seconds` for
         the first message, then until every node that publishes /diagnostics has been heard
-        (a status name starts with its node's name), at most `round_s` more, so that every
+        (a status name starts with its node's name; the broadcaster names the loop's nodes it
+        publishes for), at most `round_s` more, so that every
         node (each publishes once a second) is heard however long discovery took on a loaded
         host, and a session whose nodes were all heard is answered at once."""
         from diagnostic_msgs.msg import DiagnosticArray
-        latest, heard = {}, set()
+
+        from ..nodes.broadcast import DIAGNOSTICS_OF, STATUS_NAME
+        latest, heard, carried = {}, set(), set()
 
         def on_msg(msg):
             for st in msg.status:
                 latest[st.name] = st
                 heard.add(st.name.partition(':')[0])
+                if st.name == STATUS_NAME:  # the loop's nodes publish through it
+                    carried.update(v.value for v in st.values if v.key == DIAGNOSTICS_OF)
         sub = self.node.create_subscription(DiagnosticArray, '/diagnostics', on_msg, 100)
         end = time.monotonic() + seconds
         first_s = None
@@ -134,8 +139,10 @@ class Session:
             now = time.monotonic()
             if latest and first_s is None:
                 first_s, end = now, now + round_s
+            expected = self._diagnostics_publishers() | {
+                name for names in carried for name in names.split(',') if name}
             if first_s is not None and now - first_s >= DIAGNOSTICS_MIN_ROUND_S and \
-                    self._diagnostics_publishers() <= heard:
+                    expected <= heard:
                 break
         self.node.destroy_subscription(sub)
         return latest

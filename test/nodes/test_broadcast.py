@@ -19,70 +19,100 @@ class FakePublisher:
     """What Broadcaster.offer reads of a composed publisher."""
 
     def __init__(self, topic: str):
-        self.topic, self.msg_type = topic, JointState
+        self.topic, self.msg_type, self.node_name = topic, JointState, 'fake'
         self.qos_profile = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-
-
-def spin_for(node, seconds: float) -> None:
-    import rclpy
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.01)
 
 
 def message(k: int) -> JointState:
     return joint_state(Time(sec=k), [k * 1e-3, 0.0, 0.0, 0.0], [0.0] * 4, [0.0] * 4)
 
 
-def test_an_outside_subscriber_gets_the_outside_rate_and_the_exact_bytes(ros):
-    import threading
+class Client:
+    """An outside subscriber of one topic, spun in a thread of its own."""
 
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    node = rclpy.create_node('outside_client')
-    got, full = [], []
-    node.create_subscription(JointState, '/exo/joint_states',
-                             lambda m: got.append(m.position[0]), 100)
-    node.create_subscription(JointState, '/exo/command', lambda m: full.append(m.position[0]),
-                             1000)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    stop = threading.Event()
-    spinner = threading.Thread(target=lambda: [executor.spin_once(0.01)
-                                               for _ in iter(stop.is_set, True)])
-    spinner.start()
-    out = broadcast.Broadcaster(outside_rate_hz=50.0, full_rate=('/exo/command',))
+    def __init__(self, topic: str):
+        import threading
+
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        self.node = rclpy.create_node('outside_client')
+        self.got = []
+        self.node.create_subscription(JointState, topic,
+                                      lambda m: self.got.append(m.position[0]), 1000)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=lambda: [
+            self.executor.spin_once(0.01) for _ in iter(self.stop.is_set, True)])
+        self.thread.start()
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join()
+        self.node.destroy_node()
+
+
+def offer_for(out, publisher, seconds: float, period_s: float) -> tuple[int, float]:
+    """Offer message(1), message(2), ... every period_s for `seconds`: (how many, span)."""
+    start, k = time.monotonic(), 0
+    while time.monotonic() - start < seconds:
+        k += 1
+        out.offer(publisher, message(k), None, broadcast_serialize)
+        time.sleep(period_s)
+    return k, time.monotonic() - start
+
+
+def warmed_up(out, publisher, client) -> None:
+    """Announced and matched: offered until the client has one, then counted from zero."""
+    deadline = time.monotonic() + 20.0
+    while not client.got:
+        assert time.monotonic() < deadline, 'the outside client never got a message'
+        out.offer(publisher, message(0), None, broadcast_serialize)
+        time.sleep(0.1)
+    time.sleep(0.2)
+    client.got.clear()
+    out.counts.update(sent=0, thinned=0, dropped=0)
+
+
+def test_an_outside_subscriber_gets_the_outside_rate_and_the_exact_bytes(ros):
+    client = Client('/exo/joint_states')
+    out = broadcast.Broadcaster(outside_rate_hz=50.0)
     try:
-        thinned, every = FakePublisher('/exo/joint_states'), FakePublisher('/exo/command')
-        for k in range(20):  # announced, matched
-            out.offer(thinned, message(k), None, broadcast_serialize)
-            time.sleep(0.1)
-        got.clear()
-        full.clear()
-        out.counts.update(sent=0, thinned=0)
-        start = time.monotonic()
-        k = 0
-        while time.monotonic() - start < 2.0:  # about 500 Hz for 2 s
-            k += 1
-            out.offer(thinned, message(k), None, broadcast_serialize)
-            out.offer(every, message(k), None, broadcast_serialize)
-            time.sleep(0.002)
-        span_s = time.monotonic() - start
+        pub = FakePublisher('/exo/joint_states')
+        warmed_up(out, pub, client)
+        k, span_s = offer_for(out, pub, 2.0, 0.002)  # about 450 Hz for 2 s
         time.sleep(0.5)
     finally:
-        stop.set()
-        spinner.join()
         out.close()
-        node.destroy_node()
-    # 50 Hz of what was offered, on a grid: within 10 % of 50 a second
-    assert abs(len(got) - 50.0 * span_s) <= 0.1 * 50.0 * span_s, (len(got), span_s, k)
-    assert out.counts['thinned'] == k - len(got), (out.counts, len(got), k)
-    # the bytes are the message: q0 = k ms, increasing, never repeated
-    values = np.array(got)
-    assert np.all(np.diff(values) > 0) and np.allclose(values * 1e3, np.round(values * 1e3))
-    # the full-rate topic: every message offered reached the subscriber (none dropped here)
-    assert out.counts['dropped'] == 0, out.counts
-    assert len(full) >= 0.95 * k, (len(full), k)
+        client.close()
+    got = client.got
+    # 50 Hz on average (plus the first burst), of what was offered
+    assert abs(len(got) - 50.0 * span_s) <= 0.1 * 50.0 * span_s + broadcast.BURST, \
+        (len(got), span_s, k)
+    assert out.counts['thinned'] == k - out.counts['sent'], out.counts
+    assert out.counts['sent'] == len(got), (out.counts, len(got))
+    # the bytes are the message: q0 = k ms, increasing, never repeated; evenly thinned:
+    # after the burst, one in every k / (50 span) offered
+    values = np.round(np.array(got) * 1e3)
+    assert np.allclose(np.array(got) * 1e3, values) and np.all(np.diff(values) > 0)
+    steps = np.diff(values[broadcast.BURST:])
+    assert np.median(steps) == pytest.approx(k / (50.0 * span_s), rel=0.25), steps
+
+
+def test_a_full_rate_topic_goes_out_at_every_message(ros):
+    client = Client('/exo/command')
+    out = broadcast.Broadcaster(outside_rate_hz=50.0, full_rate=('/exo/command',))
+    try:
+        pub = FakePublisher('/exo/command')
+        warmed_up(out, pub, client)
+        k, _ = offer_for(out, pub, 2.0, 0.005)  # about 200 Hz for 2 s
+        time.sleep(0.5)
+    finally:
+        out.close()
+        client.close()
+    assert out.counts['thinned'] == 0 and out.counts['dropped'] == 0, out.counts
+    assert len(client.got) >= 0.98 * k, (len(client.got), k)
+    assert np.all(np.diff(client.got) > 0)
 
 
 def broadcast_serialize(msg) -> bytes:

@@ -1,0 +1,73 @@
+"""Outside subscribers of a default session (mock, the 1 kHz loop, recorded): three clients,
+each subscribed to every /exo topic at SCHED_FIFO 30 (bench/outside_client.py), get each
+topic at rt_loop's outside rate through the broadcaster (nodes/broadcast.py), and the loop
+process publishes nothing to DDS itself. What the loop's rate does with and without them is
+measured in bench/bench_loop.py (its "outside clients" rows)."""
+
+import json
+import sys
+import time
+
+import pytest
+from repo_paths import REPO
+from test_node_graph import Bringup
+
+sys.path.insert(0, str(REPO / 'bench'))
+import outside_client  # noqa: E402
+
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
+OUTSIDE_RATE_HZ = 50.0  # rt_loop's default (config/bringup.yaml)
+CLIENTS = 3
+COUNT_S = 6.0
+
+
+def bag_rates(bag, start_s: float, end_s: float) -> dict:
+    """Messages per second of each /exo topic in the bag (every message the loop published),
+    by log time in [start_s, end_s)."""
+    from exo_teleop.bag.reader import read_messages
+    counts = {}
+    for m in read_messages(bag):
+        if m.topic.startswith('/exo/') and start_s <= m.log_time_ns * 1e-9 < end_s:
+            counts[m.topic] = counts.get(m.topic, 0) + 1
+    return {t: n / (end_s - start_s) for t, n in counts.items()}
+
+
+def compose_line(logs, prefix: str) -> dict:
+    lines = (logs / 'compose.log').read_text().splitlines()
+    return json.loads(next(line for line in reversed(lines)
+                           if line.startswith(prefix))[len(prefix):])
+
+
+def test_three_outside_clients_get_the_outside_rate_from_the_broadcaster(tmp_path):
+    run = Bringup(tmp_path, '--duration', '18')
+    run.wait_enabled()
+    time.sleep(1.0)
+    clients = outside_client.start(CLIENTS, find_s=3.0)
+    try:
+        time.sleep(3.0 + COUNT_S + 2.0)  # the clients start (imports), look, count
+    finally:
+        results = outside_client.stop(clients)
+    assert run.wait(120) == 0, run.output()
+    start_s = max(r['start_unix_s'] for r in results)
+    end_s = min(r['end_unix_s'] for r in results)
+    published = bag_rates(run.bag, start_s, end_s)
+    fast = [t for t, hz in published.items() if hz > 2 * OUTSIDE_RATE_HZ]
+    assert {'/exo/joint_states', '/exo/command'} <= set(fast), published
+    outside = compose_line(run.logs, 'compose: outside ')
+    broadcast = compose_line(run.logs, 'broadcast: ')
+    counts = (outside, broadcast)
+    for k, result in enumerate(results):
+        for topic, hz in published.items():
+            expected = min(OUTSIDE_RATE_HZ, hz)
+            assert topic in result['hz'], (k, topic, sorted(result['hz']))
+            # at least 95 % of the outside rate, never more than it (and its first burst)
+            assert 0.95 * expected <= result['hz'][topic] <= 1.05 * expected + 2.0, \
+                (k, topic, result['hz'][topic], hz, counts)
+    # the loop process handed every outside message to the broadcaster: none was dropped
+    # for want of room (it kept up), and it never published on DDS itself (no DDS writer)
+    assert outside['sent'] > OUTSIDE_RATE_HZ * COUNT_S * len(fast), counts
+    assert outside['dropped'] <= 0.01 * outside['sent'], counts
+    assert outside['thinned'] > outside['sent'], counts
+    assert broadcast['published'] + broadcast['superseded'] >= 0.99 * outside['sent'], counts
+    assert end_s - start_s > 0.5 * COUNT_S, (start_s, end_s)  # they counted together
