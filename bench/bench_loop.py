@@ -31,11 +31,15 @@ import outside_client  # noqa: E402
 
 TICKS = os.sysconf('SC_CLK_TCK')
 FLOOR = {'rate_hz': 992, 'busy_p50_ms': 0.574, 'busy_p99_ms': 1.243, 'age_p50_ms': 0.93,
-         'age_p99_ms': 3.8, 'cpu_pct': 60}  # research/loop-floor.md, one thread, publishing
+         'age_p99_ms': 3.8, 'cpu_pct': 60}  # a one-thread probe of the cycle, no nodes
 
 
 def cpu_s(pid: int) -> float:
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    """User + system CPU seconds of a process; nan once it is gone."""
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    except OSError:
+        return float('nan')
     return (int(fields[11]) + int(fields[12])) / TICKS
 
 
@@ -88,6 +92,7 @@ def bag_counts(bag: Path) -> dict:
 
 
 CLIENT_FIND_S = 3.0
+LOGS = Path('out/bench_loop')  # each row's bringup logs, kept for a look afterwards
 
 
 def session(tmp: Path, label: str, extra: list[str], duration: float, config: str,
@@ -96,7 +101,8 @@ def session(tmp: Path, label: str, extra: list[str], duration: float, config: st
     figures of the steady part."""
     log = tmp / f'latency_{label}.npy'
     argv = [sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup', '--config', config,
-            '--duration', str(duration + 3.0), '--log-dir', str(tmp / f'logs_{label}'),
+            '--duration', str(duration + 3.0 + (CLIENT_FIND_S + 5.0 if clients else 0.0)),
+            '--log-dir', str(LOGS / f'logs_{label}'),
             '--set', f'motor_driver.latency_log={log}', *extra]
     found, stop = {}, threading.Event()
     thread = threading.Thread(target=probe, args=(stop, found), daemon=True)
@@ -163,7 +169,7 @@ def session(tmp: Path, label: str, extra: list[str], duration: float, config: st
         counts = bag_counts(bag)
         row['bag_joint_states'] = counts.get('/exo/joint_states', 0)
         row['bag_commands'] = counts.get('/exo/command', 0)
-        log_text = (tmp / f'logs_{label}' / 'compose.log')
+        log_text = (LOGS / f'logs_{label}' / 'compose.log')
         row['published'] = published_counts(log_text)
     return row
 
@@ -213,7 +219,7 @@ def table(record: dict) -> str:
           'state age p50 / p99 ms | on time % | overruns | max gap ms | answered % | '
           'CPU % per process |')
     out('|---|---|---|---|---|---|---|---|---|---|---|')
-    out(f"| floor (one thread, loop-floor.md) | {FLOOR['rate_hz']} | - | "
+    out(f"| floor (one thread: the cycle without the nodes) | {FLOOR['rate_hz']} | - | "
           f"{FLOOR['busy_p50_ms']} / "
           f"{FLOOR['busy_p99_ms']} | - | {FLOOR['age_p50_ms']} / {FLOOR['age_p99_ms']} | - | "
           f"- | - | - | loop {FLOOR['cpu_pct']} |")
@@ -296,6 +302,14 @@ def main() -> int:
             rows[-1]['label'] = label
         speeds = [] if args.only else [lockstep_speed(tmp, 10.0, record)
                                        for record in (False, True)]
+    if args.only and (benchlib.RESULTS / 'bench_loop.json').exists():
+        # the rows run now replace those of the same label; the others are kept
+        kept = benchlib.read('bench_loop')
+        mine = {r['label'] for r in rows}
+        rows = [r for r in kept['rows'] if r['label'] not in mine] + rows
+        order = [label for label, _, _ in variants]
+        rows.sort(key=lambda r: order.index(r['label']) if r['label'] in order else len(order))
+        speeds = kept['lockstep']
     record_path = benchlib.write('bench_loop', {'config': args.config,
                                                 'duration_s': args.duration, 'rows': rows,
                                                 'lockstep': speeds})

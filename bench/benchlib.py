@@ -6,7 +6,8 @@ table of it, generated between two markers in the page that shows it:
     ...
     <!-- end bench_teleop table -->
 
-A bench rewrites its block when it writes its result (`update_docs`);
+A bench rewrites its block when it writes its result (`update_docs`; `python bench/benchlib.py`
+rewrites them all from the result files);
 test/test_bench_tables.py fails when a block and its result file disagree."""
 
 import datetime
@@ -100,3 +101,22 @@ def update_docs(bench: str, table) -> list[Path]:
             page.write_text(new)
             changed.append(page)
     return changed
+
+
+TABLED = ('bench_teleop', 'bench_loop')  # benches with a table() shown in the docs
+
+
+def main() -> int:
+    """`python bench/benchlib.py`: rewrite every docs block from its result file."""
+    import importlib
+    import sys
+    sys.path.insert(0, str(RESULTS.parent))
+    for bench in TABLED:
+        if (RESULTS / f'{bench}.json').exists():
+            for page in update_docs(bench, importlib.import_module(bench).table):
+                print(f'{page}: {bench} table rewritten')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -29,6 +29,12 @@ rt_loop:                            # the real-time loop process (--topology loo
     outside_rate_hz: 50.0           # per publisher, for outside subscribers; 0 = every message
     outside_full_rate: ['']         # topics that go out at every message ('' = none)
     broadcast_priority: 30          # SCHED_FIFO of the broadcaster (below the loop, the mock)
+    # the cycle's order (docs/node-graph.md, "The cycle, declared"): the composed nodes are
+    # built and run in this order; an input from a node later in it must be declared
+    chain: [mock_hardware, motor_driver, ft_sensor, momentum_observer, admittance, trajectory,
+            controller, teleop_bridge, recorder]
+    previous_cycle: ['controller:/teleop/feedback_torque']  # the bridge runs after it
+    at_write: ['motor_driver:/exo/command']  # sent at the write stage, after the chain
 motor_driver:
   ros__parameters:
     can_interface: socketcand       # socketcan (real motors) | virtual | socketcand (mock)

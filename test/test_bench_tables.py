@@ -11,7 +11,7 @@ from repo_paths import REPO
 sys.path.insert(0, str(REPO / 'bench'))
 import benchlib  # noqa: E402
 
-TABLED = ['bench_teleop']  # benches with a table() and a block in the docs
+TABLED = list(benchlib.TABLED)
 
 
 @pytest.mark.parametrize('bench', TABLED)

@@ -104,11 +104,15 @@ class AdmittanceNode(TopicNode):
         self.get_logger().info(f'enable: {response.message}')
         return response
 
-    def _on_disable(self, request, response):
+    def disable(self) -> str:
+        """What ~/disable does: no reference published from now on. Returns the message."""
         self.enabled = False
         self._enable_pending = False
-        response.success, response.message = True, 'disabled: no reference published'
         self.get_logger().info('disabled')
+        return 'disabled: no reference published'
+
+    def _on_disable(self, request, response):
+        response.success, response.message = True, self.disable()
         return response
 
     # -- inputs ---------------------------------------------------------------------------

@@ -8,10 +8,11 @@
 Each node takes its parameters from its own section of the file, as with one process each.
 
 - `executor`: the nodes spin on one executor (each device node keeps its own thread).
-- `loop` (DESIGN section 10): an in-process hub hands every message a composed node publishes
-  to the composed subscribers directly (nodes/intra.py), and one loop thread (node
-  `rt_loop`, built first) runs read -> chain -> write at rate_hz; the executor in the main
-  thread serves services, parameters and outside topics.
+- `loop`: an in-process hub hands every message a composed node publishes to the composed
+  subscribers directly (nodes/intra.py), and one loop thread (node `rt_loop`, built first)
+  runs read -> chain -> write at rate_hz; the executor in the main thread serves services,
+  parameters and outside topics. The nodes are built in `rt_loop.chain`'s order, whatever
+  the order of `--nodes`, and the chain is checked against their topics (nodes/chain.py).
 - `--lockstep` (implies loop): the mock's plant is stepped in the loop, the loop publishes
   /clock and every node runs with use_sim_time. `--schedule` runs actions at exact simulated
   times after the start ([[t_s, action], ...]; actions: enable, disable, trajectory_start,
@@ -28,6 +29,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 
 from ..realtime import promote_dds_threads, try_promote_thread
+from . import chain
 from .common import (
     EXECUTORS,
     GIL_SWITCH_INTERVAL_S,
@@ -83,6 +85,13 @@ def parse_args(argv: list[str]):
     return args, ros_args
 
 
+def _admittance_enable(node) -> tuple[bool, str]:
+    try:
+        return True, node.enable()
+    except RuntimeError as err:
+        return False, str(err)
+
+
 class Schedule:
     """Lockstep actions by name, run in the loop thread at their simulated time."""
 
@@ -95,20 +104,18 @@ class Schedule:
 
     def run(self, action: str) -> None:
         from rclpy.parameter import Parameter
-        from std_srvs.srv import Trigger
-        services = {'enable': ('motor_driver', '_on_enable'),
-                    'disable': ('motor_driver', '_on_disable'),
-                    'trajectory_start': ('trajectory', '_on_start'),
-                    'admittance_enable': ('admittance', '_on_enable'),
-                    'admittance_disable': ('admittance', '_on_disable')}
+        actions = {'enable': ('motor_driver', lambda n: n.enable()),
+                   'disable': ('motor_driver', lambda n: n.disable()),
+                   'trajectory_start': ('trajectory', lambda n: (True, n.start())),
+                   'admittance_enable': ('admittance', _admittance_enable),
+                   'admittance_disable': ('admittance', lambda n: (True, n.disable()))}
         if action.startswith('mode='):
             result = self.nodes['controller'].set_parameters(
                 [Parameter('mode', value=action.split('=', 1)[1])])[0]
             ok, message = result.successful, result.reason
-        elif action in services and services[action][0] in self.nodes:
-            name, method = services[action]
-            response = getattr(self.nodes[name], method)(Trigger.Request(), Trigger.Response())
-            ok, message = response.success, response.message
+        elif action in actions and actions[action][0] in self.nodes:
+            name, call = actions[action]
+            ok, message = call(self.nodes[name])
         else:
             ok, message = False, f'unknown action or node not composed: {action}'
         self.timeline[action] = self.loop.t_s
@@ -126,11 +133,15 @@ def build(names: list[str], classes: dict, args, hub, nodes: dict, executor):
                              duration_s=args.duration)
         nodes['rt_loop'] = loop_node
         executor.add_node(loop_node)
+    if loop_node is not None:  # in the chain's order: the cycle's (nodes/chain.py)
+        names = chain.ordered(names, loop_node.chain)
     for name in names:
         nodes[name] = classes[name]()
         executor.add_node(nodes[name])
     if hub is not None:
         hub.finalize()
+    if loop_node is not None:
+        chain.check(hub.edges(), loop_node.chain, loop_node.previous_cycle, loop_node.at_write)
     return loop_node
 
 
@@ -185,6 +196,9 @@ def main(argv=None) -> int:
             spin_once(executor, timeout_s)
         if loop_node is not None and args.timeline:
             write_timeline(args.timeline, timeline, loop_node, time.perf_counter() - wall0)
+    except chain.ChainError as err:
+        sys.stderr.write(f'rt_loop: error: {err}\n')
+        code = 2
     except ParameterError as err:
         failed = next((n for n in ['rt_loop', *names] if n not in nodes), '?')
         sys.stderr.write(f'{failed}: error: {err}\n')

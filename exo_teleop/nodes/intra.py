@@ -179,6 +179,17 @@ class IntraProcess:
             self.broadcaster.announce(wrapped)
         return wrapped
 
+    def edges(self) -> list[tuple[str, str, str]]:
+        """(consumer node, topic, producer node) of every composed hand-off."""
+        out = []
+        for topic, subs in self._subscribers.items():
+            for sub in subs:
+                if not sub.active or sub.from_dds:
+                    continue
+                out += [(sub.node.get_name(), topic, pub.node_name)
+                        for pub in self._publishers.get(topic, [])]
+        return out
+
     def composed_topics(self) -> dict:
         """{topic: [IntraPublisher]} of every composed publisher."""
         return {topic: list(pubs) for topic, pubs in self._publishers.items()}

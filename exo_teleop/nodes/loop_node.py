@@ -14,7 +14,8 @@ someone outside listens.
 
 Parameters (read-only): rate_hz, thread_priority (SCHED_FIFO 1..99, 0 = normal),
 cpu_affinity (CPU numbers, empty = any), freeze_gc, broadcast, outside_rate_hz,
-outside_full_rate, broadcast_priority.
+outside_full_rate, broadcast_priority; chain, previous_cycle, at_write (the cycle's order,
+nodes/chain.py: compose builds the nodes in that order and checks it).
 """
 
 import os
@@ -57,6 +58,7 @@ class LoopNode(TopicNode):
             raise ParameterError(str(err)) from err
         if -1 in params.cpu_affinity:
             params = LoopParams(**{**params.__dict__, 'cpu_affinity': ()})
+        self.chain, self.previous_cycle, self.at_write = self._declare_chain()
         self.broadcaster = None if lockstep else self._start_broadcaster(hub)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.clock_pub = self.create_publisher(Clock, '/clock', 10) if lockstep else None
@@ -71,6 +73,24 @@ class LoopNode(TopicNode):
             f'{"lockstep" if lockstep else "real-time"} loop at {params.rate_hz:g} Hz'
             + (f', {speed:g}x' if lockstep and speed else ', as fast as it goes'
                if lockstep else ''))
+
+    def _declare_chain(self):
+        """rt_loop.chain, previous_cycle, at_write (nodes/chain.py)."""
+        from . import chain
+        order = [n for n in declare(self, 'chain', list(chain.DEFAULT_CHAIN), 'the composed '
+                                    'nodes in the order each cycle runs them', read_only=True)
+                 if n]
+        try:
+            previous = chain.parse_declared('previous_cycle', declare(
+                self, 'previous_cycle', list(chain.DEFAULT_PREVIOUS_CYCLE), 'node:/topic '
+                'inputs taken from a node later in the chain: the previous cycle\'s',
+                read_only=True))
+            at_write = chain.parse_declared('at_write', declare(
+                self, 'at_write', list(chain.DEFAULT_AT_WRITE), 'node:/topic inputs taken '
+                'only after the chain, at the write stage', read_only=True))
+        except chain.ChainError as err:
+            raise ParameterError(str(err)) from err
+        return tuple(order), previous, at_write
 
     def _start_broadcaster(self, hub):
         """The composed topics' way outside (nodes/broadcast.py), or None (broadcast off)."""

@@ -397,6 +397,20 @@ class MotorDriver(TopicNode):
         with self._ages_lock:
             self.reply_ages.note(self.now_s(), [st.reply_time_s for st in self.chain.states])
 
+    def enable(self) -> tuple[bool, str]:
+        """What ~/enable does (every motor into motor mode, faults cleared): (ok, message)."""
+        return self._as_result(self._on_enable)
+
+    def disable(self) -> tuple[bool, str]:
+        """What ~/disable does (zero torque, motors out of motor mode): (ok, message)."""
+        return self._as_result(self._on_disable)
+
+    @staticmethod
+    def _as_result(handler) -> tuple[bool, str]:
+        from std_srvs.srv import Trigger
+        response = handler(Trigger.Request(), Trigger.Response())
+        return response.success, response.message
+
     def _on_enable(self, request, response):
         for i, cfg in enumerate(self.configs):
             if self._reply_age_s(i) > ENABLE_REPLY_AGE_S:

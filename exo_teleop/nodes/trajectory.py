@@ -64,9 +64,14 @@ class TrajectoryNode(TopicNode):
         self.get_logger().info(f'circle r {params.radius_m:g} m, T {params.period_s:g} s; '
                                'starts at the first joint state')
 
+    def start(self) -> str:
+        """What ~/start does: the next joint state starts the approach from where the arm
+        is. Returns the message."""
+        self.path = None
+        return 'restarting from the next joint state'
+
     def _on_start(self, request, response):
-        self.path = None  # the next joint state starts the approach from where the arm is
-        response.success, response.message = True, 'restarting from the next joint state'
+        response.success, response.message = True, self.start()
         return response
 
     def _on_joint_state(self, msg: JointState) -> None:
