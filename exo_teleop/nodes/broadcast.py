@@ -38,11 +38,6 @@ STATUS_NAME = 'broadcaster: outside topics'
 DIAGNOSTICS_OF = 'diagnostics_of'  # its value: the nodes whose /diagnostics it publishes
 
 
-def type_name(msg_type) -> str:
-    """'sensor_msgs/msg/JointState' of a message class."""
-    return f'{msg_type.__module__.split(".")[0]}/msg/{msg_type.__name__}'
-
-
 def qos_to_dict(qos) -> dict:
     """The policies a publisher's QoS profile is made of, as ints (rclpy's enum values)."""
     return {'history': int(qos.history), 'depth': int(qos.depth),
@@ -86,6 +81,7 @@ class Broadcaster:
         key = self.keys.get(id(publisher))
         if key is not None:
             return key
+        from .recorder import type_name
         key = len(self.tokens)
         announce = {'key': key, 'topic': publisher.topic, 'type': type_name(publisher.msg_type),
                     'qos': qos_to_dict(publisher.qos_profile), 'node': publisher.node_name}

@@ -24,7 +24,6 @@ from std_srvs.srv import Trigger
 from ..bag.msgdefs import DefinitionNotFoundError, has_header
 from ..bag.process import BagError, BagProcess
 from ..bag.writer import qos_dict
-from .broadcast import type_name
 from .common import ParameterError, declare, run_node
 from .intra import TopicNode, active_hub
 
@@ -40,6 +39,11 @@ def message_class(type_name: str):
     """The Python class of `pkg/msg/Type`."""
     package, _, name = type_name.split('/')
     return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+def type_name(msg_type) -> str:
+    """'sensor_msgs/msg/JointState' of a message class (message_class's inverse)."""
+    return f'{msg_type.__module__.split(".")[0]}/msg/{msg_type.__name__}'
 
 
 def header_stamp_ns(data: bytes) -> int:
