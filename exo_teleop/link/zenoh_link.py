@@ -26,6 +26,7 @@ from collections import deque
 
 import numpy as np
 
+from ..core.stats import percentiles
 from . import signing
 from .zconfig import LinkSettings, other_side, ros_name_to_key
 
@@ -247,6 +248,6 @@ class ZenohLink:
             rtt = np.array(self.rtt_ms)
             if peer_fresh:
                 out['rtt_ms'] = round(float(rtt[-1]), 3)
-            out.update(rtt_ms_p50=round(float(np.percentile(rtt, 50)), 3),
-                       rtt_ms_p99=round(float(np.percentile(rtt, 99)), 3))
+            stats = percentiles(rtt)
+            out.update(rtt_ms_p50=round(stats['p50'], 3), rtt_ms_p99=round(stats['p99'], 3))
         return out

@@ -33,6 +33,7 @@ from ..core.safety import (
     TorqueSafety,
     command_fresh,
 )
+from ..core.stats import percentiles
 from ..core.tables import JOINT_NAMES, JointLimits, default_limits
 from ..devices import mit
 from ..devices.can_bus import INTERFACES, open_bus
@@ -673,26 +674,22 @@ class MotorDriver(TopicNode):
         command_latencies = sorted(self.command_latency_s)
         self.command_latency_s.clear()
 
-        def percentile_ms(q: float, samples=latencies) -> str:
-            if not samples:
-                return 'nan'
-            return f'{1e3 * samples[min(len(samples) - 1, int(q * len(samples)))]:.3f}'
+        reply_ms = {k: f'{v:.3f}' for k, v in percentiles(latencies, 1e3).items()}
+        command_ms = {k: f'{v:.3f}' for k, v in percentiles(command_latencies, 1e3).items()}
         loop = DiagnosticStatus(name='motor_driver: loop', hardware_id='motor_driver',
                                 level=DiagnosticStatus.OK,
                                 message=f'{rate_hz:.0f} Hz of {self.p["rate_hz"]:g}')
         loop.values = [KeyValue(key='loop_rate_hz', value=f'{rate_hz:.1f}'),
-                       KeyValue(key='reply_latency_p50_ms', value=percentile_ms(0.5)),
-                       KeyValue(key='reply_latency_p99_ms', value=percentile_ms(0.99)),
-                       KeyValue(key='reply_latency_max_ms', value=percentile_ms(1.0)),
+                       KeyValue(key='reply_latency_p50_ms', value=reply_ms['p50']),
+                       KeyValue(key='reply_latency_p99_ms', value=reply_ms['p99']),
+                       KeyValue(key='reply_latency_max_ms', value=reply_ms['max']),
                        KeyValue(key='thread_max_gap_ms', value=f'{self.max_gap_s * 1e3:.2f}'),
                        KeyValue(key='scheduling', value=self.scheduling if not
                                 self.scheduling_errors else self.scheduling_errors[0]),
                        KeyValue(key='thread_window_max_gap_ms',
                                 value=f'{window_gap_s * 1e3:.2f}'),
-                       KeyValue(key='command_latency_p50_ms',
-                                value=percentile_ms(0.5, command_latencies)),
-                       KeyValue(key='command_latency_p99_ms',
-                                value=percentile_ms(0.99, command_latencies)),
+                       KeyValue(key='command_latency_p50_ms', value=command_ms['p50']),
+                       KeyValue(key='command_latency_p99_ms', value=command_ms['p99']),
                        KeyValue(key='commands_received', value=str(self.commands_received)),
                        KeyValue(key='states_published', value=str(self.states_published)),
                        KeyValue(key='cycles_no_new_command',

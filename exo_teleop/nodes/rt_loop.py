@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.stats import percentiles
 from ..realtime import try_promote_thread
 
 LOCKSTEP_START_S = 1.0  # simulated time of the first lockstep cycle [s]
@@ -78,14 +79,6 @@ class Ring:
         out = self.values[:min(self.n, WINDOW)].copy()
         self.n = 0
         return out
-
-
-def percentiles(samples: np.ndarray, scale: float = 1.0) -> dict:
-    """p50, p99 and max of samples (nan when empty)."""
-    if not len(samples):
-        return {'p50': float('nan'), 'p99': float('nan'), 'max': float('nan')}
-    p50, p99 = np.percentile(samples, [50, 99])
-    return {'p50': p50 * scale, 'p99': p99 * scale, 'max': float(samples.max()) * scale}
 
 
 class RealTimeLoop:

@@ -7,6 +7,7 @@ import numpy as np
 
 from ..bag import cdr
 from ..bag.reader import BagError, read_messages
+from ..core.stats import percentiles
 from ..core.tables import JOINT_NAMES
 
 JOINT_TOPICS = ('/exo/joint_states', '/exo/command', '/exo/reference', '/mock/truth/friction',
@@ -137,9 +138,7 @@ def metrics(data: dict) -> dict:
         period_ms = period_ms[period_ms > 0]
         span_s = js['t'][-1] - js['t'][0]  # the topic's own span (it may start late)
         out['joint_states_rate_hz'] = (len(js['t']) - 1) / max(span_s, 1e-9)
-        out['loop_period_ms'] = {'p50': float(np.median(period_ms)),
-                                 'p99': float(np.percentile(period_ms, 99)),
-                                 'max': float(period_ms.max())}
+        out['loop_period_ms'] = percentiles(period_ms)
         if 'effort' in js['values']:
             out['measured_torque_rms_Nm'] = _rms(js['values']['effort']).tolist()
     for name in WRENCH_TOPICS:
@@ -162,8 +161,7 @@ def metrics(data: dict) -> dict:
         out['follower_contact_fraction'] = float(np.mean(force > 1e-6))
     if LINK_RTT in s:
         rtt = s[LINK_RTT]['values']['rtt_ms']
-        out['link_rtt_ms'] = {'p50': float(np.median(rtt)), 'p99': float(np.percentile(rtt, 99)),
-                              'max': float(rtt.max())}
+        out['link_rtt_ms'] = percentiles(rtt)
     ref = s.get('/exo/reference')
     if js is not None and ref is not None and 'position' in ref['values']:
         q_ref = np.column_stack([np.interp(js['t'], ref['t'], ref['values']['position'][:, j])
@@ -211,8 +209,7 @@ def window_metrics(data: dict, start_s: float, end_s: float) -> dict:
             break
     if LINK_RTT in s:
         rtt = s[LINK_RTT]['values']['rtt_ms']
-        out['link_rtt_ms'] = {'p50': float(np.median(rtt)), 'p99': float(np.percentile(rtt, 99)),
-                              'max': float(rtt.max())}
+        out['link_rtt_ms'] = percentiles(rtt)
     ref = s.get('/exo/reference')
     if js is not None and ref is not None and 'position' in ref['values']:
         mask = _window(js, start_s, end_s)
