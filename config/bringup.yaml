@@ -28,7 +28,8 @@ rt_loop:                            # the real-time loop process (--topology loo
                                     # loop thread
     outside_rate_hz: 50.0           # per publisher, for outside subscribers; 0 = every message
     outside_full_rate: ['']         # topics that go out at every message ('' = none)
-    broadcast_priority: 30          # SCHED_FIFO of the broadcaster (below the loop, the mock)
+    broadcast_priority: 31          # SCHED_FIFO of the broadcaster: below the loop and the mock,
+                                    # above an outside client (which must not starve it)
     # the cycle's order (docs/node-graph.md, "The cycle, declared"): the composed nodes are
     # built and run in this order; an input from a node later in it must be declared
     chain: [mock_hardware, motor_driver, ft_sensor, momentum_observer, admittance, trajectory,

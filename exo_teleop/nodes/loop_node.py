@@ -30,7 +30,7 @@ from .rt_loop import LoopParams, RealTimeLoop
 
 LATE_WARN_FRACTION = 0.005  # more late cycles than this in a second: WARN
 OUTSIDE_RATE_HZ = 50.0  # per publisher: what a plot or the live view needs (arm motion < 10 Hz)
-BROADCAST_PRIORITY = 30  # below the loop (50) and the emulated devices (40)
+BROADCAST_PRIORITY = 31  # below the loop (50) and the emulated devices (40), above outside clients
 
 
 class LoopNode(TopicNode):

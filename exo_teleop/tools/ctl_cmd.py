@@ -26,7 +26,7 @@ from ..core.tables import JOINT_NAMES
 MODES = ('zero', 'pd', 'pd_mo', 'rbf')
 ON_OFF = ('on', 'off')
 DIAGNOSTICS_ROUND_S = 3.0  # at most this long after the first diagnostics (each node: 1/s)
-DIAGNOSTICS_MIN_ROUND_S = 0.2  # after the first: the nodes discovered meanwhile are waited for
+DIAGNOSTICS_MIN_ROUND_S = 1.1  # after the first: one period of every node's diagnostics (1 s)
 
 
 class CtlError(ValueError):
@@ -115,11 +115,11 @@ class Session:
 
     def diagnostics(self, seconds: float, round_s: float = DIAGNOSTICS_ROUND_S) -> dict:
         """The newest status of every name seen on /diagnostics: waits up to `seconds` for
-        the first message, then until every node that publishes /diagnostics has been heard
-        (a status name starts with its node's name; the broadcaster names the loop's nodes it
-        publishes for), at most `round_s` more, so that every
-        node (each publishes once a second) is heard however long discovery took on a loaded
-        host, and a session whose nodes were all heard is answered at once."""
+        the first message, then at least one diagnostics period (every node publishes once a
+        second) and until every node that publishes /diagnostics has been heard (a status
+        name starts with its node's name; the broadcaster names the loop's nodes it publishes
+        for), at most `round_s` more: every node is heard however long discovery took on a
+        loaded host, and the first message heard may be any node's."""
         from diagnostic_msgs.msg import DiagnosticArray
 
         from ..nodes.broadcast import DIAGNOSTICS_OF, STATUS_NAME

@@ -2,9 +2,11 @@
 own in test_three_hosts) and as functions (test_zenoh_link).
 
     python intruder.py connect CONFIG            try to open a session; print {"connected"}
-    python intruder.py inject CONFIG SECONDS [--sign] [--replay]
-        put forged wrenches and poses (and, with --replay, copies of the genuine follower
-        wrenches it hears) for SECONDS; print what it sent and heard
+    python intruder.py inject CONFIG SECONDS [--replay] [--force N]
+        put forged wrenches (force x = N, FORGED_FORCE_N by default, unsigned) and poses
+        (and, with --replay, copies of the genuine follower wrenches it hears) for SECONDS;
+        print what it sent and heard. With a follower's certificate and a small N it is a
+        robot behind zenoh-bridge-ros2dds, which puts the plain CDR without a proof.
 """
 
 import json
@@ -15,14 +17,14 @@ FORGED_FORCE_N = 12345.0  # a value nothing genuine has: the tests look for it
 WRENCH_KEY, POSE_KEY = 'teleop/follower/wrench', 'teleop/leader/pose'
 
 
-def forged_wrench() -> bytes:
-    """CDR of a WrenchStamped (frame 'tool', force x = FORGED_FORCE_N), built by hand: an
+def forged_wrench(force_n: float = FORGED_FORCE_N) -> bytes:
+    """CDR of a WrenchStamped (frame 'tool', force x = force_n), built by hand: an
     encapsulation header, stamp, frame_id, force, torque."""
     import struct
     frame = b'tool\0'
     body = struct.pack('<iI', 1, 0) + struct.pack('<I', len(frame)) + frame
     body += b'\0' * (-len(body) % 8)  # the doubles are 8-aligned (from the body's start)
-    body += struct.pack('<6d', FORGED_FORCE_N, 0.0, 0.0, 0.0, 0.0, 0.0)
+    body += struct.pack('<6d', force_n, 0.0, 0.0, 0.0, 0.0, 0.0)
     return b'\x00\x01\x00\x00' + body
 
 
@@ -55,7 +57,7 @@ def try_connect(config_path: str) -> dict:
 
 
 def inject(config_path: str, seconds: float, sign: bool = False, replay: bool = False,
-           signer=None) -> dict:
+           signer=None, force_n: float = FORGED_FORCE_N) -> dict:
     """Forged wrenches and poses for `seconds` (and replays of what it hears)."""
     import zenoh
     session = open_session(config_path)
@@ -63,7 +65,7 @@ def inject(config_path: str, seconds: float, sign: bool = False, replay: bool = 
     # a channel, read in this thread (a callback in zenoh's thread that waits for the GIL
     # while this one puts can deadlock the two)
     sub = session.declare_subscriber(WRENCH_KEY, zenoh.handlers.FifoChannel(10000))
-    wrench, pose = forged_wrench(), forged_pose()
+    wrench, pose = forged_wrench(force_n), forged_pose()
     publishers = {key: session.declare_publisher(key) for key in (WRENCH_KEY, POSE_KEY)}
     # a publisher sends once it knows of a subscriber: wait for that (at most 3 s; never,
     # where the ACL hides the subscriptions from this client)
@@ -101,7 +103,9 @@ def main() -> int:
     if mode == 'connect':
         out = try_connect(config)
     else:
-        out = inject(config, float(sys.argv[3]), replay='--replay' in sys.argv)
+        force = float(sys.argv[sys.argv.index('--force') + 1]) if '--force' in sys.argv \
+            else FORGED_FORCE_N
+        out = inject(config, float(sys.argv[3]), replay='--replay' in sys.argv, force_n=force)
     sys.stdout.write(json.dumps(out) + "\n")
     return 0
 

@@ -68,9 +68,9 @@ def router(d: Path, config: str) -> tuple:
     return proc, out, out.wait_for('listening on', 60.0)
 
 
-def intruder(d: Path, *args: str) -> dict:
-    proc = in_ns('intruder', [sys.executable, str(HERE / 'intruder.py'), args[0],
-                              str(d / args[1]), *args[2:]])
+def intruder(d: Path, *args: str, host: str = 'intruder') -> dict:
+    proc = in_ns(host, [sys.executable, str(HERE / 'intruder.py'), args[0],
+                        str(d / args[1]), *args[2:]])
     try:
         out, _ = proc.communicate(timeout=60)
     finally:
@@ -87,11 +87,13 @@ def cli(domain: int, *args) -> subprocess.CompletedProcess:
                           timeout=60, env=env_of(domain))
 
 
-def link_status(domain: int, timeout_s: float = 40.0) -> subprocess.CompletedProcess:
-    """`exo-teleop link status` once it shows the link up with a round trip."""
+def until_up(domain: int, *args: str, timeout_s: float = 40.0) -> subprocess.CompletedProcess:
+    """`exo-teleop ARGS` again until it shows the link up with a round trip (or timeout_s):
+    a command at normal scheduling on this host, beside a session whose processes are all
+    SCHED_FIFO, can take several seconds to discover them."""
     end = time.monotonic() + timeout_s
     while True:
-        out = cli(domain, 'link', 'status', '--timeout', '5')
+        out = cli(domain, *args, '--timeout', '5')
         if ('link        up' in out.stdout and 'round trip not' not in out.stdout) or \
                 time.monotonic() > end:
             return out
@@ -151,8 +153,8 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
     leader_out = Output(leader)
     try:
         leader_out.wait_for('motors enabled', 120.0)
-        link = link_status(domain)
-        ctl = cli(domain, 'ctl', 'status', '--timeout', '5')
+        link = until_up(domain, 'link', 'status')
+        ctl = until_up(domain, 'ctl', 'status')
         # phase 1, ACL on: who gets in
         nocert = intruder(d, 'connect', 'nocert.json5')
         rogue = intruder(d, 'connect', 'rogue.json5')
@@ -237,3 +239,51 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
     assert len(poses) > 200
     joined = b''.join(streams)
     assert not [p for p in poses[::10] if p in joined]
+
+
+BRIDGE_FORCE_N = 4.0  # the standard bridge's wrench: force x, in frame tool
+
+
+def test_without_signatures_a_standard_bridge_moves_the_arm_and_the_acl_still_stops_a_viewer(
+        star, tmp_path):
+    """`require_signature: false` on the leader, the router's ACL on: a CN=follower client on
+    the follower's host that puts plain CDR wrenches without a proof (as zenoh-bridge-ros2dds
+    does) is fed back as torque; the viewer's wrenches from the intruder's host are still
+    stopped, by the ACL."""
+    from geometry_msgs.msg import WrenchStamped
+    from sensor_msgs.msg import JointState
+    d = make_files(tmp_path / 'site')
+    domain = int(os.environ['ROS_DOMAIN_ID'])
+    hub, _, _ = router(d, 'router.json5')
+    bag = tmp_path / 'bag'
+    leader = in_ns('leader', [
+        sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup', '--teleop', 'bridge',
+        '--config', str(REPO / 'config' / 'demo.yaml'), '--duration', '300',
+        '--record', str(bag), '--log-dir', str(tmp_path / 'logs'),
+        '--set', 'teleop_bridge.remote=zenoh', '--set', 'teleop_bridge.require_signature=false',
+        '--set', f'teleop_bridge.zenoh_config={d / "leader.json5"}'], env=env_of(domain))
+    leader_out = Output(leader)
+    try:
+        leader_out.wait_for('motors enabled', 120.0)
+        viewer = intruder(d, 'inject', 'viewer.json5', '3')
+        bridge_s = time.time()
+        bridged = intruder(d, 'inject', 'follower.json5', '4', '--force', str(BRIDGE_FORCE_N),
+                           host='follower')
+        bridge_end_s = time.time()
+        time.sleep(1.0)
+    finally:
+        stop(leader, signal.SIGINT, 90.0)
+        stop(hub)
+    logs = leader_out.text()
+    assert leader.returncode == 0, logs[-3000:]
+    compose_log = (tmp_path / 'logs' / 'compose.log').read_text()
+    assert "require_signature: false: the follower's samples are not" in compose_log  # said
+    assert bridged['matched'] and bridged['wrenches'] > 100, bridged
+    b = read_bag(bag)
+    forces = [w.wrench.force.x for w in decoded(b, '/teleop/follower/wrench', WrenchStamped)]
+    assert forces.count(BRIDGE_FORCE_N) >= 0.8 * bridged['wrenches'], (len(forces), bridged)
+    assert FORGED_FORCE_N not in forces and viewer['wrenches'] > 50, viewer
+    torque_t = np.array(b['/teleop/feedback_torque'][0])
+    torque = np.array([m.effort for m in decoded(b, '/teleop/feedback_torque', JointState)])
+    during = (torque_t > bridge_s + 1.0) & (torque_t < bridge_end_s - 0.5)
+    assert during.sum() > 100 and np.abs(torque[during]).max() > 0.05, during.sum()
