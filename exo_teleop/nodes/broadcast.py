@@ -151,7 +151,8 @@ class Outlet:
 
     def __init__(self, node):
         self.node = node
-        self.publishers, self.topics = {}, {}
+        self.publishers, self.topics = {}, {}  # by key (the loop's publisher)
+        self.writers = {}  # (topic, type, QoS) -> the one DDS publisher of that shape
         self.diagnostics_of = set()  # the nodes whose /diagnostics this process publishes
         self.pending = {}  # key -> the newest CDR bytes not yet published
         self.counts = {'published': 0, 'superseded': 0, 'malformed': 0}
@@ -171,10 +172,16 @@ class Outlet:
             self.counts['malformed'] += 1
 
     def _announce(self, topic: dict) -> None:
+        """One DDS publisher per topic, type and QoS, shared by the loop's publishers of that
+        topic (the loop's nodes each publish /diagnostics, say): a subscriber outside has
+        one writer per topic to discover, not one per node."""
         from .recorder import message_class
-        cls = message_class(topic['type'])
-        self.publishers[topic['key']] = self.node.create_publisher(
-            cls, topic['topic'], qos_from_dict(topic['qos']))
+        shape = (topic['topic'], topic['type'], json.dumps(topic['qos'], sort_keys=True))
+        publisher = self.writers.get(shape)
+        if publisher is None:
+            publisher = self.writers[shape] = self.node.create_publisher(
+                message_class(topic['type']), topic['topic'], qos_from_dict(topic['qos']))
+        self.publishers[topic['key']] = publisher
         self.topics[topic['key']] = topic['topic']
         if topic['topic'] == '/diagnostics':
             self.diagnostics_of.add(topic.get('node', ''))
@@ -237,7 +244,8 @@ def main(argv=None) -> int:
 
     def publish_status() -> None:
         publish_diagnostics(node, diag_pub, diag_status(
-            STATUS_NAME, DiagnosticStatus.OK, f'{len(outlet.publishers)} publishers',
+            STATUS_NAME, DiagnosticStatus.OK,
+            f'{len(outlet.publishers)} publishers on {len(outlet.writers)} topics',
             {**outlet.counts, DIAGNOSTICS_OF: ','.join(sorted(outlet.diagnostics_of))}))
     try:
         serve(sock, outlet, publish_status)
