@@ -97,7 +97,9 @@ class Broadcaster:
     def _let_through(self, key: int) -> bool:
         """A token bucket per publisher: outside_rate_hz on average, bursts of up to BURST
         (a node that publishes its diagnostics as several messages at once loses none);
-        a stream faster than the rate goes out evenly at the rate."""
+        a stream faster than the rate goes out evenly at the rate. On the monotonic clock,
+        not the node's: it meters what real subscribers receive per real second (in
+        lockstep, where the node's clock is simulated, there is no broadcaster)."""
         now = time.monotonic()
         tokens = min(BURST, self.tokens[key] + (now - self.refilled[key]) * self.rate_hz)
         self.refilled[key] = now
