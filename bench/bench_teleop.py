@@ -5,7 +5,9 @@ no added delay:
   proven and checked; remote_sim is the follower's end of the link (`remote: zenoh`);
 - `zenoh-graph`: the same, with the follower's end as a robot without the project's code in
   its nodes has it: `teleop_link --side follower` beside remote_sim on that host's graph.
-teleop_bridge and remote_sim run as processes; this process plays the exoskeleton
+teleop_bridge and remote_sim run as processes at the priorities `bringup --teleop sim` gives
+them (the bridge at the loop's SCHED_FIFO 50, remote_sim and the router at 25, the bridge's
+link at its link_priority 30); this process plays the exoskeleton at the loop's priority
 (publishes /exo/joint_states at 500 Hz) and moves the hand 7 mm down, into the follower's
 floor 0.1 mm below it, and out again every 50 ms. The follower weighs 10 g, so its own
 motion adds about 1 ms. The links take turns (`--rounds`), so that what else the host does
@@ -14,7 +16,9 @@ falls on each alike; each link's round trips are pooled over its rounds.
 Round trip = first /teleop/feedback_torque with contact torque - the joint state that moved
 the hand into the floor: exo -> bridge -> link -> (DDS, or Zenoh via the router) -> the
 follower's side -> remote_sim -> back, plus one remote_sim tick and one bridge sample. Also:
-feedback torques and follower wrenches received per second, the CPU of each link process,
+feedback torques received per second, follower wrenches the bridge accepted per second (its
+/diagnostics count: this process does not subscribe to them, it would cost the host ~1 kHz
+of deserializing), the CPU of each process,
 and for Zenoh the link's own in-band round trip (its ping, on /diagnostics). Asserts nothing.
 
 Run: `python bench/bench_teleop.py [--duration 30] [--rounds 3]` with env.sh sourced (or
@@ -35,6 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import benchlib  # noqa: E402
 
 RATE_HZ = 500.0
+LOOP_PRIORITY = 50  # the exoskeleton's loop and the bridge in it (bringup's thread_priority)
 STEP_EVERY = 25  # samples (50 ms) between in and out
 TICKS = os.sysconf('SC_CLK_TCK')
 LINKS = ('dds', 'zenoh', 'zenoh-graph')
@@ -64,19 +69,16 @@ def cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / TICKS
 
 
-def link_pids(procs: dict) -> dict:
-    """{label: pid} of the link processes: the router, a follower's link, and the children
-    of the bridge (its link)."""
-    out = {}
+def process_pids(procs: dict) -> dict:
+    """{label: pid} of every process of the run: this one (the harness), each started one,
+    and the bridge's child (its link)."""
+    out = {'harness': os.getpid()}
     for label, proc in procs.items():
-        if label in ('router', 'follower_link'):
-            out[label] = proc.pid
-            continue
-        if label != 'bridge':
-            continue
-        for task in Path(f'/proc/{proc.pid}/task').iterdir():
-            for child in (task / 'children').read_text().split():
-                out[f'{label}_link'] = int(child)
+        out[label] = proc.pid
+        if label == 'bridge':
+            for task in Path(f'/proc/{proc.pid}/task').iterdir():
+                for child in (task / 'children').read_text().split():
+                    out['bridge_link'] = int(child)
     return out
 
 
@@ -90,22 +92,20 @@ def start(kind: str, floor_z: float, tmp: Path, procs: dict) -> None:
     from exo_teleop.realtime import fifo_preexec
     from exo_teleop.tools.bringup import REMOTE_SIM_PRIORITY
     quiet = {'stdout': subprocess.DEVNULL, 'stderr': subprocess.DEVNULL}
-    # the router stands for the network between the sites: SCHED_FIFO as in `bringup --teleop
-    # sim` (the bridge's link has its link_priority; the rest runs at normal scheduling)
-    network = dict(quiet, preexec_fn=fifo_preexec(REMOTE_SIM_PRIORITY))
+    follower = dict(quiet, preexec_fn=fifo_preexec(REMOTE_SIM_PRIORITY))
     if kind == 'dds':
         from exo_teleop.tools.bringup import REMOTE_SIM_DOMAIN_OFFSET, remote_sim_env
         domain = (int(os.environ.get('ROS_DOMAIN_ID', '0')) + REMOTE_SIM_DOMAIN_OFFSET) % 233
         procs['remote_sim'] = subprocess.Popen(
             py + ['exo_teleop.nodes.remote_sim', '--ros-args', *sim], env=remote_sim_env(),
-            **quiet)
+            **follower)
         bridge += ['-p', f'remote_domain_id:={domain}', '-p',
                    'remote_discovery_range:=LOCALHOST']
     else:
         from exo_teleop.link.deploy import local_sim_link
         config = {'teleop_bridge': {'remote': 'zenoh'}}
         router = local_sim_link(config, tmp / 'zenoh')
-        procs['router'] = subprocess.Popen(py + router, **network)
+        procs['router'] = subprocess.Popen(py + router, **follower)
         time.sleep(1.0)
         follower_config = config['remote_sim']['zenoh_config']
         env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(
@@ -115,27 +115,35 @@ def start(kind: str, floor_z: float, tmp: Path, procs: dict) -> None:
         else:  # a robot's graph: teleop_link --side follower beside it
             procs['follower_link'] = subprocess.Popen(
                 py + ['exo_teleop.nodes.teleop_link', '--transport', 'zenoh', '--side',
-                      'follower', '--zenoh-config', follower_config], env=env, **quiet)
+                      'follower', '--zenoh-config', follower_config], env=env, **follower)
         procs['remote_sim'] = subprocess.Popen(
-            py + ['exo_teleop.nodes.remote_sim', '--ros-args', *sim], env=env, **quiet)
+            py + ['exo_teleop.nodes.remote_sim', '--ros-args', *sim], env=env, **follower)
         bridge += ['-p', 'remote:=zenoh', '-p',
                    f'zenoh_config:={config["teleop_bridge"]["zenoh_config"]}']
     procs['bridge'] = subprocess.Popen(
-        py + ['exo_teleop.nodes.teleop_bridge', '--ros-args', *bridge], **quiet)
+        py + ['exo_teleop.nodes.teleop_bridge', '--ros-args', *bridge], **quiet,
+        preexec_fn=fifo_preexec(LOOP_PRIORITY))
 
 
 def measure(kind: str, duration_s: float, tmp: Path) -> dict:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from geometry_msgs.msg import WrenchStamped
     from sensor_msgs.msg import JointState
 
     from exo_teleop.nodes.common import joint_state
     q_out, q_in, floor_z = postures()
+    from rclpy.executors import SingleThreadedExecutor
+
+    from exo_teleop.realtime import promote_dds_threads, try_promote_thread
     node = rclpy.create_node(f"bench_teleop_{kind.replace('-', '_')}")
+    executor = SingleThreadedExecutor()  # one, kept: rclpy.spin_once adds and removes the node
+    executor.add_node(node)
+    refused = []
+    try_promote_thread(LOOP_PRIORITY, refused)
+    promote_dds_threads(LOOP_PRIORITY, refused)
     procs = {}
-    state = {'k': 0, 'inside': False, 'sent_at': None, 'rtt': [], 'torques': 0, 'wrenches': 0,
-             'link': {}}
+    state = {'k': 0, 'inside': False, 'sent_at': None, 'rtt': [], 'torques': 0,
+             'wrenches': [], 'link': {}}
 
     def on_torque(msg):
         state['torques'] += 1
@@ -143,13 +151,12 @@ def measure(kind: str, duration_s: float, tmp: Path) -> dict:
             state['rtt'].append(time.monotonic() - state['sent_at'])
             state['sent_at'] = None
 
-    def on_wrench(msg):
-        state['wrenches'] += 1
-
     def on_diag(msg):
         for st in msg.status:
             if st.name == 'teleop_bridge: link':
                 state['link'] = {v.key: v.value for v in st.values}
+                if measuring:  # (monotonic s, follower wrenches the bridge accepted)
+                    state['wrenches'].append((time.monotonic(), int(state['link']['wrenches'])))
 
     def tick():
         k = state['k'] = state['k'] + 1
@@ -160,7 +167,6 @@ def measure(kind: str, duration_s: float, tmp: Path) -> dict:
         pub.publish(joint_state(node.get_clock().now().to_msg(), q, [0.0] * 4, [0.0] * 4))
     pub = node.create_publisher(JointState, '/exo/joint_states', 10)
     node.create_subscription(JointState, '/teleop/feedback_torque', on_torque, 10)
-    node.create_subscription(WrenchStamped, '/teleop/follower/wrench', on_wrench, 10)
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
     node.create_timer(1.0 / RATE_HZ, tick)
     measuring = False
@@ -168,24 +174,26 @@ def measure(kind: str, duration_s: float, tmp: Path) -> dict:
         start(kind, floor_z, tmp, procs)
         end = time.monotonic() + 4.0
         while time.monotonic() < end:  # discovery, the follower settles at the first pose
-            rclpy.spin_once(node, timeout_sec=0.01)
+            executor.spin_once(timeout_sec=0.01)
         measuring = True
-        state['torques'] = state['wrenches'] = 0
-        pids = link_pids(procs)
+        state['torques'] = 0
+        pids = process_pids(procs)
         cpu0 = {label: cpu_s(pid) for label, pid in pids.items()}
         t0 = time.monotonic()
         while time.monotonic() - t0 < duration_s:
-            rclpy.spin_once(node, timeout_sec=0.01)
+            executor.spin_once(timeout_sec=0.01)
         span = time.monotonic() - t0
         cpu = {label: (cpu_s(pid) - cpu0[label]) / span * 100.0 for label, pid in pids.items()}
     finally:
+        executor.shutdown()
         node.destroy_node()
         for proc in reversed(list(procs.values())):
             proc.terminate()
             proc.wait(timeout=10)
-    row = {'rtt_ms': np.array(state['rtt']) * 1e3,
-           'feedback_hz': state['torques'] / span, 'wrench_hz': state['wrenches'] / span,
-           'cpu_pct': cpu}
+    (t0_s, n0), (t1_s, n1) = state['wrenches'][0], state['wrenches'][-1]
+    row = {'rtt_ms': np.array(state['rtt']) * 1e3, 'feedback_hz': state['torques'] / span,
+           'wrench_hz': (n1 - n0) / (t1_s - t0_s),
+           'cpu_pct': cpu, 'fifo_refused': bool(refused)}
     if kind != 'dds':
         link = state['link']
         row['in_band_rtt_p50_ms'] = float(link.get('link_rtt_ms_p50', 'nan'))
@@ -204,7 +212,7 @@ def table(record: dict) -> str:
              f"{record.get('rounds', 1)} rounds, joint states at {record['rate_hz']:g} Hz, "
              f"remote_sim at 1 kHz ({benchlib.provenance(record)}):", '',
              '| link | contacts | round trip p50 / p99 / max ms | feedback torque Hz | '
-             'follower wrench Hz | CPU % (link processes) | in-band round trip p50 / p99 ms |',
+             'follower wrench Hz | CPU % per process | in-band round trip p50 / p99 ms |',
              '|---|---|---|---|---|---|---|']
     for r in record['rows']:
         cpu = ', '.join(f'{k} {v:.0f}' for k, v in r['cpu_pct'].items())

@@ -224,10 +224,13 @@ class RemoteSim(TopicNode):
             self._publish_wrench(self.outgoing.popleft()[1])
 
     def _publish_wrench(self, msg: WrenchStamped) -> None:
-        """On this graph, and to the link."""
-        self.wrench_pub.publish(msg)
-        if self.link is not None:
-            self.link.send('/teleop/follower/wrench', serialize_message(msg))
+        """On this graph, and to the link (serialized once for both)."""
+        if self.link is None:
+            self.wrench_pub.publish(msg)
+            return
+        cdr = serialize_message(msg)
+        self.wrench_pub.publish(cdr)
+        self.link.send('/teleop/follower/wrench', cdr)
 
     def close(self) -> None:
         """Close the link, if any."""

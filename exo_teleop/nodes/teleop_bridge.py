@@ -125,8 +125,8 @@ class TeleopBridge(TopicNode):
         # a stall of this host alone does not cut the link
         self.wrench_age = OnScheduleAge(ON_SCHEDULE_FRACTION * self.link_timeout_s)
         self.link_up = False
-        self.counts = {'samples': 0, 'rejected_joint_states': 0, 'rejected_wrenches': 0,
-                       'link_losses': 0}
+        self.counts = {'samples': 0, 'wrenches': 0, 'rejected_joint_states': 0,
+                       'rejected_wrenches': 0, 'link_losses': 0}
         self._last_stamp = None
         self.leader_rate_hz = declare(self, 'leader_rate_hz', LEADER_RATE_HZ,
                                       'rate of /teleop/leader/* to the remote robot, by the '
@@ -197,6 +197,7 @@ class TeleopBridge(TopicNode):
             return False
         self.wrench = np.concatenate([self.R_map @ values[:3], self.R_map @ values[3:]])
         self.wrench_age.heard(self.now_s())
+        self.counts['wrenches'] += 1
         return True
 
     def _on_clutch(self, request, response):
