@@ -8,8 +8,10 @@ One session, in phases: the link works (`exo-teleop link status` and `ctl status
 leader's host show it up, with its peer, round trip and certificates) and the intruders are
 kept out (ACL on); the router is killed (the feedback fades) and started again without its
 ACL (the link resumes; now the intruder's wrenches reach the leader's link and are refused
-there, by reason). A capture on
-the hub's interfaces holds the whole session: TLS records only, no pose in the clear."""
+there, by reason). The follower's host
+reaches the router through the TCP relay (link/relay.py, on the hub: RELAY_DELAY_MS each way),
+as across a WAN: the link's own round trip shows it. A capture on the hub's interfaces holds
+the whole session: TLS records only, no pose in the clear."""
 
 import json
 import os
@@ -32,6 +34,8 @@ pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it al
 
 HERE = Path(__file__).parent
 PORT = 7447
+RELAY_PORT = 7448  # on the hub, towards the follower's host: the relay, then the router
+RELAY_DELAY_MS = 25.0  # each way: the link's round trip gains 50 ms
 LINK_TIMEOUT_S, FADE_DOWN_S = 0.1, 0.05  # teleop_bridge's defaults
 
 
@@ -44,6 +48,8 @@ def make_files(d: Path) -> Path:
     deploy.write_config('router', d / 'router_open.json5', endpoints, acl=False)
     for host in ('leader', 'follower'):
         deploy.write_config(host, d / f'{host}.json5', f'tls/{HUB_ADDR[host]}:{PORT}')
+    deploy.write_config('follower', d / 'follower_relayed.json5',
+                        f'tls/{HUB_ADDR["follower"]}:{RELAY_PORT}')
     intruder = f'tls/{HUB_ADDR["intruder"]}:{PORT}'
     deploy.write_config('follower', d / 'viewer.json5', intruder)
     text = (d / 'viewer.json5').read_text()
@@ -66,6 +72,18 @@ def router(d: Path, config: str) -> tuple:
                          '--config', str(d / config)], preexec_fn=fifo_preexec(25))
     out = Output(proc)
     return proc, out, out.wait_for('listening on', 60.0)
+
+
+def relay() -> tuple:
+    """The relay on the hub: the follower's host's address, RELAY_PORT -> the router."""
+    addr = HUB_ADDR['follower']
+    proc = in_ns('hub', [sys.executable, '-m', 'exo_teleop.link.relay', '--listen',
+                         f'{addr}:{RELAY_PORT}', '--upstream', f'{addr}:{PORT}',
+                         '--delay-ms', str(RELAY_DELAY_MS), '--jitter-ms', '1'],
+                 preexec_fn=fifo_preexec(25))
+    out = Output(proc)
+    out.wait_for('relay: listening', 30.0)
+    return proc, out
 
 
 def intruder(d: Path, *args: str, host: str = 'intruder') -> dict:
@@ -126,11 +144,12 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
                     preexec_fn=fifo_preexec(20))
     Output(capture).wait_for('capture: ready', 30.0)
     hub, hub_out, _ = router(d, 'router.json5')
+    wan, wan_out = relay()
     # the robot's host as a robot has it: its own graph (remote_sim), and the project's link
-    # beside it (teleop_link --side follower), host-local there
+    # beside it (teleop_link --side follower), host-local there; through the relay
     follower_link = in_ns('follower', [
         sys.executable, '-m', 'exo_teleop.nodes.teleop_link', '--transport', 'zenoh',
-        '--side', 'follower', '--zenoh-config', str(d / 'follower.json5')],
+        '--side', 'follower', '--zenoh-config', str(d / 'follower_relayed.json5')],
         env=env_of(domain + 1), preexec_fn=fifo_preexec(25))
     follower_link_out = Output(follower_link)
     follower = in_ns('follower', [
@@ -174,14 +193,20 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
         stop(probe, signal.SIGINT)
         stop(follower, signal.SIGINT)
         stop(follower_link, signal.SIGINT)
+        stop(wan)
         stop(hub)
         stop(capture, timeout_s=60.0)
     logs = leader_out.text()
     assert leader.returncode == 0, logs[-3000:]
     # the link as the operator sees it on the leader's host
     lines = link.stdout.splitlines()
-    assert any(line.startswith('link        up, peer follower, round trip ') and
-               'ms p50 / p99' in line for line in lines), link
+    up = [line for line in lines if line.startswith('link        up, peer follower, round trip ')]
+    assert up and up[0].endswith('ms p50 / p99'), link
+    rtt_p50_ms = float(up[0].split('round trip ')[1].split(' / ')[0])
+    # the relay's two crossings, and not much more (loopback within the namespaces)
+    assert 2 * RELAY_DELAY_MS <= rtt_p50_ms < 2 * RELAY_DELAY_MS + 30.0, link.stdout
+    relayed = json.loads(wan_out.text().strip().splitlines()[-1].split('relay: ', 1)[1])
+    assert relayed['connections'] >= 2 and relayed['chunks'] > 1000, relayed  # and resumed
     assert any(line.startswith('certs       days left: own 365, peer 365') for line in lines), \
         link.stdout
     assert 'refused     none' in lines, link.stdout
