@@ -42,8 +42,6 @@ from ..core.tables import JOINT_NAMES, N_JOINTS
 from ..core.tables import SENSOR_FRAME_OF as SENSOR_FRAMES
 from ..core.trajectory import CircleParams, JointReference
 from ..devices import mit
-from ..devices.datagram import TRANSPORTS
-from ..devices.errors import DeviceConfigError
 from ..devices.motors import MotorConfig
 from ..mock.can_servers import SocketcandServer, VirtualCanServer
 from ..mock.mit_firmware import MotorBank
@@ -53,7 +51,6 @@ from ..realtime import try_promote_thread
 from .common import (
     ParameterError,
     accept,
-    declare,
     diag_status,
     joint_state,
     publish_diagnostics,
@@ -61,8 +58,8 @@ from .common import (
     run_node,
 )
 from .intra import TopicNode, active_hub
+from .mock_params import check_mock_parameters, declare_mock_parameters
 
-SCENARIOS = ('idle', 'sinusoid', 'circle', 'random_smooth', 'detached')
 MAX_CATCH_UP_STEPS = 50  # after a stall longer than 50 steps, plant time is dropped
 ZERO_TORQUE_NM = 0.02  # |tau| below this on every joint counts as zero (MIT quantum 0.016)
 TORQUE_EDGES_KEPT = 16  # the newest torque on/off edges, on /diagnostics
@@ -76,8 +73,8 @@ class MockHardware(TopicNode):
 
     def __init__(self, **kwargs):
         super().__init__(self.NAME, **kwargs)
-        p = self.p = self._declare()
-        self._check(p)
+        p = self.p = declare_mock_parameters(self)
+        check_mock_parameters(p)
         self.plant = Plant(PlantParams())
         self.dt = 1.0 / p['rate_hz']
         self.arm = self._make_arm(p['scenario'], p['seed'])
@@ -167,101 +164,6 @@ class MockHardware(TopicNode):
                else '')
             + ', sensors ' + ', '.join(f'{n} udp 127.0.0.1:{s.port}'
                                        for n, s in self.sensors.items()))
-
-    def _declare(self) -> dict:
-        p = {
-            'rate_hz': declare(self, 'rate_hz', 1000.0, 'plant step rate [Hz]', read_only=True,
-                               min_value=10.0, max_value=5000.0),
-            'can_interface': declare(self, 'can_interface', 'socketcand',
-                                     'virtual (same process) or socketcand (TCP 127.0.0.1)',
-                                     read_only=True),
-            'can_channel': declare(self, 'can_channel', 'can0', 'CAN channel name',
-                                   read_only=True),
-            'lockstep': declare(self, 'lockstep', False,
-                                'stepped by the real-time loop (simulated time), no threads',
-                                read_only=True),
-            'rdt_transport': declare(self, 'rdt_transport', 'udp',
-                                     f'RDT transport: {" | ".join(TRANSPORTS)}',
-                                     read_only=True),
-            'socketcand_port': declare(self, 'socketcand_port', 29536,
-                                       'socketcand server port on 127.0.0.1 (0 = any)',
-                                       read_only=True, min_value=0, max_value=65535),
-            'motor_ids': declare(self, 'motor_ids', [1, 2, 3, 4], 'CAN id per joint',
-                                 read_only=True),
-            'direction': declare(self, 'direction', [1] * N_JOINTS, 'per motor +1 / -1',
-                                 read_only=True),
-            'zero_offset_rad': declare(self, 'zero_offset_rad', [0.0] * N_JOINTS,
-                                       'per motor joint angle at motor zero', read_only=True),
-            'transmission_ratio': declare(self, 'transmission_ratio', [1.0] * N_JOINTS,
-                                          'per motor joint / motor pulley', read_only=True),
-            'sensors': declare(self, 'sensors', ['elbow', 'hand'], 'emulated F/T sensors',
-                               read_only=True),
-            'ft_rate_hz': declare(self, 'ft_rate_hz', 1000.0, 'RDT stream rate [Hz]',
-                                  read_only=True, min_value=1.0, max_value=7000.0),
-            'counts_per_force': declare(self, 'counts_per_force', 1e6, 'counts per N',
-                                        read_only=True, min_value=1.0),
-            'counts_per_torque': declare(self, 'counts_per_torque', 1e6, 'counts per N m',
-                                         read_only=True, min_value=1.0),
-            'scenario': declare(self, 'scenario', 'idle', f'human arm: {", ".join(SCENARIOS)}',
-                                read_only=True),
-            'seed': declare(self, 'seed', 0, 'seed of random_smooth', read_only=True),
-            'truth_rate_hz': declare(self, 'truth_rate_hz', 100.0,
-                                     'ground-truth publish rate [Hz]', read_only=True,
-                                     min_value=1.0, max_value=1000.0),
-            'thread_priority': declare(
-                self, 'thread_priority', 60, 'SCHED_FIFO priority of the emulated devices\' '
-                'threads (plant, CAN replies), as hardware is not preempted by the host; '
-                '0 = normal scheduling', read_only=True, min_value=0, max_value=99),
-            'motor_can_timeout_s': declare(
-                self, 'motor_can_timeout_s', 0.1, 'emulated firmware CAN timeout: no command '
-                'frame this long -> no torque (0 = off: a deaf motor) [s]', read_only=True,
-                min_value=0.0, max_value=10.0),
-            'fault_silent_motor': declare(self, 'fault_silent_motor', 0,
-                                          'CAN id of a motor that stops answering (0 none)'),
-            'fault_error_motor': declare(self, 'fault_error_motor', 0,
-                                         'CAN id of a motor that reports fault_error_code'),
-            'fault_error_code': declare(self, 'fault_error_code', 1,
-                                        'error code 1..6 (see devices.mit.ERROR_CODES)',
-                                        min_value=1, max_value=6),
-            'fault_sensor_stall': declare(self, 'fault_sensor_stall', '',
-                                          'sensor that stops sending (empty none)'),
-            'fault_sensor_saturate': declare(self, 'fault_sensor_saturate', '',
-                                             'sensor that reports saturation (empty none)'),
-            'fault_garbage': declare(self, 'fault_garbage', False,
-                                     'also send malformed frames and packets'),
-        }
-        for i, name in enumerate(p['sensors']):
-            p[f'{name}.port'] = declare(self, f'{name}.port', 49152 + i,
-                                        f'UDP port of sensor {name} on 127.0.0.1',
-                                        read_only=True, min_value=0, max_value=65535)
-        return p
-
-    @staticmethod
-    def _check(p: dict) -> None:
-        if p['can_interface'] not in ('virtual', 'socketcand'):
-            raise ParameterError(f'can_interface: the mock serves virtual or socketcand, got '
-                                 f'{p["can_interface"]!r}')
-        if p['rdt_transport'] not in TRANSPORTS:
-            raise ParameterError(f'rdt_transport: must be one of {TRANSPORTS}, got '
-                                 f'{p["rdt_transport"]!r}')
-        if p['scenario'] not in SCENARIOS:
-            raise ParameterError(f'scenario: must be one of {SCENARIOS}, got {p["scenario"]!r}')
-        for name in ('motor_ids', 'direction', 'zero_offset_rad', 'transmission_ratio'):
-            if len(p[name]) != N_JOINTS:
-                raise ParameterError(f'{name}: needs {N_JOINTS} values, got {len(p[name])}')
-        if len(set(p['motor_ids'])) != N_JOINTS:
-            raise ParameterError(f'motor_ids: duplicate CAN id in {list(p["motor_ids"])}')
-        unknown = set(p['sensors']) - set(SENSOR_FRAMES)
-        if unknown:
-            raise ParameterError(f'sensors: unknown {sorted(unknown)}; known '
-                                 f'{list(SENSOR_FRAMES)}')
-        try:
-            for m, d, r in zip(p['motor_ids'], p['direction'], p['transmission_ratio'],
-                               strict=True):
-                MotorConfig(joint='x', motor_id=int(m), direction=int(d),
-                            transmission_ratio=r)
-        except DeviceConfigError as err:
-            raise ParameterError(str(err)) from err
 
     def _make_arm(self, scenario: str, seed: int) -> HumanArm:
         exo = self.plant.exo
