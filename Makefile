@@ -5,7 +5,7 @@ VENV ?= .venv
 STAMP := $(VENV)/.exo-installed
 RUN := source ./env.sh &&
 
-.PHONY: demo demo-session demo-teleop demo-teleop-zenoh demo-lockstep test browser-deps bench study urdf lock clean
+.PHONY: demo demo-session demo-teleop demo-teleop-zenoh demo-lockstep test browser-deps bench study urdf interfaces lock clean
 
 $(STAMP): requirements.txt requirements.lock setup.py setup.cfg package.xml
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -85,6 +85,10 @@ study: $(STAMP)
 
 urdf: $(STAMP)
 	$(RUN) exo-teleop urdf
+
+# docs/interfaces.md and exo_teleop/interfaces.json from the nodes' declarations
+interfaces: $(STAMP)
+	$(RUN) python -m exo_teleop.tools.interfaces
 
 # requirements.lock from requirements.txt (after changing a pin; this interpreter's resolution)
 lock:

@@ -1,4 +1,4 @@
-# Source me: loopback-only ROS 2 environment for the project venv (DESIGN section 8).
+# Source me: loopback-only ROS 2 environment for the project venv (README, "The environment").
 # A real multi-host deployment overrides ROS_AUTOMATIC_DISCOVERY_RANGE / ROS_DOMAIN_ID.
 _exo_root="$(cd "$(dirname "${BASH_SOURCE[0]:-$0}")" && pwd)"
 _exo_venv="${EXO_VENV:-$_exo_root/.venv}"

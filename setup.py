@@ -6,7 +6,7 @@ from setuptools import find_packages, setup
 
 PACKAGE = 'exo_teleop'
 
-# One console script per node (DESIGN section 9) plus the `exo-teleop` command.
+# One console script per node plus the `exo-teleop` command.
 CONSOLE_SCRIPTS = [
     'exo-teleop = exo_teleop.tools.cli:main',
     'motor_driver = exo_teleop.nodes.motor_driver:main',
@@ -26,6 +26,7 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*', 'bench']),
+    package_data={PACKAGE: ['interfaces.json']},  # tools/interfaces.py: the declared names
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),

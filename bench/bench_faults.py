@@ -29,7 +29,9 @@ crashes (a child that died unasked, a traceback in a log), joint states missing 
 injected motor fault; a link loss the bench did not cause). Asserts nothing.
 
 Run: `python bench/bench_faults.py [--duration 600] [--apart-duration 120] [--seed 0]` with
-env.sh sourced.
+env.sh sourced; writes out/bench_faults/ (bags, logs, result.json with every record) and
+bench/results/bench_faults.json (the table's figures), and rewrites the table in
+docs/faults.md.
 """
 
 import argparse
@@ -47,6 +49,9 @@ from argparse import Namespace
 from pathlib import Path
 
 from exo_teleop.realtime import scheduling_of, try_promote_thread
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import benchlib  # noqa: E402
 
 TRUTH_HZ = 100.0
 PLANT_STEP_S = 0.001  # the mock's plant rate (mock_hardware.rate_hz)
@@ -869,6 +874,51 @@ def print_table(results: list[dict], seed: int) -> None:
             f'{result["joint_states_in_bag"]} in the bag\n')
 
 
+RECORD_KEYS = ('phase', 'rate_hz', 'loop_rate_hz', 'duration_s', 'injections', 'rows',
+               'link_losses_not_injected', 'joint_states_published', 'joint_states_in_bag',
+               'timing_from')
+
+
+def bench_record(results: list[dict], seed: int) -> dict:
+    """What bench/results/bench_faults.json keeps of a run: per session its figures and
+    rows, the counts of crashes and false faults (the records stay in out/)."""
+    phases = [dict({k: r.get(k) for k in RECORD_KEYS}, crashes=r['crashes'],
+                   false_faults=len(r['false_faults'])) for r in results]
+    return {'seed': seed, 'duration_s': round(sum(r['duration_s'] for r in results)),
+            'phases': phases}
+
+
+def table(record: dict) -> str:
+    """The docs' table of a campaign (bench/results/bench_faults.json)."""
+    lines = [f"Fault campaign, seed {record['seed']}, {record['duration_s']} s "
+             f"({benchlib.provenance(record)}):", '',
+             '| session | fault | injected | detected | zero torque p50 / max ms | bound ms '
+             '| within it at the nominal rate | within it at the schedule kept | recovered |',
+             '|---|---|---|---|---|---|---|---|---|']
+    for phase in record['phases']:
+        for r in phase['rows']:
+            timed = 'zero_bound_ms' in r
+            zero = (f"{r['zero_p50_ms']:.0f} / {r['zero_max_ms']:.0f}"
+                    if timed and r.get('zero_n') else '-')
+            bound = f"{r['zero_bound_ms']:.0f}" if timed else '-'
+            nominal = f"{r['within_nominal']} of {r['zero_n']}" if timed else '-'
+            kept = f"{r['zero_n'] - r['over_bound']} of {r['zero_n']}" if timed else '-'
+            lines.append(f"| {phase['phase']} | {r['fault']} | {r['injected']} | "
+                         f"{r['detected']} | {zero} | {bound} | {nominal} | {kept} | "
+                         f"{r['recovered']} |")
+    lines.append('')
+    for phase in record['phases']:
+        rate = phase['loop_rate_hz']
+        lines.append(f"- {phase['phase']} ({phase['rate_hz']:g} Hz nominal): the loop at "
+                     f"{rate['p50']:.0f} Hz (median of its 1 s windows, slowest "
+                     f"{rate['min']:.0f}); {phase['injections']} injections; crashes "
+                     f"{len(phase['crashes'])}; false driver faults {phase['false_faults']}; "
+                     f"link losses not injected {phase['link_losses_not_injected']}; joint "
+                     f"states {phase['joint_states_in_bag']} in the bag of "
+                     f"{phase['joint_states_published']} published.")
+    return '\n'.join(lines)
+
+
 def without_joint(false_fault: str) -> str:
     """'<t> s: <joint>: <fault>' (runs before 2026-12-17 afternoon) -> '<t> s: <fault>'."""
     from exo_teleop.core.tables import JOINT_NAMES
@@ -936,6 +986,9 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     (out / 'result.json').write_text(json.dumps(results, indent=1))
     print_table(results, args.seed)
+    if args.phase == 'all' and not results[-1]['interrupted']:
+        print(benchlib.write('bench_faults', bench_record(results, args.seed)))
+        benchlib.update_docs('bench_faults', table)
     return 0 if all(not r['crashes'] for r in results) else 1
 
 

@@ -91,7 +91,7 @@ def bag_counts(bag: Path) -> dict:
     return counts
 
 
-CLIENT_FIND_S = 3.0
+CLIENT_FIND_S = 30.0  # at most: the clients count once their topics are found
 LOGS = Path('out/bench_loop')  # each row's bringup logs, kept for a look afterwards
 
 
@@ -115,7 +115,7 @@ def session(tmp: Path, label: str, extra: list[str], duration: float, config: st
             break
     time.sleep(2.0)
     outside = outside_client.start(clients, CLIENT_FIND_S)
-    time.sleep(CLIENT_FIND_S + 0.5 if clients else 0.0)
+    outside_client.wait_counting(outside)
     pids = children(proc.pid)
     cpu0 = {p: cpu_s(p) for p in pids}
     t0 = time.monotonic()

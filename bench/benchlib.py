@@ -103,7 +103,7 @@ def update_docs(bench: str, table) -> list[Path]:
     return changed
 
 
-TABLED = ('bench_teleop', 'bench_loop')  # benches with a table() shown in the docs
+TABLED = ('bench_teleop', 'bench_loop', 'bench_faults')  # benches with a table() shown in the docs
 
 
 def main() -> int:

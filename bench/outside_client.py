@@ -2,9 +2,11 @@
 subscribes to every /exo topic it finds (raw bytes, nothing decoded, best effort as a
 viewer would), counts what arrives, and on SIGINT / SIGTERM prints one JSON line
 {"topics": {topic: messages}, "span_s": s, "start_unix_s": t0, "end_unix_s": t1} over the
-time since it found its topics. `start(n)` and `stop(clients)` run n of them.
+time since it found its topics. It looks until no new /exo topic has appeared for SETTLE_S
+(at most --find-s), then prints `counting` and counts. `start(n)`, `wait_counting(clients)`
+and `stop(clients)` run n of them.
 
-    python bench/outside_client.py [--find-s 5]
+    python bench/outside_client.py [--find-s 30]
 
 Used by bench/bench_loop.py and test/nodes/test_outside_clients.py, at SCHED_FIFO 30 (below
 the loop and the emulated devices), so that on a loaded 2-core host it does get the CPU it
@@ -21,14 +23,23 @@ import time
 from pathlib import Path
 
 PRIORITY = 30  # SCHED_FIFO: below the loop (50) and the emulated devices (40)
+SETTLE_S = 1.0  # no new topic for this long: the session's topics are all found
 
 
-def start(n: int, find_s: float = 3.0) -> list:
+def start(n: int, find_s: float = 30.0) -> list:
     """n clients, each its own process at SCHED_FIFO PRIORITY."""
     from exo_teleop.realtime import fifo_preexec
     return [subprocess.Popen([sys.executable, str(Path(__file__).resolve()), '--find-s',
                               str(find_s)], stdout=subprocess.PIPE, text=True,
                              preexec_fn=fifo_preexec(PRIORITY)) for _ in range(n)]
+
+
+def wait_counting(clients: list) -> None:
+    """Until every client has found its topics and counts (its `counting` line)."""
+    for client in clients:
+        line = client.stdout.readline()
+        if line.strip() != 'counting':
+            raise RuntimeError(f'outside client: {line!r} instead of counting')
 
 
 def stop(clients: list) -> list[dict]:
@@ -46,39 +57,48 @@ def stop(clients: list) -> list[dict]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--find-s', type=float, default=5.0,
-                        help='look for /exo topics this long before counting')
+    parser.add_argument('--find-s', type=float, default=30.0,
+                        help='look for /exo topics at most this long before counting')
     args = parser.parse_args()
     import rclpy
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import qos_profile_sensor_data
     from rclpy.signals import SignalHandlerOptions
 
     from exo_teleop.nodes.recorder import message_class
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('outside_client')
+    executor = SingleThreadedExecutor()  # one, kept (rclpy.spin_once adds and removes the node)
+    executor.add_node(node)
     stop = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.append(True))
     counts = {}
     end = time.monotonic() + args.find_s
-    while time.monotonic() < end and not stop:
+    found_s = time.monotonic()
+    while time.monotonic() < end and not stop and \
+            not (counts and time.monotonic() - found_s > SETTLE_S):
         for topic, types in node.get_topic_names_and_types():
             if topic.startswith('/exo/') and topic not in counts:
                 counts[topic] = 0
+                found_s = time.monotonic()
                 node.create_subscription(message_class(types[0]), topic,
                                          lambda _, t=topic: counts.__setitem__(t, counts[t] + 1),
                                          qos_profile_sensor_data, raw=True)
-        rclpy.spin_once(node, timeout_sec=0.1)
+        executor.spin_once(timeout_sec=0.1)
     for topic in counts:  # from here on
         counts[topic] = 0
     start_s, start_unix_s = time.monotonic(), time.time()
+    sys.stdout.write('counting\n')
+    sys.stdout.flush()
     while not stop:
-        rclpy.spin_once(node, timeout_sec=0.1)
+        executor.spin_once(timeout_sec=0.1)
     span_s = time.monotonic() - start_s
     sys.stdout.write(json.dumps({'topics': counts, 'span_s': span_s,
                                  'start_unix_s': start_unix_s,
                                  'end_unix_s': start_unix_s + span_s}) + '\n')
     sys.stdout.flush()
+    executor.shutdown()
     node.destroy_node()
     rclpy.shutdown()
     return 0

@@ -19,7 +19,7 @@ inertia_1e-3_kgm2:
   - [[7.3, 0.0, 0.0], [0.0, 4.2, 2.8], [0.0, 2.8, 3.5]]
   - [[0.3, 0.0, -1.0], [0.0, 19.6, 0.0], [-1.0, 0.0, 19.7]]
   - [[0.2, 0.0, 0.0], [0.0, 0.8, 0.0], [0.0, 0.0, 1.0]]
-# Not in the paper (DESIGN section 4): joint limits, home posture, speed and torque limit.
+# Not in the paper: joint limits, home posture, speed and torque limit.
 limits:
   q_min_rad: [-1.57, -0.5, -1.57, 0.0]
   q_max_rad: [1.57, 2.0, 1.57, 2.2]

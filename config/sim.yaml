@@ -1,5 +1,5 @@
 # Example overrides for `exo-teleop sim SCENARIO --config config/sim.yaml` (keys of SimConfig;
-# every field not given keeps its default). These are the defaults of DESIGN section 6.
+# every field not given keeps its default). These are the simulation study's defaults (docs/simulation.md).
 dt_s: 0.001
 duration_s: 20.0
 seed: 0

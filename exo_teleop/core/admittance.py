@@ -5,7 +5,7 @@
 q_0 is the anchor posture (K_d = 0: free transparency mode, q_0 irrelevant). Semi-implicit
 Euler at the loop rate; q_ref' is clamped to the speed limit and q_ref to the joint limits
 (at a limit the velocity component pushing outwards is zeroed). tau_ext is the human's torque
-(DESIGN section 3), so a positive torque moves the reference in the positive direction.
+(docs/model.md), so a positive torque moves the reference in the positive direction.
 """
 
 from dataclasses import dataclass, field

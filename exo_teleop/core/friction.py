@@ -14,7 +14,7 @@ from .tables import N_JOINTS, check_vector
 
 @dataclass(frozen=True)
 class FrictionParams:
-    """Per-joint friction parameters (DESIGN section 6 defaults)."""
+    """Per-joint friction parameters (the simulation study's defaults, docs/simulation.md)."""
 
     coulomb_nm: tuple = (1.5,) * N_JOINTS  # Fc
     static_nm: tuple = (2.0,) * N_JOINTS  # Fs, break-away torque

@@ -1,6 +1,6 @@
 """Rigid-body model of the exoskeleton (pinocchio), loaded from `config/exo.urdf`.
 
-Dynamics sign convention (DESIGN section 3), used everywhere in the package:
+Dynamics sign convention (docs/model.md, Conventions), used everywhere in the package:
 
     M(q) q'' + C(q, q') q' + g(q) = tau_motor + tau_ext - tau_f
 

@@ -6,7 +6,7 @@ the generalized momentum p = M q' obeys p' = tau_m + C^T q' - g + tau_d, and the
     r_k = K_I (p_k - p_0 - sum_{j<=k} (tau_m,j + C_j^T q'_j - g_j + r_{j-1}) dt)
 
 is a first-order low-pass (time constant 1/K_I) of tau_d. With tau_ext measured by the F/T
-sensors, the friction estimate is tau_f_hat = tau_ext_FT - r (DESIGN section 3).
+sensors, the friction estimate is tau_f_hat = tau_ext_FT - r (docs/model.md).
 """
 
 from dataclasses import dataclass

@@ -11,8 +11,8 @@ the other side observes PO = E_in_remote(delayed) - E_out_local + E_diss_local a
 PO < 0 (the channel produced energy), dissipates it at once:
 - leader (impedance causality, v in -> F out): series damping F_L += alpha v_l;
 - follower (admittance causality, F in -> v out): v_sd -= beta F_prev.
-(research/passivity.md section 2.) Damping is capped; what could not be dissipated stays
-in the deficit and is dissipated later. Below min_speed_sq the controller waits.
+(Ryu and Hannaford's time-domain passivity control.) Damping is capped; what could not be
+dissipated stays in the deficit and is dissipated later. Below min_speed_sq the controller waits.
 """
 
 from dataclasses import dataclass

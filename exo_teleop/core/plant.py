@@ -1,7 +1,7 @@
 """The simulated exoskeleton: rigid-body model + reflected actuator inertia + Bowden friction,
 coupled to the human arm by spring-damper cuffs. Explicit Euler, step-wise.
 
-Dynamics (DESIGN section 3): `(M + armature) q'' + C q' + g = tau_motor + tau_ext - tau_f`,
+Dynamics (docs/model.md): `(M + armature) q'' + C q' + g = tau_motor + tau_ext - tau_f`,
 tau_ext = J_elbow_lin^T f_elbow + J_hand_lin^T f_hand, with f the cuff force that the arm
 applies on the exoskeleton at the sensor point (exo_base axes): the F/T readings.
 
@@ -22,7 +22,7 @@ from .tables import N_JOINTS, check_positive, check_vector, home_posture
 
 @dataclass(frozen=True)
 class PlantParams:
-    """Simulation plant parameters (DESIGN section 6 defaults)."""
+    """Simulation plant parameters (the simulation study's defaults, docs/simulation.md)."""
 
     model: ModelParams = field(default_factory=lambda: ModelParams(armature_kgm2=(0.05,) * 4))
     friction: FrictionParams = field(default_factory=FrictionParams)

@@ -6,7 +6,8 @@ velocity (the follower integrates its position command from it). Follower: mass 
 PD towards the command; unilateral wall k_e (x > wall_m). Backward channel: the measured
 contact force, displayed on the leader. Each way `delay_s`. Control at dt_control_s, physics
 (explicit Euler) at dt_physics_s. With `passivity` on, core/passivity.py's leader and
-follower controllers keep the channel passive. research/passivity.md section 4 is this set-up.
+follower controllers keep the channel passive. It is the classic 1-DoF delayed-contact set-up of
+the time-domain passivity literature (Ryu and Hannaford).
 """
 
 from collections import deque

@@ -18,7 +18,7 @@ from .tables import N_JOINTS, check_positive, check_vector, home_posture
 
 @dataclass(frozen=True)
 class CircleParams:
-    """Circle of the hand point (DESIGN section 6 defaults)."""
+    """Circle of the hand point (the simulation study's defaults, docs/simulation.md)."""
 
     radius_m: float = 0.05
     period_s: float = 4.0

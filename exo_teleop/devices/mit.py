@@ -146,7 +146,7 @@ def decode_reply(data: bytes, ranges: MotorRanges, unbiased: bool = True) -> Mit
 
     The firmware encodes by truncation, so the value lies anywhere in [u, u + 1) quanta:
     `unbiased` decodes to the middle of that bin (u + 1/2). The firmware's own inverse (u,
-    the DESIGN formula) reads every value half a quantum low: -0.012 rad/s of velocity on an
+    the protocol's formula) reads every value half a quantum low: -0.012 rad/s of velocity on an
     AK10-9, which Kd = 20 N m s/rad turns into a 0.24 N m torque offset on every joint.
     """
     if len(data) != 8:

@@ -45,9 +45,12 @@ def declare(node, name: str, default, description: str, *, read_only: bool = Fal
             from_value=int(-2 ** 62 if min_value is None else min_value),
             to_value=int(2 ** 62 if max_value is None else max_value), step=1)]
     try:
-        return node.declare_parameter(name, default, descriptor).value
+        value = node.declare_parameter(name, default, descriptor).value
     except (InvalidParameterValueException, InvalidParameterTypeException) as err:
         raise ParameterError(f'{name}: {err}') from err
+    # the code's default, whatever an override set (tools/interfaces.py documents it)
+    node.__dict__.setdefault('declared_defaults', {})[name] = default
+    return value
 
 
 def reject(reason: str) -> SetParametersResult:

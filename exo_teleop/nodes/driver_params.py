@@ -51,11 +51,13 @@ def declare_driver_parameters(node) -> dict:
                                      'watchdog: zero torque without a fresh command [s]',
                                      min_value=1e-4, max_value=10.0),
         'torque_limit_nm': declare(node, 'torque_limit_nm', limits.torque_limit_nm,
-                                   'joint torque limit, always enforced [N m]',
+                                   'joint torque limit, always enforced; only lowered at run '
+                                   'time [N m]',
                                    min_value=1e-6, max_value=1000.0),
         'velocity_limit_rad_s': declare(node, 'velocity_limit_rad_s',
                                         limits.velocity_limit_rad_s,
-                                        'joint speed limit, always enforced [rad/s]',
+                                        'joint speed limit, always enforced; only lowered at '
+                                        'run time [rad/s]',
                                         min_value=1e-6, max_value=100.0),
         'stiffness_nm_rad': declare(node, 'stiffness_nm_rad', [0.0] * n,
                                     'per joint: stiffness run in the motor firmware (MIT kp) '

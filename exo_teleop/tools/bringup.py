@@ -4,7 +4,7 @@ Nodes: mock_hardware (unless motor_driver talks to real SocketCAN), motor_driver
 momentum_observer, the reference node (admittance or trajectory), controller, with --teleop
 teleop_bridge (+ remote_sim unless `--teleop bridge`: the follower runs elsewhere), and the
 recorder with --record. Topologies:
-- `loop` (default; DESIGN section 10): the device and control nodes in one process, one
+- `loop` (default; docs/node-graph.md): the device and control nodes in one process, one
   real-time thread running read -> chain -> write at motor_driver.rate_hz with in-process
   delivery; mock_hardware and remote_sim are processes of their own; the recorder is
   composed in the loop process (`--recorder inprocess`, every message of the loop's topics

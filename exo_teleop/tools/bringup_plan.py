@@ -8,6 +8,7 @@ from pathlib import Path
 import yaml
 
 from ..nodes.dds_scope import OPT_IN_VAR, apply_host_local, remote_env
+from .interfaces import declared, unknown_name
 
 REFERENCES = ('admittance', 'trajectory')
 SEPARATE = ('recorder', 'mock_hardware', 'remote_sim')  # never composed on one executor
@@ -16,7 +17,8 @@ LOCKSTEP_SETTLE_S = 0.5  # simulated time from start to enable
 
 
 def load_config(path: str) -> dict:
-    """{node: {param: value}} of a ROS parameter file with per-node sections."""
+    """{node: {param: value}} of a ROS parameter file with per-node sections; a node or
+    parameter that is not declared is refused (ValueError naming the closest name)."""
     try:
         with open(path, encoding='utf-8') as f:
             raw = yaml.safe_load(f) or {}
@@ -29,6 +31,11 @@ def load_config(path: str) -> dict:
         if not isinstance(section, dict) or 'ros__parameters' not in section:
             raise ValueError(f'--config {path}: section {node!r} needs ros__parameters')
         config[node] = flatten(section['ros__parameters'] or {})
+    nodes = declared()
+    for node, params in config.items():
+        for param in params:
+            if reason := unknown_name(node, param, nodes):
+                raise ValueError(f'--config {path}: {reason}')
     return config
 
 
@@ -44,12 +51,16 @@ def flatten(params: dict, prefix: str = '') -> dict:
 
 
 def apply_overrides(config: dict, settings: list[str]) -> None:
-    """--set NODE.PARAM=VALUE (VALUE parsed as YAML; PARAM may be dotted) into config."""
+    """--set NODE.PARAM=VALUE (VALUE parsed as YAML; PARAM may be dotted) into config; a node
+    or parameter that is not declared is refused (ValueError naming the closest name)."""
+    nodes = declared()
     for item in settings:
         key, sep, value = item.partition('=')
         node, dot, param = key.partition('.')
         if not sep or not dot or not param:
             raise ValueError(f'--set {item!r}: expected NODE.PARAM=VALUE')
+        if reason := unknown_name(node, param, nodes):
+            raise ValueError(f'--set {item!r}: {reason}')
         config.setdefault(node, {})[param] = yaml.safe_load(value)
 
 

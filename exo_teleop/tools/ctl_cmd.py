@@ -105,7 +105,10 @@ class Session:
         from rclpy.parameter import Parameter
         current = self.get(node_name, [name])[name]
         if current is None:
-            raise CtlError(f'{node_name}: no parameter {name!r}')
+            import difflib
+            close = difflib.get_close_matches(name, list(self.list(node_name)), 1, cutoff=0.5)
+            hint = f'; did you mean {close[0]}?' if close else ''
+            raise CtlError(f'{node_name}: no parameter {name!r}{hint}')
         value = coerce(name, value, current)
         client = self.parameters(node_name)
         result = self._wait(client.set_parameters([Parameter(name, value=value)]),
@@ -300,6 +303,10 @@ def check_input(action: str, args: list[str]) -> None:
         if not args or args[0] not in PARAM_ARITY or len(args) - 1 != PARAM_ARITY[args[0]]:
             raise CtlError('usage: exo-teleop ctl param list NODE | get NODE NAME | '
                            'set NODE NAME VALUE')
+        if args[0] in ('get', 'set'):
+            from .interfaces import declared, unknown_name
+            if reason := unknown_name(args[1].lstrip('/'), args[2], declared()):
+                raise CtlError(f'param {args[0]}: {reason}')
         if args[0] == 'set':
             parse_value(args[3])
         return

@@ -199,7 +199,7 @@ def session_metrics(experiment: str, session: dict, label: str) -> tuple[dict, d
 
 
 def collect(experiment: str, per_session: dict) -> dict:
-    """DESIGN section 9 keys, one value per controller (and zero)."""
+    """The experiment's metric keys (docs/experiments.md), one value per controller (and zero)."""
     if experiment == 'tracking':
         keys = ('task_rms_m', 'task_rms_last5_m', 'task_max_m', 'joint_rms_rad')
         return {k: {c: m[k] for c, m in per_session.items()} for k in keys}

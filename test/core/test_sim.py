@@ -1,4 +1,4 @@
-"""The paper's claims, with the default configuration and a fixed seed (DESIGN section 6).
+"""The paper's claims, with the default configuration and a fixed seed (docs/simulation.md).
 
 Each claim compares runs of the same model against each other; none compares a run with a
 number the code produced earlier.

@@ -10,7 +10,9 @@ import time
 
 import pytest
 from repo_paths import REPO
-from test_node_graph import Bringup
+from test_node_graph import Bringup, loop_held, loop_rate_hz
+
+from exo_teleop.tools.session_diagnostics import read_session_diagnostics
 
 sys.path.insert(0, str(REPO / 'bench'))
 import outside_client  # noqa: E402
@@ -43,12 +45,19 @@ def test_three_outside_clients_get_the_outside_rate_from_the_broadcaster(tmp_pat
     run = Bringup(tmp_path, '--duration', '18')
     run.wait_enabled()
     time.sleep(1.0)
-    clients = outside_client.start(CLIENTS, find_s=3.0)
+    clients = outside_client.start(CLIENTS)
     try:
-        time.sleep(3.0 + COUNT_S + 2.0)  # the clients start (imports), look, count
+        outside_client.wait_counting(clients)  # imported, found every topic
+        time.sleep(COUNT_S)
     finally:
         results = outside_client.stop(clients)
     assert run.wait(120) == 0, run.output()
+    # judged where the host held the loop (docs/node-graph.md's rule): on a host short of
+    # CPU the broadcaster, below the loop and the emulator, is starved with the clients
+    diag = read_session_diagnostics(str(run.bag))
+    if not loop_held(diag):
+        pytest.skip(f'the host did not hold the loop: {loop_rate_hz(diag):.0f} Hz (median), '
+                    'the outside rates are not judged')
     start_s = max(r['start_unix_s'] for r in results)
     end_s = min(r['end_unix_s'] for r in results)
     published = bag_rates(run.bag, start_s, end_s)
