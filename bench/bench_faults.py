@@ -920,7 +920,7 @@ def table(record: dict) -> str:
 
 
 def without_joint(false_fault: str) -> str:
-    """'<t> s: <joint>: <fault>' (runs before 2026-12-17 afternoon) -> '<t> s: <fault>'."""
+    """'<t> s: <joint>: <fault>' (an older result file's form) -> '<t> s: <fault>'."""
     from exo_teleop.core.tables import JOINT_NAMES
     stamp, _, text = false_fault.partition(' s: ')
     joint, _, rest = text.partition(': ')

@@ -72,7 +72,7 @@ def merged_read(directory: Path) -> None:
 
 
 def rclpy_series(messages) -> None:
-    """Every hot message through rclpy's deserialize_message (load_series until 2026-12-17)."""
+    """Every hot message through rclpy's deserialize_message (as load_series once did)."""
     classes = {'sensor_msgs/msg/JointState': JointState,
                'geometry_msgs/msg/WrenchStamped': WrenchStamped}
     for m in messages:

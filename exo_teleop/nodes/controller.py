@@ -17,6 +17,9 @@ Inputs and what happens when they are missing:
 - /teleop/feedback_torque: added in every mode while fresh, zero when stale.
 Switching `mode` at run time, or losing / regaining the reference, is bumpless: the old
 output fades into the new one over blend_s (core/blend.py).
+A jog (core/jog.py; `exo-teleop ctl jog`): setting jog_joint, jog_torque_nm and jog_for_s
+together adds jog_torque_nm on that joint for jog_for_s (at most 2 s, |torque| within
+torque_limit_nm: refused otherwise), then stops by itself.
 """
 
 
@@ -26,9 +29,10 @@ from sensor_msgs.msg import JointState
 
 from ..core.blend import TorqueBlend
 from ..core.controllers import MODES, PDParams, RBFController, RBFParams, make_controller
+from ..core.jog import Jog, jog_refusal
 from ..core.model import ExoModel, ModelParams
 from ..core.safety import ON_SCHEDULE_FRACTION, OnScheduleAge
-from ..core.tables import N_JOINTS
+from ..core.tables import JOINT_NAMES, N_JOINTS
 from .common import (
     ParameterError,
     accept,
@@ -105,6 +109,12 @@ class ControllerNode(TopicNode):
                           min_value=1e-4, max_value=10.0)
             for name in ('reference', 'friction', 'feedback')}
         self.rbf_params = rbf
+        # a jog: set together (one set_parameters call); jog_for_s > 0 starts it
+        for name, default, text in (('jog_joint', '', 'the joint to jog (ctl jog)'),
+                                    ('jog_torque_nm', 0.0, 'the jog\'s torque [N m]'),
+                                    ('jog_for_s', 0.0, 'the jog\'s duration; > 0 starts it [s]')):
+            declare(self, name, default, text)
+        self.jog = Jog(N_JOINTS)
         self.state = ExoModel(ModelParams(gravity_m_s2=tuple(gravity))).state()
         self.controllers = self._make_controllers(kp, kd, limit)
         self.blend = TorqueBlend(self.blend_s)
@@ -199,6 +209,7 @@ class ControllerNode(TopicNode):
             tau_mode = np.zeros(N_JOINTS)
         tau = self.blend.step(tau_mode, dt) + (
             feedback.values if feedback.fresh(now_s, self.timeouts_s['feedback']) else 0.0)
+        tau += self.jog.torque(now_s)
         np.clip(tau, -self.torque_limit_nm, self.torque_limit_nm, out=self._tau)
         return self._tau
 
@@ -224,6 +235,17 @@ class ControllerNode(TopicNode):
         if 'mode' in changes and changes['mode'] != self.mode:
             self.get_logger().info(f'mode {self.mode} -> {changes["mode"]}')
             self.mode = changes['mode']
+        if changes.get('jog_for_s', 0.0) > 0.0:
+            jog = {n: changes.get(n, self.get_parameter(n).value)
+                   for n in ('jog_joint', 'jog_torque_nm', 'jog_for_s')}
+            refusal = jog_refusal(jog['jog_joint'], jog['jog_torque_nm'], jog['jog_for_s'],
+                                  self.torque_limit_nm, JOINT_NAMES)
+            if refusal:
+                return reject(refusal)
+            self.jog.start(JOINT_NAMES.index(jog['jog_joint']), jog['jog_torque_nm'],
+                           jog['jog_for_s'], self.now_s())
+            self.get_logger().info(f'jog {jog["jog_joint"]}: {jog["jog_torque_nm"]:g} N m '
+                                   f'for {jog["jog_for_s"]:g} s')
         if 'blend_s' in changes:
             self.blend.blend_s = self.blend_s = changes['blend_s']
         for name in self.timeouts_s:

@@ -6,6 +6,10 @@
   admittance on|off           /admittance/enable, /admittance/disable
   clutch on|off               /teleop_bridge/clutch (on = engaged)
   bias                        /ft_sensor/bias (tare both sensors)
+  zero                        /motor_driver/zero: each motor's zero here (refused while enabled)
+  jog JOINT --torque T --for S  T [N m] on joint JOINT (1-4 or its name) for S s (at most 2),
+                              added to the controller's output; refused above the driver's
+                              torque limit; prints the motion it caused
   param list NODE             every parameter and its value
   param get NODE NAME
   param set NODE NAME VALUE   VALUE as YAML (0.5, [1, 2], true, text); the node's own refusal
@@ -39,8 +43,10 @@ def add_parser(sub, name: str) -> None:
     p.add_argument('--timeout', type=float, default=5.0,
                    help='seconds to wait for a node or an answer (default 5)')
     p.add_argument('action', choices=('status', 'enable', 'disable', 'mode', 'admittance',
-                                      'clutch', 'bias', 'param'))
+                                      'clutch', 'bias', 'zero', 'jog', 'param'))
     p.add_argument('args', nargs='*', help='the action\'s arguments (see above)')
+    p.add_argument('--torque', type=float, help='jog: the torque [N m]')
+    p.add_argument('--for', dest='for_s', type=float, help='jog: how long [s]')
     p.set_defaults(run=run)
 
 
@@ -268,6 +274,9 @@ def dispatch(session: Session, action: str, args: list[str]) -> int:
     if action == 'bias':
         need(args, 0, 'bias')
         return trigger(session, '/ft_sensor/bias')
+    if action == 'zero':
+        need(args, 0, 'zero')
+        return trigger(session, '/motor_driver/zero')
     if action == 'mode':
         (mode,) = need(args, 1, f'mode {"|".join(MODES)}')
         if mode not in MODES:
@@ -292,7 +301,7 @@ def dispatch(session: Session, action: str, args: list[str]) -> int:
 
 
 ARITY = {'status': (0, 'status'), 'enable': (0, 'enable'), 'disable': (0, 'disable'),
-         'bias': (0, 'bias'), 'mode': (1, f'mode {"|".join(MODES)}'),
+         'bias': (0, 'bias'), 'zero': (0, 'zero'), 'mode': (1, f'mode {"|".join(MODES)}'),
          'admittance': (1, 'admittance on|off'), 'clutch': (1, 'clutch on|off')}
 PARAM_ARITY = {'list': 1, 'get': 2, 'set': 3}
 
@@ -323,6 +332,14 @@ def run(args) -> int:
         raise ValueError(f'--timeout: must be > 0, got {args.timeout}')
     session = None
     try:
+        if args.action == 'jog':
+            from .ctl_jog import check_jog, jog
+            try:
+                joint, torque_nm, for_s = check_jog(list(args.args), args.torque, args.for_s)
+            except ValueError as err:
+                raise CtlError(str(err)) from None
+            session = Session(args.timeout)
+            return jog(session, joint, torque_nm, for_s)
         check_input(args.action, list(args.args))
         session = Session(args.timeout)
         return dispatch(session, args.action, list(args.args))

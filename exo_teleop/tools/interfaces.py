@@ -1,11 +1,13 @@
 """The interface reference, generated from the nodes' own declarations: every node is built
 (hardware-safe overrides: virtual CAN, ports chosen by the system, normal scheduling) and asked
 for its parameters (type, default, unit, range, read-only), publishers, subscriptions and
-services. Written to docs/interfaces.md (for people) and exo_teleop/interfaces.json (what
-`bringup --set`, `--config` and `ctl param set` check names against).
+services. Written to docs/interfaces.md (for people), exo_teleop/interfaces.json (what
+`bringup --set`, `--config` and `ctl param set` check names against) and config/<node>.yaml
+(every node's parameters at their defaults, each with its description: a parameter file to
+start a node with, `--ros-args --params-file config/<node>.yaml`).
 
     python -m exo_teleop.tools.interfaces           # write both (make interfaces)
-    python -m exo_teleop.tools.interfaces --check   # exit 1 if either differs from the code
+    python -m exo_teleop.tools.interfaces --check   # exit 1 if one differs from the code
 """
 
 import argparse
@@ -157,6 +159,28 @@ def registry(spec: dict) -> str:
     return json.dumps(slim, indent=1, sort_keys=True) + '\n'
 
 
+def node_file(node: str, params: dict) -> str:
+    """config/<node>.yaml: every parameter at its default, commented."""
+    import yaml
+    lines = [f'# {node}: {NODE_ROLES.get(node, "")}',
+             '# Every parameter at its default, generated from the declarations (make '
+             'interfaces);', f'# ros2 run exo_teleop {node} --ros-args --params-file '
+             f'config/{node}.yaml', '/**:', '  ros__parameters:']
+    for name, p in sorted(params.items()):
+        unit = f' [{p["unit"]}]' if 'unit' in p else ''
+        bounds = f', {_range(p)}' if _range(p) else ''
+        text = UNIT.sub('', p['description']).strip()
+        lines.append(f'    # {text}{unit}{bounds}; '
+                     f'{"read at start" if p["read_only"] else "changeable while running"}')
+        value = yaml.safe_dump({name: p['default']}, default_flow_style=True, width=1000)
+        value = value.strip()[1:-1].strip()  # {name: value} -> name: value
+        if (node, name) in DYNAMIC_DEFAULTS:
+            lines.append(f'    # {name}: {p["default"]}')
+        else:
+            lines.append(f'    {value}')
+    return '\n'.join(lines) + '\n'
+
+
 def _value(value) -> str:
     text = json.dumps(value)
     return f'`{text}`' if len(text) < 60 else f'`{text[:56]}...`'
@@ -242,11 +266,13 @@ def markdown(spec: dict) -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='interfaces', description=__doc__.split('\n\n')[0])
     parser.add_argument('--check', action='store_true',
-                        help='exit 1 if docs/interfaces.md or exo_teleop/interfaces.json '
-                             'differs from the code')
+                        help='exit 1 if docs/interfaces.md, exo_teleop/interfaces.json or a '
+                             'config/<node>.yaml differs from the code')
     args = parser.parse_args(argv)
     spec = collect()
     wanted = {DOC: markdown(spec), REGISTRY: registry(spec)}
+    wanted.update({PACKAGE.parent / 'config' / f'{node}.yaml': node_file(node, d['parameters'])
+                   for node, d in spec.items()})
     stale = [path for path, text in wanted.items()
              if not path.exists() or path.read_text() != text]
     if args.check:

@@ -4,8 +4,8 @@ A motor_driver fault 'motor N (...) silent for X ms' is *starved* (the emulation
 driver's) when the emulated motors themselves gave no reply for at least STARVED_FRACTION of
 X in real time (mock_hardware's `can_reply_window_max_gap_ms`): the driver counts silence only
 over its own on-schedule time, so X ms counted means at least X ms without a reply on the
-wire; if the emulation sent none for that long, the host starved the mock (a 2-core VM can
-stop one vCPU while the other runs), and a real motor would have been silent too. Any other
+wire; if the emulation sent none for that long, the host starved the mock (a 2-core host can
+stop one core while the other runs), and a real motor would have been silent too. Any other
 fault is the driver's.
 """
 

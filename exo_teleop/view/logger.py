@@ -16,7 +16,7 @@ Entities:
 
 A bag is logged with `batch_scalars=True`: the scalar series are kept and sent as columns
 by `flush()` (one `send_columns` per series instead of one `log` per value: a 12 s session
-of ~100k messages took 64 s one value at a time on the 2-core VM).
+of ~100k messages took 64 s one value at a time on the 2-core host).
 """
 
 import numpy as np

@@ -56,7 +56,7 @@ def test_recorder_process_closes_the_bag_on_sigterm(tmp_path):
     lines = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
     reader.start()
-    # SIGTERM once it records (a fixed 2 s failed twice in a CI run on a slow VM: the
+    # SIGTERM once it records (a fixed 2 s failed twice in a CI run on a slow host: the
     # signal came while it was still importing, before its handler was installed)
     recording = wait_for(lambda: any('recording to' in line for line in lines) or
                          proc.poll() is not None, 60.0)

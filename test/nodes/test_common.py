@@ -103,7 +103,7 @@ sys.exit(code)
 def test_a_sigterm_while_a_node_starts_stops_it_cleanly():
     """The signal shuts rclpy's context down before run_node declares `executor`; that
     declaration then fails, and run_node still closes the node and exits 0 (it exited 1 with
-    a traceback: a recorder SIGTERMed as it started lost its bag's close, 2026-12-18)."""
+    a traceback: a recorder SIGTERMed as it started lost its bag's close)."""
     out = subprocess.run([sys.executable, '-c', SIGTERM_AT_START], capture_output=True,
                          text=True, timeout=60)
     assert out.returncode == 0, out.stdout + out.stderr

@@ -1,4 +1,5 @@
-"""config/*.yaml hold the nodes' defaults, and every name in them is a declared parameter."""
+"""config/<node>.yaml hold every node's defaults (each node built, its declared defaults
+compared), and every name in the bringup files is a declared parameter."""
 
 import pytest
 import yaml
@@ -10,7 +11,8 @@ from exo_teleop.tools.bringup import flatten, load_config
 
 pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
 
-CONTROL_NODES = ('momentum_observer', 'controller', 'admittance', 'trajectory')
+NODES = ('admittance', 'controller', 'ft_sensor', 'mock_hardware', 'momentum_observer',
+         'motor_driver', 'recorder', 'remote_sim', 'rt_loop', 'teleop_bridge', 'trajectory')
 HARDWARE_SAFE = {  # overrides so a node can be built here without hardware
     'motor_driver': {'can_interface': 'virtual', 'can_channel': 'config_test'},
     'mock_hardware': {'can_interface': 'virtual', 'can_channel': 'config_test_mock',
@@ -33,14 +35,35 @@ def declared(name: str, **overrides) -> dict:
         node.destroy_node()
 
 
-@pytest.mark.parametrize('name', CONTROL_NODES)
-def test_node_file_equals_the_declared_defaults(ros, name):
+def code_defaults(name: str, tmp_path) -> dict:
+    """The defaults node `name` declares (nodes.common.declare keeps them), built without
+    devices."""
+    from exo_teleop.tools.interfaces import hardware_safe
+    parameters = [Parameter(k, value=v) for k, v in hardware_safe(name, tmp_path).items()]
+    if name == 'rt_loop':
+        from exo_teleop.nodes.intra import IntraProcess
+        from exo_teleop.nodes.loop_node import LoopNode
+        node = LoopNode(IntraProcess(), parameter_overrides=parameters)
+    else:
+        node = node_classes()[name](parameter_overrides=parameters)
+    try:
+        return dict(node.declared_defaults)
+    finally:
+        node.close()
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('name', NODES)
+def test_node_file_holds_every_declared_default(ros, name, tmp_path):
     text = yaml.safe_load((REPO / 'config' / f'{name}.yaml').read_text())
     values = flatten(text['/**']['ros__parameters'])
-    defaults = declared(name)
+    defaults = code_defaults(name, tmp_path)
+    missing = set(defaults) - set(values) - ({'output'} if name == 'recorder' else set())
+    assert not missing, f'{name}.yaml lacks {sorted(missing)}'
     for key, value in values.items():
         assert key in defaults, f'{name}.yaml: {key} is not a parameter of {name}'
         got = defaults[key]
+        got = got.tolist() if hasattr(got, 'tolist') else got
         assert (list(got) if isinstance(value, list) else got) == value, key
 
 

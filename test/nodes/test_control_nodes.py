@@ -265,3 +265,35 @@ def test_observer_timeouts_change_at_run_time_within_their_range(ros):
     assert not result.successful and node.wrench_timeout_s == 0.2
     assert not set_param(node, 'gain_per_s', [1.0] * 4).successful  # read-only
     node.destroy_node()
+
+
+def jog(node, joint, torque_nm, for_s):
+    return node.set_parameters([Parameter('jog_joint', value=joint),
+                                Parameter('jog_torque_nm', value=torque_nm),
+                                Parameter('jog_for_s', value=for_s)])
+
+
+def test_a_jog_adds_its_torque_on_its_joint_for_its_time_then_stops(controller, monkeypatch):
+    clock = {'t': 100.0}
+    monkeypatch.setattr(controller, 'now_s', lambda: clock['t'])
+    assert set_param(controller, 'mode', 'zero').successful
+    assert all(r.successful for r in jog(controller, 'elbow', 0.5, 0.5))
+    np.testing.assert_allclose(feed(controller, 1), [0.0, 0.0, 0.0, 0.5])
+    clock['t'] = 100.49
+    np.testing.assert_allclose(feed(controller, 2), [0.0, 0.0, 0.0, 0.5])
+    clock['t'] = 100.51  # over: it stops by itself
+    np.testing.assert_allclose(feed(controller, 3), [0.0, 0.0, 0.0, 0.0])
+    assert all(r.successful for r in jog(controller, 'shoulder_2', -1.0, 0.1))
+    np.testing.assert_allclose(feed(controller, 4), [0.0, -1.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize('joint, torque_nm, for_s, words', [
+    ('elbow', 30.0, 1.0, 'above the torque limit torque_limit_nm 20 N m'),
+    ('elbow', 0.5, 3.0, 'jog_for_s: must be in (0, 2] s'),
+    ('knee', 0.5, 0.5, "jog_joint: 'knee' is not a joint")])
+def test_a_jog_beyond_its_bounds_is_refused_naming_the_bound(controller, joint, torque_nm,
+                                                            for_s, words):
+    results = jog(controller, joint, torque_nm, for_s)
+    assert not results[-1].successful and words in results[-1].reason, results[-1].reason
+    assert set_param(controller, 'mode', 'zero').successful
+    np.testing.assert_allclose(feed(controller, 1), [0.0] * 4)  # no torque from it

@@ -51,7 +51,7 @@ def processes(ros):
                       f'hand.port:={hand}', 'scenario:=sinusoid', 'rate_hz:=500.0',
                       'ft_rate_hz:=250.0')
     time.sleep(1.5)  # the socketcand server must listen before the driver connects
-    # the emulated firmware shares a 2-core VM with 100 ms stalls: allow 50 ms of silence
+    # the emulated firmware shares a 2-core host with 100 ms stalls: allow 50 ms of silence
     driver = start_node('motor_driver', 'can_interface:=socketcand',
                         f'socketcand_port:={can_port}', 'silent_timeout_s:=0.2',
                         'rate_hz:=250.0', 'command_timeout_s:=0.1')
@@ -61,7 +61,7 @@ def processes(ros):
     rec = {
         'states': Recorder(probe, JointState, '/exo/joint_states', 1000),
         # the newest 50 of the 100 Hz truth: its `last` is read, and a probe starved beside the
-        # SCHED_FIFO mock fell 10 s behind a deep queue (test_node_graph, 2026-12-17)
+        # SCHED_FIFO mock fell 10 s behind a deep queue (test_node_graph)
         'truth': Recorder(probe, JointState, '/mock/truth/joint_states', 50),
         'hand': Recorder(probe, WrenchStamped, '/exo/ft/hand', 1000),
         'truth_hand': Recorder(probe, WrenchStamped, '/mock/truth/wrench/hand', 1000),
@@ -91,7 +91,7 @@ def test_states_and_wrenches_flow_across_processes(processes):
         return min(messages, key=lambda m: abs(stamp_s(m) - t))
 
     # each truth sample against the driver state / sensor reading closest in time (medians:
-    # a 100 ms VM stall in one process must not decide the test)
+    # a 100 ms host stall in one process must not decide the test)
     q_err, f_err, f_ref = [], [], []
     for truth in rec['truth'].messages[-20:]:
         state = closest(rec['states'].messages, stamp_s(truth))

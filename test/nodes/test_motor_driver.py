@@ -126,7 +126,7 @@ def test_speed_limit_removes_accelerating_torque(rig):
 
     Bound on the median speed once at the limit: 1 rad/s + four 4 ms cycles (state age +
     reply latency) of 4 N m on 0.086 kg m^2 (link + armature) = 1.74 rad/s. The median, not
-    the max: during a VM stall the motor keeps its last command (the exact rule is tested in
+    the max: during a host stall the motor keeps its last command (the exact rule is tested in
     test/core/test_safety.py).
     """
     assert enable_motors(rig.probe).success
@@ -153,7 +153,7 @@ def test_bad_commands_are_counted_and_never_forwarded(rig):
         rig.command([1.0, 2.0, 3.0], names=JOINT_NAMES[:3])  # a joint missing
         rig.command([float('nan'), 0.0, 0.0, 0.0])
         time.sleep(0.01)
-    # 20 bad commands sent; the subscription (depth 10) may drop some while the VM stalls
+    # 20 bad commands sent; the subscription (depth 10) may drop some while the host stalls
     assert wait_for(lambda: rig.driver.commands_rejected >= before + 10, 2.0)
     assert is_zero(applied(rig))
     # names in another order are reordered by name

@@ -300,12 +300,12 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
     # at the bringup's normal scheduling, beside a busy process, the starved emulator and
     # controller sometimes never got torque flowing (1 of 17 runs) before the kill
     # a 0.3 s watchdog: the controller's commands come over DDS, on a slow host 130-270 ms
-    # late (2026-12-17), and torque must flow before the kill; the bound below follows it.
+    # late, and torque must flow before the kill; the bound below follows it.
     # The controller process SCHED_FIFO too, as a rig would run it: at normal scheduling,
     # beside the busy process of the 50-run loop, its commands came past the watchdog for
-    # 20 s (torque never flowed, 2 of 30 runs on 2026-12-17)
+    # 20 s (torque never flowed, 2 of 30 runs)
     # The loop at 250 Hz, the rate the docs give a controller in a process of its own
-    # (config/demo.yaml): at 1 kHz on this 2-core VM, slowed since 2026-12-17, the loop thread
+    # (config/demo.yaml): at 1 kHz on a slow 2-core host the loop thread
     # overran at 100 % of a core and the controller, fed ~1200 messages a second over DDS,
     # answered states 0.3-0.7 s old: the watchdog rightly refused them all and torque never
     # flowed (3 of 3 runs). The watchdog under test does not depend on the rate.
@@ -337,14 +337,14 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
     graph = Graph(probe)
     # keep the newest 50 only: a probe starved beside the SCHED_FIFO session (and the busy
     # process of the 50-run loop) fell 10 s behind the 100 Hz truth with a deep queue
-    # (2026-12-17: 950 samples after the kill, the newest stamped 0.17 s after it)
+    # (950 samples after the kill, the newest stamped 0.17 s after it)
     truth = Recorder(probe, JointState, '/mock/truth/joint_states', 50)
     try:
         assert wait_for(lambda: truth.messages, 60.0), 'no truth'
         time.sleep(3.0)  # the controller's first commands
         assert enable_motors(probe, timeout_s=30.0).success
         # 15 s: this probe is a normal process beside the SCHED_FIFO graph and the busy
-        # process of the 50-run loop (5 s did not do in 1 of 85 runs, 2026-12-18)
+        # process of the 50-run loop (5 s did not do in 1 of 85 runs)
         assert call(probe, Trigger, '/admittance/enable', timeout_s=15.0).success
         # the controller holds the arm against gravity: torque flows (in the last 100 truth
         # samples: on a slow host its commands come over DDS late, some past the watchdog)
@@ -361,7 +361,7 @@ def test_killed_controller_leaves_the_motors_at_zero_torque_within_the_watchdog(
         truth.close()
         # the watchdog applies a command only while the state it answers is younger than
         # timeout_s, and every state the dead controller answered is older than the kill: from
-        # killed + timeout_s + one truth period (10 ms) + the stall margin of this VM on, the
+        # killed + timeout_s + one truth period (10 ms) + the stall margin of the host on, the
         # arm gets no torque, however late its last commands were delivered
         bound = killed + timeout_s + 0.15
         after = [max(abs(x) for x in msg.effort) for msg in truth.messages
@@ -386,7 +386,7 @@ def test_a_silent_motor_faults_the_loop_to_zero_torque(ros, tmp_path):
     try:
         run.wait_enabled()
         # gravity is held (the probe is a normal process beside the session's real-time
-        # threads: a CI run of 2026-12-17 had not heard the truth with torque in 10 s)
+        # threads: a CI run had not heard the truth with torque in 10 s)
         assert wait_for(lambda: truth.messages and max(
             abs(x) for x in truth.messages[-1].effort) > 0.5, 30.0)
         request = SetParameters.Request(parameters=[ParameterMsg(

@@ -125,7 +125,7 @@ THIRD_PARTY = textwrap.dedent("""
     run(2.0, False)  # discovery, and forged commands only
     seen, waited = visible(), time.monotonic() + 13.0
     while '/teleop/leader/pose' not in seen and time.monotonic() < waited:
-        run(1.0, False)  # a slow host discovers later (2026-12-17: nothing after 5 s)
+        run(1.0, False)  # a slow host discovers later (nothing after 5 s)
         seen = visible()
     run(1.0, False)  # and whatever else the graph would show, a second after the link
     services = [s for s, _ in node.get_service_names_and_types()
@@ -165,7 +165,7 @@ def test_a_third_party_on_the_network_reaches_only_the_teleop_topics(two_hosts, 
     bag = tmp_path / 'bag'
     limit_nm = 5.0
     # a long session, stopped (SIGINT) a second after the client is done: a slow host's
-    # discovery must not push the forged wrench past the end of the recording (2026-12-17)
+    # discovery must not push the forged wrench past the end of the recording
     leader = in_ns('leader', leader_argv(bag, tmp_path / 'logs', 120.0, '--mode', 'zero',
                                          '--set', f'teleop_bridge.feedback_torque_limit_nm='
                                          f'{limit_nm}'))
@@ -188,7 +188,7 @@ def test_a_third_party_on_the_network_reaches_only_the_teleop_topics(two_hosts, 
     assert set(report['topics']) <= {'/teleop/leader/joint_states', '/teleop/leader/pose',
                                      '/teleop/follower/wrench'}, report
     # no node of the graph but the link (which the topics above show it reaches; a slow host
-    # may not have listed its name yet: 2026-12-17)
+    # may not have listed its name yet)
     assert set(report['nodes']) <= {'teleop_link', 'third_party'}, report
     assert not report['services'], report
     assert not report['motor_driver_parameters'] and not report['motor_driver_disable']

@@ -26,7 +26,7 @@ def ctl(*args, timeout_s=5.0):
 def session(tmp_path_factory):
     logs = tmp_path_factory.mktemp('ctl_session')
     # the command line is under test here, not the fault rules: a 0.5 s silence timeout, so
-    # that a VM stalling the emulator's vCPU for 100 ms (a CI run of 2026-12-17 latched
+    # that a host stalling the emulator's core for 100 ms (a CI run latched
     # "motor 1 silent for 101 ms" under test_enable_disable) does not fault the session
     proc = start_logged([*CLI, 'bringup', '--teleop', '--duration', '120', '--log-dir',
                          str(logs), '--set', 'motor_driver.silent_timeout_s=0.5'],
@@ -118,7 +118,7 @@ def test_enable_disable(ctl_session, capsys):
     assert s.diagnostics(2.5)['motor_driver: elbow'].message == 'disabled'
     assert do(s, 'disable') == 0  # idempotent
     # the driver refuses while a motor has owed it a reply for 100 ms of its own running
-    # time: a starved emulator (its vCPU stalled, the driver's not) is such a motor, so up
+    # time: a starved emulator (its core stalled, the driver's not) is such a motor, so up
     # to three tries, each refusal saying so; any other refusal fails at once
     for _ in range(3):
         capsys.readouterr()

@@ -59,7 +59,7 @@ def test_session_bag_has_the_graph_and_an_independent_reader_agrees(session):
     assert len(truth) >= 150  # 5 s, less the time discovery took for this topic
     span_s = (truth[-1].log_time_ns - truth[0].log_time_ns) * 1e-9
     # the mock's 100 Hz truth timer is never faster (slower where the host starves it: a
-    # 2-core CI VM gave 50 Hz, so how much slower is not a fact of the code)
+    # 2-core CI host gave 50 Hz, so how much slower is not a fact of the code)
     assert (len(truth) - 1) / span_s < 110.0
     from rosbags.highlevel import AnyReader
     with AnyReader([session]) as reader:

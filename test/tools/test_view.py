@@ -92,7 +92,7 @@ def live(tmp_path_factory):
     reader = threading.Thread(target=lambda: lines.extend(view.stdout), daemon=True)
     reader.start()
     # the session starts once the view subscribes: a view still importing rerun beside the
-    # starting session (a CI run of 2026-12-17) saw none of its 8 s
+    # starting session saw none of its 8 s
     assert wait_for(lambda: any('view: live' in line for line in lines) or
                     view.poll() is not None, 60.0, 0.1), lines
     bringup = subprocess.run(
@@ -134,7 +134,7 @@ def test_live_view_received_the_bags_joint_states_decimated_to_100_hz(live):
         # only rounding either went through, and both went through it once)
         # (how many is the host's: the view is a normal process beside the SCHED_FIFO loop
         # and emulator; a loaded CI host gave it 121 of ~1200 possible in one run, 40-50 per
-        # second; a VM four times slower 32, and 19 in a CI run of 2026-12-17: >= 5 to compare)
+        # second; a host four times slower 32, and 19 in a CI run: >= 5 to compare)
         assert len(matched) >= 0.9 * len(seen) and len(seen) >= 5, (len(seen), len(matched))
         np.testing.assert_allclose([seen[t] for t in matched],
                                    [bag[t][joint] for t in matched], rtol=0, atol=1e-12)
@@ -189,7 +189,7 @@ def test_view_bag_shows_every_recorded_exo_topic(live, tmp_path):
 def test_a_served_bag_view_stops_on_sigint_even_when_started_in_the_background(live):
     """`view BAG` serves until Ctrl-C. A non-interactive shell starts `cmd &` with SIGINT
     ignored (CI scripts, nohup): Python then raises no KeyboardInterrupt, and the view kept
-    serving until --duration (a CI run of 2026-12-17). Started that way, SIGINT must stop it,
+    serving until --duration. Started that way, SIGINT must stop it,
     and its viewer server with it."""
     port, web = free_port(), free_port()
     view = subprocess.Popen([*EXO, 'view', str(live['bag']), '--port', str(port),
