@@ -67,10 +67,11 @@ def read(bench: str) -> dict:
 
 
 def provenance(record: dict) -> str:
-    """'bench/results/<bench>.json: <date>, commit <c>, <cores> cores <cpu>'."""
+    """'bench/results/<bench>.json: commit <c>, <cores> cores <cpu>, kernel <k>' (the date is
+    in the file)."""
     h = record['host']
-    return (f"`bench/results/{record['bench']}.json`: {record['date'][:10]}, commit "
-            f"{record['commit']}, {h['cores']} cores {h['cpu']}, kernel {h['kernel']}")
+    return (f"`bench/results/{record['bench']}.json`: commit {record['commit']}, "
+            f"{h['cores']} cores {h['cpu']}, kernel {h['kernel']}")
 
 
 def _block(bench: str) -> re.Pattern:

@@ -11,6 +11,8 @@
     damping_nm_s_rad: [1.0, 1.0, 1.0, 1.0]
     # enable at the first joint state; read at start
     enable_on_start: true
+    # rclpy executor, run alone: events | single; read at start
+    executor: events
     # inertia_kgm2 per joint (eq. 6); changeable while running
     inertia_kgm2: [0.2, 0.2, 0.2, 0.2]
     # stiffness_nm_rad per joint (eq. 6); changeable while running

@@ -5,6 +5,8 @@
   ros__parameters:
     # bumpless transfer time [s], 0 .. 10; changeable while running
     blend_s: 0.2
+    # rclpy executor, run alone: events | single; read at start
+    executor: events
     # older feedback -> unused [s], 0.0001 .. 10; changeable while running
     feedback_timeout_s: 0.05
     # older friction -> unused [s], 0.0001 .. 10; changeable while running

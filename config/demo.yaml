@@ -1,4 +1,4 @@
-# `make demo`: bringup.yaml with the rates this 2-core VM sustains for the whole graph
+# `make demo`: bringup.yaml with the rates a 2-core host sustains for the whole graph
 # (docs/node-graph.md: measured rates). The plant itself still runs at 1 kHz.
 mock_hardware:
   ros__parameters:
@@ -42,7 +42,7 @@ controller:
     feedback_timeout_s: 0.1
 admittance:
   ros__parameters:
-    # lower admittance than the simulation's 0.2 / 1.0: with this VM's 10-30 ms loop delay
+    # lower admittance than the simulation's 0.2 / 1.0: with a 10-30 ms loop delay (a loaded 2-core host)
     # 0.2 / 1.0 pushes back on the arm (paper: high admittance can break passivity)
     inertia_kgm2: [0.5, 0.5, 0.5, 0.5]
     damping_nm_s_rad: [2.0, 2.0, 2.0, 2.0]

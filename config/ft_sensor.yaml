@@ -15,6 +15,8 @@
     elbow.frame_id: elbow_ft
     # RDT UDP port, 1 .. 65535; read at start
     elbow.port: 49152
+    # rclpy executor, run alone: events | single; read at start
+    executor: single
     # sensor IP; read at start
     hand.address: 127.0.0.1
     # counts per N; read at start

@@ -15,6 +15,8 @@
     direction: [1, 1, 1, 1]
     # UDP port of sensor elbow on 127.0.0.1, 0 .. 65535; read at start
     elbow.port: 49152
+    # rclpy executor, run alone: events | single; read at start
+    executor: single
     # error code 1..6 (see devices.mit.ERROR_CODES), 1 .. 6; changeable while running
     fault_error_code: 1
     # CAN id of a motor that reports fault_error_code; changeable while running

@@ -7,6 +7,8 @@
     armature_kgm2: [0.05, 0.05, 0.05, 0.05]
     # use C^T q' (else zero); read at start
     coriolis: true
+    # rclpy executor, run alone: events | single; read at start
+    executor: events
     # K_I per joint [1/s] (Table IV); read at start
     gain_per_s: [15.0, 15.0, 15.0, 15.0]
     # gravity in exo_base; read at start

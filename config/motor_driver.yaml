@@ -13,6 +13,8 @@
     damping_nm_s_rad: [0.0, 0.0, 0.0, 0.0]
     # per motor: motor direction +1 / -1; read at start
     direction: [1, 1, 1, 1]
+    # rclpy executor, run alone: events | single; read at start
+    executor: single
     # firmware gains fade in / out over this [s], 0 .. 10; read at start
     impedance_ramp_s: 0.2
     # joint names, chain order; read at start

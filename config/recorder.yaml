@@ -9,6 +9,8 @@
     compression: zstd
     # how often to look for new topics, >= 0.01; read at start
     discovery_period_s: 0.5
+    # rclpy executor, run alone: events | single; read at start
+    executor: single
     # split after this long (0 = never), >= 0; read at start
     max_bag_duration_s: 0.0
     # split above this size (0 = never), >= 0; read at start

@@ -7,6 +7,8 @@
     damping_n_s_m: 40.0
     # one-way delay, each direction [s], 0 .. 5; changeable while running
     delay_s: 0.0
+    # rclpy executor, run alone: events | single; read at start
+    executor: events
     # frame of the published wrench; read at start
     frame_id: tool
     # fraction of messages dropped per direction, 0 .. 1; changeable while running

@@ -5,6 +5,8 @@
   ros__parameters:
     # move from the start posture to the circle [s], >= 0; read at start
     approach_s: 2.0
+    # rclpy executor, run alone: events | single; read at start
+    executor: events
     # circle period [s], >= 0.1; read at start
     period_s: 4.0
     # posture at the circle centre [rad]; read at start

@@ -24,12 +24,20 @@ LINK_PRIORITY = 30  # SCHED_FIFO of the link process: below the loop (50) and th
 LINK_SILENT_S = 2.0  # no hello from the link process this long: it is reported gone
 
 
-def declare_remote(node) -> str:
+def declare_remote(node) -> tuple[str, dict]:
+    """`remote` and every parameter of both link kinds, whichever is chosen (the interface
+    reference, --set and ctl see the same names in every mode): (remote, settings)."""
     remote = declare(node, 'remote', 'link', f'remote side: {" | ".join(REMOTES)}',
                      read_only=True)
     if remote not in REMOTES:
         raise ParameterError(f'remote: must be one of {REMOTES}, got {remote!r}')
-    return remote
+    settings = {'dds': _dds_settings(node), 'zenoh': _zenoh_settings(node),
+                'link_priority': declare(
+                    node, 'link_priority', LINK_PRIORITY,
+                    'SCHED_FIFO of the link process, which relays the haptic feedback '
+                    '(below the loop and the emulated devices; 0 = normal)',
+                    read_only=True, min_value=0, max_value=98)}
+    return remote, settings
 
 
 def _dds_settings(node) -> list:
@@ -37,35 +45,42 @@ def _dds_settings(node) -> list:
         declare(node, 'remote_domain_id', 0, 'ROS domain of the remote robot (remote: link)',
                 read_only=True, min_value=0, max_value=232),
         declare(node, 'remote_discovery_range', 'SUBNET',
-                'SUBNET (another host) | LOCALHOST (a follower simulated here)',
+                'SUBNET (another host) | LOCALHOST (a follower simulated here) (remote: link)',
                 read_only=True),
         declare(node, 'remote_static_peers', '',
-                'remote hosts to discover by unicast, ";"-separated IPv4', read_only=True),
+                'remote hosts to discover by unicast, ";"-separated IPv4 (remote: link)',
+                read_only=True),
         declare(node, 'remote_interface', '',
-                'IPv4 address of the interface the link uses ("" = every one)',
+                'IPv4 address of the interface the link uses ("" = every one; remote: link)',
                 read_only=True)]
 
 
-def _zenoh_args(node) -> tuple[list[str], str]:
-    config = declare(node, 'zenoh_config', '',
-                     'Zenoh JSON5 file of the link (remote: zenoh): endpoints, TLS files',
-                     read_only=True)
-    if not config:
+def _zenoh_settings(node) -> dict:
+    return {
+        'config': declare(node, 'zenoh_config', '',
+                          'Zenoh JSON5 file of the link (remote: zenoh): endpoints, TLS files',
+                          read_only=True),
+        'signed': declare(node, 'require_signature', True,
+                          'refuse follower samples not signed by the follower\'s certificate '
+                          '(false: a robot behind the standard zenoh-bridge-ros2dds; the '
+                          'router ACL is then the only guard; remote: zenoh)', read_only=True),
+        'name': declare(node, 'zenoh_name', 'leader',
+                        'common name of this end\'s certificate (remote: zenoh)',
+                        read_only=True),
+        'peer': declare(node, 'zenoh_peer_name', 'follower',
+                        'common name the follower\'s certificate must have (remote: zenoh)',
+                        read_only=True)}
+
+
+def _zenoh_args(node, z: dict) -> tuple[list[str], str]:
+    if not z['config']:
         raise ParameterError('zenoh_config: remote zenoh needs a Zenoh configuration file')
-    signed = declare(node, 'require_signature', True,
-                     'refuse follower samples not signed by the follower\'s certificate '
-                     '(false: a robot behind the standard zenoh-bridge-ros2dds; the router '
-                     'ACL is then the only guard)', read_only=True)
-    name = declare(node, 'zenoh_name', 'leader', 'common name of this end\'s certificate',
-                   read_only=True)
-    peer = declare(node, 'zenoh_peer_name', 'follower',
-                   'common name the follower\'s certificate must have', read_only=True)
     args = ['--transport', 'zenoh', '--side', 'leader', '--zenoh-config',
-            os.path.abspath(config), '--name', name, '--peer-name', peer,
-            '--require-signature', str(signed).lower()]
-    summary = f'zenoh, {config}, peer {peer!r}, signatures ' + \
-        ('required' if signed else 'NOT required')
-    if not signed:
+            os.path.abspath(z['config']), '--name', z['name'], '--peer-name', z['peer'],
+            '--require-signature', str(z['signed']).lower()]
+    summary = f"zenoh, {z['config']}, peer {z['peer']!r}, signatures " + \
+        ('required' if z['signed'] else 'NOT required')
+    if not z['signed']:
         node.get_logger().warn('require_signature: false: the follower\'s samples are not '
                                'checked; the router\'s access-control list is the only guard '
                                'against a forged wrench')
@@ -75,14 +90,14 @@ def _zenoh_args(node) -> tuple[list[str], str]:
 class RemoteLink:
     """The bridge's end of the link process (datagrams on 127.0.0.1) and its state."""
 
-    def __init__(self, node, remote: str):
+    def __init__(self, node, remote: str, link: dict):
         self.node = node
         self.remote = remote
         if remote == 'zenoh':
-            extra, summary = _zenoh_args(node)
+            extra, summary = _zenoh_args(node, link['zenoh'])
             env = dict(os.environ)
         else:
-            settings = _dds_settings(node)
+            settings = link['dds']
             extra, summary = [], (f'remote domain {settings[0]}, discovery {settings[1]}, '
                                   f'peers {settings[2] or "-"}, interface '
                                   f'{settings[3] or "all"}')
@@ -90,10 +105,7 @@ class RemoteLink:
                 env = remote_env(os.environ, *settings)
             except ValueError as err:
                 raise ParameterError(str(err)) from err
-        priority = declare(node, 'link_priority', LINK_PRIORITY,
-                           'SCHED_FIFO of the link process, which relays the haptic feedback '
-                           '(below the loop and the emulated devices; 0 = normal)',
-                           read_only=True, min_value=0, max_value=98)
+        priority = link['link_priority']
         self.end = link_datagrams.LinkEnd()
         self.end.spawn(env, preexec_fn=fifo_preexec(priority, die_with_parent(os.getpid())),
                        extra_args=tuple(extra))

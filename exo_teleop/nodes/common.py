@@ -303,6 +303,12 @@ def die_with_parent(parent_pid: int):
 GIL_SWITCH_INTERVAL_S = 5e-4  # device threads must answer within a 1 ms cycle (default 5 ms)
 
 
+def declare_executor(node) -> str:
+    """The read-only `executor` parameter of a node run alone (run_node): its value."""
+    return declare(node, 'executor', getattr(type(node), 'EXECUTOR', 'events'),
+                   f'rclpy executor, run alone: {" | ".join(EXECUTORS)}', read_only=True)
+
+
 def run_node(node_class, args=None) -> int:
     """Standard rclpy main: init, construct, spin, shutdown; bad parameters exit 2.
 
@@ -319,9 +325,7 @@ def run_node(node_class, args=None) -> int:
     node = None
     try:
         node = node_class()
-        kind = declare(node, 'executor', getattr(node_class, 'EXECUTOR', 'events'),
-                       f'rclpy executor: {" | ".join(EXECUTORS)}', read_only=True)
-        executor = make_executor(kind)
+        executor = make_executor(declare_executor(node))
         executor.add_node(node)
         if hasattr(node, 'before_spin'):  # e.g. the mock: its executor thread real-time too
             node.before_spin()

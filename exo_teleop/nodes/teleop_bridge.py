@@ -159,8 +159,8 @@ class TeleopBridge(TopicNode):
     # -- the remote side ---------------------------------------------------------------------
     def _start_link(self):
         """The link process for `remote` = link | zenoh (bridge_remote.py), else None."""
-        remote = declare_remote(self)
-        return None if remote == 'graph' else RemoteLink(self, remote)
+        remote, link = declare_remote(self)
+        return None if remote == 'graph' else RemoteLink(self, remote, link)
 
     def _drain_link(self, now: float) -> None:
         """Take the follower's wrenches from the link (every joint state)."""

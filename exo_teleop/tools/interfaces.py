@@ -128,6 +128,7 @@ def collect() -> dict:
     import rclpy
     from rclpy.parameter import Parameter
 
+    from ..nodes.common import declare_executor
     from ..nodes.compose import node_classes
     from ..nodes.intra import IntraProcess
     from ..nodes.loop_node import LoopNode
@@ -141,6 +142,8 @@ def collect() -> dict:
                 overrides = [Parameter(k, value=v)
                              for k, v in hardware_safe(name, Path(tmp)).items()]
                 node = build(parameter_overrides=overrides)
+                if name != 'rt_loop':  # run alone, run_node declares it too
+                    declare_executor(node)
                 try:
                     out[name] = describe_node(name, node)
                 finally:

@@ -45,7 +45,9 @@ def code_defaults(name: str, tmp_path) -> dict:
         from exo_teleop.nodes.loop_node import LoopNode
         node = LoopNode(IntraProcess(), parameter_overrides=parameters)
     else:
+        from exo_teleop.nodes.common import declare_executor
         node = node_classes()[name](parameter_overrides=parameters)
+        declare_executor(node)  # run alone, run_node declares it
     try:
         return dict(node.declared_defaults)
     finally:

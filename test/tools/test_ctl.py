@@ -157,3 +157,23 @@ def test_param_set_get_list(ctl_session):
     assert listing['mode'] == 'pd_mo' and 'kp_nm_rad' in listing
     with pytest.raises(CtlError, match='mode: expected str'):
         do(s, 'param', 'set', 'controller', 'mode', '3')
+
+
+@REALTIME
+def test_every_topic_of_the_live_session_is_in_the_interface_reference(ctl_session):
+    """What a live session shows on the graph (ROS's own /rosout and /parameter_events
+    aside) is in docs/interfaces.md, with its type."""
+    from repo_paths import REPO
+    reference = (REPO / 'docs' / 'interfaces.md').read_text()
+    rows = {line.split('`')[1]: line.split('|')[2].strip()
+            for line in reference.splitlines() if line.startswith('| `/')}
+    end = time.monotonic() + 10.0
+    seen = {}
+    while time.monotonic() < end and len(seen) < 10:  # discovery takes a moment
+        seen = dict(ctl_session.node.get_topic_names_and_types())
+        ctl_session.rclpy.spin_once(ctl_session.node, timeout_sec=0.2)
+    shown = {t: types for t, types in seen.items() if t not in ('/rosout', '/parameter_events')}
+    assert {'/exo/joint_states', '/exo/command', '/teleop/feedback_torque'} <= set(shown), shown
+    for topic, types in shown.items():
+        assert topic in rows, f'{topic} is not in docs/interfaces.md'
+        assert rows[topic] in types, (topic, rows[topic], types)

@@ -74,7 +74,7 @@ def moved(t, q, start_s: float) -> float:
     return float(after.mean() - before.mean())
 
 
-def test_a_jog_moves_its_joint_its_way_and_one_above_the_limit_is_refused(tmp_path):
+def test_a_jog_moves_its_joint_its_way_and_one_above_the_limit_is_refused(tmp_path, capsys):
     logs, bag = tmp_path / 'logs', tmp_path / 'bag'
     proc = start_logged([*CLI, 'bringup', '--duration', '90', '--record', str(bag),
                          '--log-dir', str(logs), '--set', 'mock_hardware.scenario=idle'],
@@ -94,14 +94,15 @@ def test_a_jog_moves_its_joint_its_way_and_one_above_the_limit_is_refused(tmp_pa
                 codes.append(jog(session, 'elbow', torque, JOG_S))
                 time.sleep(SETTLE_S)
             zero = dispatch(session, 'zero', [])  # the motors are enabled: refused
-        refused = ctl('jog', '4', '--torque', '30', '--for', '1')
+            capsys.readouterr()
+            refused = jog(session, 'elbow', 30.0, 1.0)  # `ctl jog 4 --torque 30 --for 1`
+            refusal = capsys.readouterr().out
         time.sleep(1.0)
     finally:
         proc.terminate()
         proc.wait(timeout=60)
     assert codes == [0, 0, 0] and zero == 1, (codes, zero)
-    assert refused.returncode == 1, refused
-    assert 'above motor_driver.torque_limit_nm 20 N m' in refused.stdout, refused
+    assert refused == 1 and 'above motor_driver.torque_limit_nm 20 N m' in refusal, refusal
     starts = jog_starts((logs / 'compose.log').read_text())
     assert [torque for _, torque in starts] == [3.0, -3.0, 0.5], starts  # not the refused one
     t, q = truth_elbow(bag)
