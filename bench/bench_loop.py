@@ -123,7 +123,7 @@ def session(tmp: Path, label: str, extra: list[str], duration: float, config: st
     n_driver0 = len(found.get('driver', []))
     time.sleep(duration)
     cpu = {pids[p]: 100.0 * (cpu_s(p) - cpu0[p]) / (time.monotonic() - t0) for p in pids}
-    client_hz = [c['hz'] for c in outside_client.stop(outside)]
+    client_hz = [c['hz'] if c else {} for c in outside_client.stop(outside)]
     loop = found.get('loop', [])[n_loop0:]
     n_driver = len(found.get('driver', []))
     driver = list(found.get('driver', []))

@@ -185,7 +185,7 @@ def measure(kind: str, duration_s: float, tmp: Path) -> dict:
         span = time.monotonic() - t0
         cpu = {label: (cpu_s(pid) - cpu0[label]) / span * 100.0 for label, pid in pids.items()}
     finally:
-        executor.shutdown()
+        executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         for proc in reversed(list(procs.values())):
             proc.terminate()

@@ -42,13 +42,21 @@ def wait_counting(clients: list) -> None:
             raise RuntimeError(f'outside client: {line!r} instead of counting')
 
 
-def stop(clients: list) -> list[dict]:
-    """SIGINT each client; their results (the JSON line), each with 'hz': {topic: Hz}."""
+def stop(clients: list, timeout_s: float = 60.0) -> list:
+    """SIGINT each client; their results (the JSON line), each with 'hz': {topic: Hz}, or
+    None for a client that did not answer within timeout_s (killed: a host so short of CPU
+    that a SCHED_FIFO 30 process did not run)."""
     for client in clients:
         client.send_signal(signal.SIGINT)
     out = []
     for client in clients:
-        text, _ = client.communicate(timeout=30)
+        try:
+            text, _ = client.communicate(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            client.kill()
+            client.communicate()
+            out.append(None)
+            continue
         result = json.loads(text.strip().splitlines()[-1])
         result['hz'] = {t: n / result['span_s'] for t, n in result['topics'].items()}
         out.append(result)
@@ -98,7 +106,7 @@ def main() -> int:
                                  'start_unix_s': start_unix_s,
                                  'end_unix_s': start_unix_s + span_s}) + '\n')
     sys.stdout.flush()
-    executor.shutdown()
+    executor.shutdown(timeout_sec=1.0)  # not forever: a stuck callback must not keep it
     node.destroy_node()
     rclpy.shutdown()
     return 0

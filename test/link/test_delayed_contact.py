@@ -34,8 +34,11 @@ def test_passivity_keeps_a_stiff_contact_bounded_across_the_zenoh_link(ros):
     dds = measured('dds', passivity=True)
     zenoh = measured('zenoh', passivity=True)
     unguarded = measured('zenoh', passivity=False)
-    for case in (dds, zenoh, unguarded):  # each one touched, for a while
-        assert case['force_max_n'] > 20.0 and case['touching'] > 500, (dds, zenoh, unguarded)
+    # each one touched: the guarded ones for a while (over 0.5 s of 1 kHz samples); the
+    # unguarded contact rings and bounces off the wall, so it touches less (over 0.1 s)
+    for case, touching in ((dds, 500), (zenoh, 500), (unguarded, 100)):
+        assert case['force_max_n'] > 20.0 and case['touching'] > touching, \
+            (dds, zenoh, unguarded)
     bound = 2.0 * dds['force_p95_n']
     assert zenoh['force_p95_n'] <= bound, (zenoh, dds)
     assert unguarded['force_p95_n'] > bound, (unguarded, dds)

@@ -58,6 +58,7 @@ def test_three_outside_clients_get_the_outside_rate_from_the_broadcaster(tmp_pat
     if not loop_held(diag):
         pytest.skip(f'the host did not hold the loop: {loop_rate_hz(diag):.0f} Hz (median), '
                     'the outside rates are not judged')
+    assert None not in results, results  # each client answered
     start_s = max(r['start_unix_s'] for r in results)
     end_s = min(r['end_unix_s'] for r in results)
     published = bag_rates(run.bag, start_s, end_s)
