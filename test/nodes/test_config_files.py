@@ -9,30 +9,10 @@ from repo_paths import REPO
 from exo_teleop.nodes.compose import node_classes
 from exo_teleop.tools.bringup import flatten, load_config
 
-pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
-
+# deterministic: each node is built without devices (tools/interfaces.hardware_safe: virtual
+# CAN, ports the system picks, normal scheduling) and only its declarations are read
 NODES = ('admittance', 'controller', 'ft_sensor', 'mock_hardware', 'momentum_observer',
          'motor_driver', 'recorder', 'remote_sim', 'rt_loop', 'teleop_bridge', 'trajectory')
-HARDWARE_SAFE = {  # overrides so a node can be built here without hardware
-    'motor_driver': {'can_interface': 'virtual', 'can_channel': 'config_test'},
-    'mock_hardware': {'can_interface': 'virtual', 'can_channel': 'config_test_mock',
-                      'elbow.port': 0, 'hand.port': 0},
-}
-
-
-def declared(name: str, **overrides) -> dict:
-    parameters = [Parameter(k, value=v) for k, v in overrides.items()]
-    if name == 'rt_loop':
-        from exo_teleop.nodes.intra import IntraProcess
-        from exo_teleop.nodes.loop_node import LoopNode
-        node = LoopNode(IntraProcess(), parameter_overrides=parameters)
-    else:
-        node = node_classes()[name](parameter_overrides=parameters)
-    try:
-        return {n: p.value for n, p in node._parameters.items()}
-    finally:
-        node.close()
-        node.destroy_node()
 
 
 def code_defaults(name: str, tmp_path) -> dict:
@@ -70,8 +50,8 @@ def test_node_file_holds_every_declared_default(ros, name, tmp_path):
 
 
 @pytest.mark.parametrize('config', ['bringup.yaml', 'demo.yaml'])
-def test_bringup_files_name_only_declared_parameters(ros, config):
+def test_bringup_files_name_only_declared_parameters(ros, config, tmp_path):
     for name, values in load_config(str(REPO / 'config' / config)).items():
-        defaults = declared(name, **HARDWARE_SAFE.get(name, {}))
+        defaults = code_defaults(name, tmp_path)
         unknown = sorted(set(values) - set(defaults))
         assert not unknown, f'{config}: {name} has no parameters {unknown}'

@@ -17,7 +17,6 @@ EXO = [sys.executable, '-m', 'exo_teleop.tools.cli']
 REGISTRY = REPO / 'exo_teleop' / 'interfaces.json'
 
 
-@pytest.mark.realtime  # builds every node (threads, sockets): `make test` runs it alone
 def test_the_reference_and_the_declared_names_are_the_codes():
     out = subprocess.run([sys.executable, '-m', 'exo_teleop.tools.interfaces', '--check'],
                          capture_output=True, text=True, timeout=180)
