@@ -137,6 +137,9 @@ def test_mode_admittance_clutch_bias(ctl_session):
     assert do(s, 'mode', 'pd') == 0
     assert s.get('controller', ['mode']) == {'mode': 'pd'}
     assert do(s, 'admittance', 'off') == 0
+    # a reference published just before the disable can still be on its way out through the
+    # broadcaster (outside subscribers get the loop's topics from its process): let it land
+    count_messages(s, '/exo/reference', seconds=0.5)
     assert count_messages(s, '/exo/reference') == 0  # the admittance publishes no reference
     assert do(s, 'admittance', 'on') == 0
     assert count_messages(s, '/exo/reference') > 10
