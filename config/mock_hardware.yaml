@@ -33,12 +33,18 @@
     ft_rate_hz: 1000.0
     # UDP port of sensor hand on 127.0.0.1, 0 .. 65535; read at start
     hand.port: 49153
+    # joints (1-4) whose motor is mounted the other way round: torque and encoder reversed ([0] none); read at start
+    invert_motor: [0]
     # stepped by the real-time loop (simulated time), no threads; read at start
     lockstep: false
+    # sensor that is not there: no RDT answer (empty none); read at start
+    missing_sensor: ''
     # emulated firmware CAN timeout: no command frame this long -> no torque (0 = off: a deaf motor) [s], 0 .. 10; read at start
     motor_can_timeout_s: 0.1
     # CAN id per joint; read at start
     motor_ids: [1, 2, 3, 4]
+    # posture the plant starts in, at rest [rad]; read at start
+    q0_rad: [0.0, 0.3, 0.0, 0.6]
     # plant step rate [Hz], 10 .. 5000; read at start
     rate_hz: 1000.0
     # RDT transport: udp | inprocess; read at start
@@ -47,10 +53,14 @@
     scenario: idle
     # seed of random_smooth; read at start
     seed: 0
+    # RDT stream rate per sensor, in `sensors` order ([0.0]: every sensor at ft_rate_hz) [Hz]; read at start
+    sensor_rate_hz: [0.0]
     # emulated F/T sensors; read at start
     sensors: [elbow, hand]
     # socketcand server port on 127.0.0.1 (0 = any), 0 .. 65535; read at start
     socketcand_port: 29536
+    # two CAN ids whose motors sit on each other's joints ([0, 0] none); read at start
+    swap_motor_ids: [0, 0]
     # SCHED_FIFO priority of the emulated devices' threads (plant, CAN replies), as hardware is not preempted by the host; 0 = normal scheduling, 0 .. 99; read at start
     thread_priority: 60
     # per motor joint / motor pulley; read at start

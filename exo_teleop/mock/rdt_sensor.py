@@ -38,6 +38,8 @@ class RdtSensorServer:
         self.packets_sent = 0
         self._client = None
         self._remaining = 0  # 0 = infinite
+        self._bias = [0.0] * 6  # counts subtracted (CMD_SET_BIAS)
+        self._next_step_s = -float('inf')
         self._sequence = 0
         self._stop = threading.Event()
         self._thread = None
@@ -56,12 +58,17 @@ class RdtSensorServer:
             self._client, self._remaining = addr, count
         elif command == rdt.CMD_STOP:
             self._client = None
+        elif command == rdt.CMD_SET_BIAS:  # the sensor's software bias: the reading now is 0
+            self._bias = self._raw_counts()
+
+    def _raw_counts(self) -> list[float]:
+        fx, fy, fz, tx, ty, tz = self.wrench()
+        return [fx * self.cpf, fy * self.cpf, fz * self.cpf,
+                tx * self.cpt, ty * self.cpt, tz * self.cpt]
 
     def _record(self) -> bytes:
         self._sequence += 1
-        fx, fy, fz, tx, ty, tz = self.wrench()
-        counts = [fx * self.cpf, fy * self.cpf, fz * self.cpf,
-                  tx * self.cpt, ty * self.cpt, tz * self.cpt]
+        counts = [c - b for c, b in zip(self._raw_counts(), self._bias, strict=True)]
         status = 0
         if self.saturate:
             status = rdt.STATUS_ERROR | rdt.STATUS_SATURATION
@@ -80,10 +87,14 @@ class RdtSensorServer:
             self._send(now)
 
     def step(self, now_s: float) -> None:
-        """Lockstep: answer the requests that arrived, then send one record."""
+        """Stepped by the plant: answer the requests that arrived, then send one record if
+        one is due (every 1/rate_hz)."""
         while (request := self.endpoint.recv(0.0)) is not None:
             self._handle_request(*request)
-        self._send(now_s)
+        if now_s + 1e-9 >= self._next_step_s:
+            due = self._next_step_s + self.period_s
+            self._next_step_s = due if due > now_s else now_s + self.period_s  # late: resync
+            self._send(now_s)
 
     def _send(self, now_s: float) -> None:
         if self._client is None or self.stall:

@@ -14,7 +14,8 @@
   `torque_on_at_s`: the newest 16 each; zero = |tau| < 0.02 N m).
 
 Real time (default): the plant runs in a thread of its own at rate_hz, like hardware; the
-same thread sends the RDT records (at ft_rate_hz, the force of the step just taken). The truth
+same thread sends the RDT records (each sensor at its rate, ft_rate_hz or sensor_rate_hz: the
+force of the step just taken). The truth
 has a thread of its own too, not an executor timer: each wake of rclpy's executor costs more
 than the six messages it would publish (measured: 27-29 % of a core at 100 Hz on the
 executor, 10-11 % in a thread; the executor then serves parameters, services and
@@ -58,7 +59,7 @@ from .common import (
     run_node,
 )
 from .intra import TopicNode, active_hub
-from .mock_params import check_mock_parameters, declare_mock_parameters
+from .mock_params import check_mock_parameters, declare_mock_parameters, sensor_rates, wired
 
 MAX_CATCH_UP_STEPS = 50  # after a stall longer than 50 steps, plant time is dropped
 ZERO_TORQUE_NM = 0.02  # |tau| below this on every joint counts as zero (MIT quantum 0.016)
@@ -75,13 +76,14 @@ class MockHardware(TopicNode):
         super().__init__(self.NAME, **kwargs)
         p = self.p = declare_mock_parameters(self)
         check_mock_parameters(p)
-        self.plant = Plant(PlantParams())
+        self.plant = Plant(PlantParams(q0_rad=tuple(p['q0_rad'])))
         self.dt = 1.0 / p['rate_hz']
         self.arm = self._make_arm(p['scenario'], p['seed'])
         self.detached = p['scenario'] == 'detached'  # no arm in the cuffs (tracking study)
-        configs = [MotorConfig(joint=j, motor_id=int(m), channel=p['can_channel'],
-                               direction=int(d), zero_offset_rad=z, transmission_ratio=r)
-                   for j, m, d, z, r in zip(JOINT_NAMES, p['motor_ids'], p['direction'],
+        motor_ids, directions = wired(p)  # as mounted (a rig built wrong: swapped, inverted)
+        configs = [MotorConfig(joint=j, motor_id=m, channel=p['can_channel'],
+                               direction=d, zero_offset_rad=z, transmission_ratio=r)
+                   for j, m, d, z, r in zip(JOINT_NAMES, motor_ids, directions,
                                             p['zero_offset_rad'], p['transmission_ratio'],
                                             strict=True)]
         self.motor_ids = [c.motor_id for c in configs]
@@ -113,9 +115,12 @@ class MockHardware(TopicNode):
         self._wrench_lock = threading.Lock()
         self._sensor_wrench = {name: (0.0,) * 6 for name in p['sensors']}
         self.sensors = {}
+        rates = sensor_rates(p)
         for name in p['sensors']:
+            if name == p['missing_sensor']:
+                continue  # miswired: nothing answers on its port
             self.sensors[name] = RdtSensorServer(
-                name, p[f'{name}.port'], self._wrench_source(name), p['ft_rate_hz'],
+                name, p[f'{name}.port'], self._wrench_source(name), rates[name],
                 p['counts_per_force'], p['counts_per_torque'], transport=p['rdt_transport'],
                 threaded=False)  # stepped by the plant (thread or loop): one GIL owner less
         self.steps = 0
@@ -143,8 +148,6 @@ class MockHardware(TopicNode):
         self.add_on_set_parameters_callback(self._on_parameters)
         self._apply_faults(p)
         self._threads = []
-        self._ft_period_s = 1.0 / p['ft_rate_hz']
-        self._next_ft_s = 0.0
         if self.lockstep:
             self._truth_every = max(1, round(p['rate_hz'] / p['truth_rate_hz']))
             hub.loop.add_stage('step', self.step_stage, order=0)
@@ -313,11 +316,9 @@ class MockHardware(TopicNode):
             self._step_plant()
 
     def _send_records(self, now_s: float) -> None:
-        """One RDT record per sensor every 1/ft_rate_hz (requests answered first)."""
-        if now_s + 1e-9 >= self._next_ft_s:
-            self._next_ft_s = max(self._next_ft_s + self._ft_period_s, now_s)
-            for sensor in self.sensors.values():
-                sensor.step(now_s)
+        """Each sensor answers its requests and sends a record when one is due (its rate)."""
+        for sensor in self.sensors.values():
+            sensor.step(now_s)
 
     def _step_plant(self) -> None:
         plant = self.plant

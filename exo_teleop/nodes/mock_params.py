@@ -2,7 +2,7 @@
 scenario and the faults it can inject, declared with their units and ranges and checked at
 start (names in every error)."""
 
-from ..core.tables import N_JOINTS
+from ..core.tables import N_JOINTS, home_posture
 from ..core.tables import SENSOR_FRAME_OF as SENSOR_FRAMES
 from ..devices.datagram import TRANSPORTS
 from ..devices.errors import DeviceConfigError
@@ -74,6 +74,21 @@ def declare_mock_parameters(node) -> dict:
                                          'sensor that reports saturation (empty none)'),
         'fault_garbage': declare(node, 'fault_garbage', False,
                                  'also send malformed frames and packets'),
+        'q0_rad': declare(node, 'q0_rad', list(home_posture()),
+                          'posture the plant starts in, at rest [rad]', read_only=True),
+        # miswiring, for rig check: what a rig built wrong does
+        'swap_motor_ids': declare(node, 'swap_motor_ids', [0, 0],
+                                  'two CAN ids whose motors sit on each other\'s joints '
+                                  '([0, 0] none)', read_only=True),
+        'invert_motor': declare(node, 'invert_motor', [0],
+                                'joints (1-4) whose motor is mounted the other way round: '
+                                'torque and encoder reversed ([0] none)', read_only=True),
+        'missing_sensor': declare(node, 'missing_sensor', '',
+                                  'sensor that is not there: no RDT answer (empty none)',
+                                  read_only=True),
+        'sensor_rate_hz': declare(node, 'sensor_rate_hz', [0.0],
+                                  'RDT stream rate per sensor, in `sensors` order ([0.0]: '
+                                  'every sensor at ft_rate_hz) [Hz]', read_only=True),
     }
     for i, name in enumerate(p['sensors']):
         p[f'{name}.port'] = declare(node, f'{name}.port', 49152 + i,
@@ -100,6 +115,7 @@ def check_mock_parameters(p: dict) -> None:
     if unknown:
         raise ParameterError(f'sensors: unknown {sorted(unknown)}; known '
                              f'{list(SENSOR_FRAMES)}')
+    check_miswiring(p)
     try:
         for m, d, r in zip(p['motor_ids'], p['direction'], p['transmission_ratio'],
                            strict=True):
@@ -107,3 +123,48 @@ def check_mock_parameters(p: dict) -> None:
                         transmission_ratio=r)
     except DeviceConfigError as err:
         raise ParameterError(str(err)) from err
+
+
+def check_miswiring(p: dict) -> None:
+    """The miswiring parameters name ids, joints and sensors that exist."""
+    swap = list(p['swap_motor_ids'])
+    if swap != [0, 0] and (len(swap) != 2 or len(set(swap)) != 2
+                           or not set(swap) <= set(p['motor_ids'])):
+        raise ParameterError(f'swap_motor_ids: two different ids of motor_ids '
+                             f'{list(p["motor_ids"])}, or [0, 0]; got {swap}')
+    inverted = [j for j in p['invert_motor'] if j != 0]
+    if any(not 1 <= j <= N_JOINTS for j in inverted):
+        raise ParameterError(f'invert_motor: joints 1-{N_JOINTS} (or [0]), got '
+                             f'{list(p["invert_motor"])}')
+    if p['missing_sensor'] and p['missing_sensor'] not in p['sensors']:
+        raise ParameterError(f'missing_sensor: one of sensors {list(p["sensors"])} or empty, '
+                             f'got {p["missing_sensor"]!r}')
+    rates = list(p['sensor_rate_hz'])
+    if rates != [0.0] and (len(rates) != len(p['sensors'])
+                           or not all(1.0 <= r <= 7000.0 for r in rates)):
+        raise ParameterError(f'sensor_rate_hz: one rate in 1 .. 7000 Hz per sensor '
+                             f'{list(p["sensors"])}, or [0.0]; got {rates}')
+    if len(p['q0_rad']) != N_JOINTS:
+        raise ParameterError(f'q0_rad: needs {N_JOINTS} values, got {len(p["q0_rad"])}')
+
+
+def wired(p: dict) -> tuple[list[int], list[int]]:
+    """(CAN id, direction) per joint as the mock's motors are actually mounted: motor_ids and
+    direction with swap_motor_ids and invert_motor applied."""
+    ids, directions = [int(m) for m in p['motor_ids']], [int(d) for d in p['direction']]
+    a, b = (int(x) for x in p['swap_motor_ids'])
+    if a:
+        i, j = ids.index(a), ids.index(b)
+        ids[i], ids[j] = b, a
+    for joint in p['invert_motor']:
+        if joint:
+            directions[joint - 1] *= -1
+    return ids, directions
+
+
+def sensor_rates(p: dict) -> dict[str, float]:
+    """{sensor: its RDT rate [Hz]}."""
+    rates = list(p['sensor_rate_hz'])
+    if rates == [0.0]:
+        rates = [p['ft_rate_hz']] * len(p['sensors'])
+    return dict(zip(p['sensors'], (float(r) for r in rates), strict=True))

@@ -16,9 +16,10 @@ TOPOLOGIES = ('loop', 'separate')
 LOCKSTEP_SETTLE_S = 0.5  # simulated time from start to enable
 
 
-def load_config(path: str) -> dict:
+def load_config(path: str, nodes: dict | None = None) -> dict:
     """{node: {param: value}} of a ROS parameter file with per-node sections; a node or
-    parameter that is not declared is refused (ValueError naming the closest name)."""
+    parameter that is not declared (in `nodes`, default every node's declarations) is refused
+    (ValueError naming the closest name)."""
     try:
         with open(path, encoding='utf-8') as f:
             raw = yaml.safe_load(f) or {}
@@ -31,7 +32,7 @@ def load_config(path: str) -> dict:
         if not isinstance(section, dict) or 'ros__parameters' not in section:
             raise ValueError(f'--config {path}: section {node!r} needs ros__parameters')
         config[node] = flatten(section['ros__parameters'] or {})
-    nodes = declared()
+    nodes = declared() if nodes is None else nodes
     for node, params in config.items():
         for param in params:
             if reason := unknown_name(node, param, nodes):
@@ -50,10 +51,11 @@ def flatten(params: dict, prefix: str = '') -> dict:
     return out
 
 
-def apply_overrides(config: dict, settings: list[str]) -> None:
+def apply_overrides(config: dict, settings: list[str], nodes: dict | None = None) -> None:
     """--set NODE.PARAM=VALUE (VALUE parsed as YAML; PARAM may be dotted) into config; a node
-    or parameter that is not declared is refused (ValueError naming the closest name)."""
-    nodes = declared()
+    or parameter that is not declared (in `nodes`, default every node's declarations) is
+    refused (ValueError naming the closest name)."""
+    nodes = declared() if nodes is None else nodes
     for item in settings:
         key, sep, value = item.partition('=')
         node, dot, param = key.partition('.')

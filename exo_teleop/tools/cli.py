@@ -19,6 +19,7 @@ SUBCOMMANDS = {
     'ctl': 'ctl_cmd',
     'view': 'view_cmd',
     'link': 'link_cmd',
+    'rig': 'rig_cmd',
 }
 
 
