@@ -1,10 +1,12 @@
 """Devices at 1 kHz: motor_driver + mock_hardware + ft_sensor, composed in one process
-(virtual CAN) and as three processes (socketcand on 127.0.0.1). Prints a table; asserts nothing.
+(virtual CAN) and as three processes (socketcand on 127.0.0.1). Writes
+bench/results/bench_devices.json and the table in docs/devices.md; asserts nothing.
 
 Run: `python bench/bench_devices.py [--duration 30]` (with env.sh sourced, or `make bench`).
 """
 
 import argparse
+import json
 import os
 import signal
 import socket
@@ -23,6 +25,9 @@ from sensor_msgs.msg import JointState
 
 from exo_teleop.nodes.common import GIL_SWITCH_INTERVAL_S
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import benchlib  # noqa: E402
+
 BIN = Path(sys.executable).parent
 TICKS = os.sysconf('SC_CLK_TCK')
 
@@ -36,6 +41,14 @@ def free_port(kind=socket.SOCK_STREAM) -> int:
     with socket.socket(socket.AF_INET, kind) as s:
         s.bind(('127.0.0.1', 0))
         return s.getsockname()[1]
+
+
+def number(text: str):
+    """A diagnostics value as a float when it is one (some are words: the scheduling)."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 class Probe:
@@ -57,7 +70,7 @@ class Probe:
     def _diag(self, msg):
         for status in msg.status:
             if status.name == 'motor_driver: loop':
-                self.loop.append({kv.key: float(kv.value) for kv in status.values})
+                self.loop.append({kv.key: number(kv.value) for kv in status.values})
 
 
 def summarize(label, probe, seconds, cpu):
@@ -66,9 +79,24 @@ def summarize(label, probe, seconds, cpu):
     p99 = max(x['reply_latency_p99_ms'] for x in loop) if loop else float('nan')
     rate = sum(x['loop_rate_hz'] for x in loop) / len(loop) if loop else float('nan')
     lost = int(loop[-1]['frames_lost'] - probe.loop[0]['frames_lost']) if loop else -1
-    cpu_text = ', '.join(f'{k} {100 * v / seconds:.0f} %' for k, v in cpu.items())
-    print(f'| {label} | {rate:.0f} | {probe.states / seconds:.0f} | {probe.wrenches / seconds:.0f}'
-          f' | {p50:.3f} | {p99:.3f} | {lost} | {cpu_text} |')
+    print(json.dumps({'topology': label, 'loop_hz': rate, 'joint_states_hz':
+                      probe.states / seconds, 'hand_wrench_hz': probe.wrenches / seconds,
+                      'reply_p50_ms': p50, 'reply_p99_ms': p99, 'frames_lost': lost,
+                      'cpu_pct': {k: 100 * v / seconds for k, v in cpu.items()}}))
+
+
+def table(record: dict) -> str:
+    """The docs' table of a result (bench/results/bench_devices.json)."""
+    lines = [f"{record['duration_s']:g} s per topology ({benchlib.provenance(record)}):", '',
+             '| topology | driver loop Hz | joint_states /s | hand wrench /s | reply p50 ms '
+             '| reply p99 ms | frames lost | CPU (% of one core) |',
+             '|---|---|---|---|---|---|---|---|']
+    for r in record['rows']:
+        cpu = ', '.join(f'{k} {v:.0f} %' for k, v in r['cpu_pct'].items())
+        lines.append(f"| {r['topology']} | {r['loop_hz']:.0f} | {r['joint_states_hz']:.0f} | "
+                     f"{r['hand_wrench_hz']:.0f} | {r['reply_p50_ms']:.3f} | "
+                     f"{r['reply_p99_ms']:.3f} | {r['frames_lost']} | {cpu} |")
+    return '\n'.join(lines)
 
 
 def composed(seconds: float) -> None:
@@ -99,9 +127,7 @@ def composed(seconds: float) -> None:
     time.sleep(seconds)
     summarize('one process (virtual CAN)', probe, seconds,
               {'all': cpu_s(os.getpid()) - c0})
-    for n in (mock, driver, ft, node):
-        executor.remove_node(n)
-    executor.shutdown()
+    executor.shutdown(timeout_sec=2.0)
     thread.join(timeout=2.0)
     for n in (mock, driver, ft):
         n.close()
@@ -137,8 +163,7 @@ def separate(seconds: float) -> None:
     time.sleep(seconds)
     cpu = {k: cpu_s(p.pid) - c0[k] for k, p in running.items()}
     summarize('three processes (socketcand)', probe, seconds, cpu)
-    executor.remove_node(node)
-    executor.shutdown()
+    executor.shutdown(timeout_sec=2.0)
     thread.join(timeout=2.0)
     rclpy.shutdown()
     for p in running.values():
@@ -155,14 +180,15 @@ def main() -> None:
     parser.add_argument('--duration', type=float, default=30.0)
     parser.add_argument('--only', choices=('composed', 'separate'))
     args = parser.parse_args()
-    if args.only is None:  # each topology in a fresh interpreter
-        print('| topology | driver loop Hz | joint_states /s | hand wrench /s | reply p50 ms '
-              '| reply p99 ms | frames lost | CPU (% of one core) |')
-        print('|---|---|---|---|---|---|---|---|')
-        sys.stdout.flush()
+    if args.only is None:  # each topology in a fresh interpreter; each prints its row (JSON)
+        rows = []
         for only in ('composed', 'separate'):
-            subprocess.run([sys.executable, __file__, '--duration', str(args.duration),
-                            '--only', only], check=False)
+            out = subprocess.run([sys.executable, __file__, '--duration', str(args.duration),
+                                  '--only', only], check=True, capture_output=True, text=True)
+            rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
+        benchlib.write('bench_devices', {'duration_s': args.duration, 'rows': rows})
+        print(table(benchlib.read('bench_devices')))
+        benchlib.update_docs('bench_devices', table)
         return
     (composed if args.only == 'composed' else separate)(args.duration)
 

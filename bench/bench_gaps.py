@@ -12,7 +12,7 @@ first WARM_UP_S of the run are left out):
 - the mock's CAN server threads, seen as the worst reply latency the driver measured
   (`reply_latency_max_ms`: frame sent -> reply read).
 Asserts nothing. Run: `python bench/bench_gaps.py [--duration 600] [--only loop-events]`
-with env.sh sourced. Prints a Markdown table; JSON to --out.
+with env.sh sourced. Writes bench/results/bench_gaps.json and the table in docs/faults.md.
 """
 
 import argparse
@@ -22,6 +22,10 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import benchlib  # noqa: E402
 
 GAP_LIMIT_MS = 20.0  # a 1 s window whose worst gap is above this is counted
 WARM_UP_S = 10.0  # diagnostics of the first seconds after the first one are ignored
@@ -120,12 +124,27 @@ def fmt(row: dict, key: str) -> str:
     return '-' if value is None or value == 0.0 else f'{value:.1f}'
 
 
+def table(record: dict) -> str:
+    """The docs' table of a result (bench/results/bench_gaps.json)."""
+    lines = [f"{record['duration_s']:g} s per row, {record['hogs']} busy processes beside the "
+             f"session ({benchlib.provenance(record)}):", '',
+             '| row | exit | rt loop gap ms | driver thread gap ms | plant thread gap ms | '
+             'reply latency max ms | loop Hz (median) |', '|---|---|---|---|---|---|---|']
+    for r in record['rows']:
+        rate = r.get('median_rate_hz') or r.get('median_loop_rate_hz')
+        lines.append(f'| {r["row"]} | {r["exit_code"]} | {fmt(r, "window_max_gap_ms")} | '
+                     f'{fmt(r, "thread_window_max_gap_ms")} | '
+                     f'{fmt(r, "plant_window_max_gap_ms")} | '
+                     f'{fmt(r, "reply_latency_max_ms")} | '
+                     f'{"-" if rate is None else f"{rate:.0f}"} |')
+    return '\n'.join(lines)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=600.0)
     parser.add_argument('--hogs', type=int, default=os.cpu_count() or 2)
     parser.add_argument('--only', default='', help='comma-separated rows: ' + ', '.join(ROWS))
-    parser.add_argument('--out', default='out/bench_gaps.json')
     args = parser.parse_args()
     import rclpy
     rclpy.init()
@@ -135,20 +154,10 @@ def main() -> int:
         results.append(run_row(name, args.duration, args.hogs))
         sys.stderr.write(json.dumps(results[-1]) + '\n')
     rclpy.shutdown()
-    os.makedirs(os.path.dirname(args.out) or '.', exist_ok=True)
-    with open(args.out, 'w') as f:
-        json.dump(results, f, indent=1)
-    sys.stdout.write(f'\nworst gaps, {args.duration:g} s per row, {args.hogs} busy processes '
-                     'beside the session\n\n| row | exit | rt loop gap ms | driver thread gap ms '
-                     '| plant thread gap ms | reply latency max ms | loop Hz (median) |\n'
-                     '|---|---|---|---|---|---|---|\n')
-    for r in results:
-        rate = r.get('median_rate_hz') or r.get('median_loop_rate_hz')
-        sys.stdout.write(f'| {r["row"]} | {r["exit_code"]} | {fmt(r, "window_max_gap_ms")} | '
-                         f'{fmt(r, "thread_window_max_gap_ms")} | '
-                         f'{fmt(r, "plant_window_max_gap_ms")} | '
-                         f'{fmt(r, "reply_latency_max_ms")} | '
-                         f'{"-" if rate is None else f"{rate:.0f}"} |\n')
+    benchlib.write('bench_gaps', {'duration_s': args.duration, 'hogs': args.hogs,
+                                  'rows': results})
+    print(table(benchlib.read('bench_gaps')))
+    benchlib.update_docs('bench_gaps', table)
     return 0
 
 

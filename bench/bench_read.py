@@ -1,13 +1,15 @@
 """Reading a session bag: the bag reader and `load_series` (what `report` and `experiment`
 run on every bag) against rclpy's deserialize_message per message, on a synthetic bag of a
 1 kHz session (4 JointState and 2 WrenchStamped topics at 1 kHz, written by BagWriter).
-Prints a table; asserts nothing (the arrays' equality is test/bag/test_cdr.py's and the
+Writes bench/results/bench_read.json and the table in docs/recording.md; asserts nothing
+(the arrays' equality is test/bag/test_cdr.py's and the
 series' shape test/tools/test_record_play_report.py's).
 
 Run: `python bench/bench_read.py [--seconds 5]` with env.sh sourced (or `make bench`).
 """
 
 import argparse
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -22,6 +24,9 @@ from exo_teleop.bag.reader import bag_files, read_messages
 from exo_teleop.bag.writer import BagWriter
 from exo_teleop.core.tables import JOINT_NAMES
 from exo_teleop.tools.report_cmd import load_series
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import benchlib  # noqa: E402
 
 JOINT_TOPICS = ['/exo/joint_states', '/exo/command', '/exo/reference', '/exo/external_torque']
 WRENCH_TOPICS = ['/exo/ft/elbow', '/exo/ft/hand']
@@ -102,11 +107,20 @@ def main() -> None:
                 ('decode: rclpy deserialize_message', timed(lambda: rclpy_series(messages))),
                 ('decode: bag/cdr.py readers', timed(lambda: cdr_series(messages))),
                 ('load_series (read + decode + arrays)', timed(lambda: load_series(directory)))]
-    print(f'bench_read: {n} messages ({args.seconds:g} s of 6 topics at 1 kHz), best of 5\n')
-    print('| step | s | us per message |')
-    print('|---|---|---|')
-    for label, seconds in rows:
-        print(f'| {label} | {seconds:.3f} | {1e6 * seconds / n:.1f} |')
+    benchlib.write('bench_read', {'seconds': args.seconds, 'messages': n,
+                                  'rows': [{'step': label, 's': s} for label, s in rows]})
+    print(table(benchlib.read('bench_read')))
+    benchlib.update_docs('bench_read', table)
+
+
+def table(record: dict) -> str:
+    """The docs' table of a result (bench/results/bench_read.json)."""
+    n = record['messages']
+    lines = [f"{n} messages ({record['seconds']:g} s of 6 topics at 1 kHz), best of 5 "
+             f"({benchlib.provenance(record)}):", '', '| step | s | us per message |',
+             '|---|---|---|']
+    lines += [f"| {r['step']} | {r['s']:.3f} | {1e6 * r['s'] / n:.1f} |" for r in record['rows']]
+    return '\n'.join(lines)
 
 
 if __name__ == '__main__':

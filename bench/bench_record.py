@@ -1,6 +1,7 @@
 """Recording cost: 8 topics (4 JointState + 4 WrenchStamped) at 1 kHz from a separate process,
 recorded by `exo-teleop record` (zstd, then no compression) and, for comparison, received by
-a plain subscriber that deserializes every message. Prints a table; asserts nothing.
+a plain subscriber that deserializes every message. Writes bench/results/bench_record.json
+and the table in docs/recording.md; asserts nothing.
 
 Run: `python bench/bench_record.py [--duration 30]` with env.sh sourced (or `make bench`).
 """
@@ -13,6 +14,9 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import benchlib  # noqa: E402
 
 TICKS = os.sysconf('SC_CLK_TCK')
 TOPICS = [f'/exo/bench/joint_{i}' for i in range(4)] + [f'/exo/bench/wrench_{i}'
@@ -82,7 +86,7 @@ def plain(duration: float) -> None:
     rclpy.shutdown()
 
 
-def run_case(label: str, duration: float, consumer: list[str], bag: Path | None) -> str:
+def run_case(label: str, duration: float, consumer: list[str], bag: Path | None) -> dict:
     me = [sys.executable, __file__]
     pub = subprocess.Popen([*me, '--role', 'publisher', '--duration', str(duration)],
                            stdout=subprocess.PIPE, text=True)
@@ -95,16 +99,28 @@ def run_case(label: str, duration: float, consumer: list[str], bag: Path | None)
     cpu = (cpu_s(cons.pid) - c0) / (time.monotonic() - t0)
     sent = json.loads(pub.communicate(timeout=60)[0].strip().splitlines()[-1])['sent']
     out = cons.communicate(timeout=60)[0].strip().splitlines()
+    row = {'consumer': label, 'sent': sent, 'cpu_pct': 100 * cpu, 'bag_kb_s': None}
     if bag is not None:
         from exo_teleop.bag.reader import read_messages
-        got = len([m for m in read_messages(bag) if m.topic in TOPICS])
-        size = sum(f.stat().st_size for f in bag.glob('*.mcap'))
-        rate = f'{size / duration / 1e3:.0f} kB/s'
+        row['received'] = len([m for m in read_messages(bag) if m.topic in TOPICS])
+        row['bag_kb_s'] = sum(f.stat().st_size for f in bag.glob('*.mcap')) / duration / 1e3
     else:
-        got = json.loads(out[-1])['received']
-        rate = '-'
-    return (f'| {label} | {sent} | {got} | {sent - got} ({100 * (sent - got) / sent:.2f} %) '
-            f'| {100 * cpu:.0f} % | {rate} |')
+        row['received'] = json.loads(out[-1])['received']
+    return row
+
+
+def table(record: dict) -> str:
+    """The docs' table of a result (bench/results/bench_record.json)."""
+    lines = [f"8 topics x 1 kHz, {record['duration_s']:g} s; sent = published by the "
+             f"publisher process ({benchlib.provenance(record)}):", '',
+             '| consumer | sent | received / recorded | lost | consumer CPU | bag bytes/s |',
+             '|---|---|---|---|---|---|']
+    for r in record['rows']:
+        lost = r['sent'] - r['received']
+        rate = '-' if r['bag_kb_s'] is None else f"{r['bag_kb_s']:.0f} kB/s"
+        lines.append(f"| {r['consumer']} | {r['sent']} | {r['received']} | {lost} "
+                     f"({100 * lost / r['sent']:.2f} %) | {r['cpu_pct']:.0f} % | {rate} |")
+    return '\n'.join(lines)
 
 
 def main() -> None:
@@ -128,11 +144,9 @@ def main() -> None:
         rows.append(run_case('plain deserializing subscriber', args.duration,
                              [sys.executable, __file__, '--role', 'plain', '--duration',
                               str(args.duration)], None))
-    print(f'**8 topics x 1 kHz, {args.duration:g} s** (sent = published by the publisher '
-          'process)\n')
-    print('| consumer | sent | received / recorded | lost | consumer CPU | bag bytes/s |')
-    print('|---|---|---|---|---|---|')
-    print('\n'.join(rows))
+    benchlib.write('bench_record', {'duration_s': args.duration, 'rows': rows})
+    print(table(benchlib.read('bench_record')))
+    benchlib.update_docs('bench_record', table)
 
 
 if __name__ == '__main__':

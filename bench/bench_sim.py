@@ -1,9 +1,12 @@
 """Simulation speed: simulated seconds per wall second per scenario, and per-step cost of the
 control computation (observer + controller + admittance). Run: `make bench` or
-`python bench/bench_sim.py [--duration S] [--repeat N]`. Prints a table; asserts nothing."""
+`python bench/bench_sim.py [--duration S] [--repeat N]`. Writes bench/results/bench_sim.json
+and the table in docs/simulation.md; asserts nothing."""
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -12,6 +15,9 @@ from exo_teleop.core.controllers import make_controller
 from exo_teleop.core.observer import MomentumObserver
 from exo_teleop.core.plant import Plant
 from exo_teleop.core.sim import SimConfig, run_scenario
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import benchlib  # noqa: E402
 
 RUNS = [('tracking', 'pd'), ('tracking', 'pd_mo'), ('tracking', 'rbf'),
         ('transparency', 'rbf'), ('estimation', None), ('transparency-compare', None)]
@@ -68,26 +74,35 @@ def model_update_cost(steps: int = 20000) -> np.ndarray:
     return cost[1000:]
 
 
+def table(record: dict) -> str:
+    """The docs' tables of a result (bench/results/bench_sim.json)."""
+    lines = [f"**Scenario speed** (dt = 1 ms, {record['duration_s']:g} s simulated per run, "
+             f"best of {record['repeat']}; {benchlib.provenance(record)})", '',
+             '| scenario | sim s / wall s | wall s |', '|---|---|---|']
+    lines += [f"| {r['scenario']} | {r['speed']:.1f} | {r['wall_s']:.2f} |"
+              for r in record['scenarios']]
+    lines += ['', '**Per-cycle cost [us]** (observer + admittance + controller; the model '
+              'update apart)', '', '| part | median | p99 |', '|---|---|---|']
+    lines += [f"| {r['part']} | {r['median_us']:.1f} | {r['p99_us']:.1f} |"
+              for r in record['costs']]
+    return '\n'.join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--duration', type=float, default=20.0)
     parser.add_argument('--repeat', type=int, default=2)
     args = parser.parse_args()
-    print(f'**Scenario speed (dt = 1 ms, {args.duration:g} s simulated per run, best of '
-          f'{args.repeat})**\n')
-    print('| scenario | sim s / wall s | wall s |')
-    print('|---|---|---|')
-    for label, speed, wall in scenario_speed(args.duration, args.repeat):
-        print(f'| {label} | {speed:.1f} | {wall:.2f} |')
-    print('\n**Per-cycle cost [us]** (observer + admittance + controller; model update apart)\n')
-    print('| part | median | p99 |')
-    print('|---|---|---|')
-    for mode in ('pd', 'pd_mo', 'rbf'):
-        cost = control_step_cost(mode)
-        print(f'| control, {mode} | {np.median(cost):.1f} | {np.percentile(cost, 99):.1f} |')
-    cost = model_update_cost()
-    print(f'| ModelState.update (M, g, C, J) | {np.median(cost):.1f} | '
-          f'{np.percentile(cost, 99):.1f} |')
+    scenarios = [{'scenario': label, 'speed': speed, 'wall_s': wall}
+                 for label, speed, wall in scenario_speed(args.duration, args.repeat)]
+    costs = [(f'control, {mode}', control_step_cost(mode)) for mode in ('pd', 'pd_mo', 'rbf')]
+    costs.append(('ModelState.update (M, g, C, J)', model_update_cost()))
+    benchlib.write('bench_sim', {
+        'duration_s': args.duration, 'repeat': args.repeat, 'scenarios': scenarios,
+        'costs': [{'part': part, 'median_us': float(np.median(c)),
+                   'p99_us': float(np.percentile(c, 99))} for part, c in costs]})
+    print(table(benchlib.read('bench_sim')))
+    benchlib.update_docs('bench_sim', table)
 
 
 if __name__ == '__main__':

@@ -104,7 +104,8 @@ def update_docs(bench: str, table) -> list[Path]:
     return changed
 
 
-TABLED = ('bench_teleop', 'bench_loop', 'bench_faults')  # benches with a table() shown in the docs
+TABLED = ('bench_teleop', 'bench_loop', 'bench_faults', 'bench_sim', 'bench_devices',
+          'bench_read', 'bench_record', 'bench_gaps')  # benches with a table() shown in the docs
 
 
 def main() -> int:
