@@ -11,14 +11,15 @@ import numpy as np
 import yaml
 
 from ..paths import config_path
-
-JOINT_NAMES = ('shoulder_1', 'shoulder_2', 'shoulder_3', 'elbow')
-LINK_NAMES = ('link_1', 'link_2', 'link_3', 'link_4')
-SENSOR_FRAMES = ('elbow_ft', 'hand_ft')
-SENSOR_FRAME_OF = {'elbow': 'elbow_ft', 'hand': 'hand_ft'}  # F/T sensor name -> its frame
-POINT_FRAMES = ('elbow_ft', 'hand_ft', 'hand')
-BASE_FRAME = 'exo_base'
-N_JOINTS = 4
+from .names import (  # noqa: F401 - the names, here too for every user of the tables
+    BASE_FRAME,
+    JOINT_NAMES,
+    LINK_NAMES,
+    N_JOINTS,
+    POINT_FRAMES,
+    SENSOR_FRAME_OF,
+    SENSOR_FRAMES,
+)
 
 
 @dataclass(frozen=True, eq=False)

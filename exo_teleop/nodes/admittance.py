@@ -21,6 +21,7 @@ from std_srvs.srv import Trigger
 
 from ..core.admittance import Admittance, AdmittanceParams
 from ..core.tables import default_limits
+from .broadcast import diagnostics_qos
 from .common import (
     ParameterError,
     accept,
@@ -70,7 +71,7 @@ class AdmittanceNode(TopicNode):
         self.rejected = {'joint_states': 0, 'external_torque': 0}
         self.published = 0
         self.ref_pub = self.create_publisher(JointState, '/exo/reference', 10)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', diagnostics_qos())
         self.create_subscription(JointState, '/exo/joint_states', self._on_joint_state, 10)
         self.create_subscription(JointState, '/exo/external_torque', self._on_external, 10)
         self.create_service(Trigger, '~/enable', self._on_enable)

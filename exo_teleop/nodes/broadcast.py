@@ -36,6 +36,19 @@ MAX_DATAGRAM = 200 * 1024
 STATUS_EVERY_S = 1.0
 STATUS_NAME = 'broadcaster: outside topics'
 DIAGNOSTICS_OF = 'diagnostics_of'  # its value: the nodes whose /diagnostics it publishes
+DIAGNOSTICS_KEPT = 16  # newest arrays each /diagnostics publisher keeps for a late subscriber
+
+
+def diagnostics_qos():
+    """The QoS of every /diagnostics publisher: reliable, and transient local with the newest
+    DIAGNOSTICS_KEPT arrays (the broadcaster's one writer carries the loop's nodes, each once
+    a second): a subscriber that asks for transient local (`ctl status`) has every node's
+    state as soon as it has discovered it, not a period later. Volatile subscribers (the
+    recorder, `ros2 topic echo`) match it as before."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DIAGNOSTICS_KEPT,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def qos_to_dict(qos) -> dict:
@@ -242,7 +255,7 @@ def main(argv=None) -> int:
     rclpy.init(args=['broadcast'])
     node = rclpy.create_node('broadcaster')
     outlet = Outlet(node)
-    diag_pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+    diag_pub = node.create_publisher(DiagnosticArray, '/diagnostics', diagnostics_qos())
 
     def publish_status() -> None:
         publish_diagnostics(node, diag_pub, diag_status(

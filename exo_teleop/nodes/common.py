@@ -25,6 +25,8 @@ from rclpy.experimental import EventsExecutor
 from sensor_msgs.msg import JointState
 
 from ..core.tables import JOINT_NAMES
+from .dds_scope import start_host_local  # noqa: F401 - the nodes' and tools' one name
+from .futures import wait_for
 
 
 class ParameterError(ValueError):
@@ -155,58 +157,81 @@ def check_float_list(name: str, value, length: int = 4, min_value: float | None 
 EXECUTORS = ('events', 'single')
 
 
-def set_remote_parameters(node, target: str, values: dict, timeout_s: float = 5.0):
-    """Set parameters of node `target` from `node` (whose executor spins elsewhere); returns
-    [(successful, reason)] per parameter, or a string saying why no answer came. One
-    SetParameters client, destroyed after the call: rclpy's AsyncParameterClient cannot be
-    destroyed, and the six clients it leaves behind per call (hundreds in a fault campaign)
-    slow every participant's discovery and the caller's own executor."""
+def remote_call(node, srv_type, service: str, request, timeout_s: float = 5.0,
+                attempts: int = 1, spin=None):
+    """Call `service` from `node`: the response, or a string saying why none came. The
+    request is sent up to `attempts` times, timeout_s / attempts apart (DDS can drop the
+    response to a client that is not matched yet). One client, destroyed after the call
+    (rclpy's AsyncParameterClient cannot be destroyed, and the clients it leaves behind, six
+    per call, slow every participant's discovery). spin: None when an executor spins `node`
+    elsewhere, else a spin_once of it (nodes/futures.wait_for)."""
+    client = node.create_client(srv_type, service)
+    try:
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            return f'{service}: not available'
+        for _ in range(attempts):
+            future = client.call_async(request)
+            if wait_for(future, timeout_s / attempts, spin):
+                return future.result()
+        return f'{service}: no answer in {timeout_s:g} s'
+    finally:
+        node.destroy_client(client)
+
+
+def set_remote_parameters(node, target: str, values: dict, timeout_s: float = 5.0,
+                          spin=None):
+    """Set parameters of node `target` from `node`; returns [(successful, reason)] per
+    parameter, or a string saying why no answer came."""
     from rcl_interfaces.srv import SetParameters
     from rclpy.parameter import Parameter
-    client = node.create_client(SetParameters, f'/{target}/set_parameters')
-    try:
-        if not client.wait_for_service(timeout_sec=timeout_s):
-            return f'{target}: parameter services not available'
-        future = client.call_async(SetParameters.Request(parameters=[
-            Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]))
-        if not wait_for(future, timeout_s):
-            return f'{target}: no answer in {timeout_s:g} s'
-        return [(r.successful, r.reason) for r in future.result().results]
-    finally:
-        node.destroy_client(client)
+    response = remote_call(node, SetParameters, f'/{target}/set_parameters',
+                           SetParameters.Request(parameters=[
+                               Parameter(k, value=v).to_parameter_msg()
+                               for k, v in values.items()]), timeout_s, spin=spin)
+    if isinstance(response, str):
+        return response
+    return [(r.successful, r.reason) for r in response.results]
 
 
-def wait_for(future, timeout_s: float, spin=None) -> bool:
-    """Wait until `future` is done, at most timeout_s [s]; between looks call spin() (a
-    spin_once of a node that nothing else spins), else sleep 10 ms (an executor spins it
-    elsewhere). Whether it is done."""
-    deadline = time.monotonic() + timeout_s
-    while not future.done() and time.monotonic() < deadline:
-        if spin is None:
-            time.sleep(0.01)
-        else:
-            spin()
-    return future.done()
+def get_remote_parameters(node, target: str, names: list[str], timeout_s: float = 5.0,
+                          spin=None):
+    """{name: value (None: not declared)} of node `target`, or a string saying why not."""
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+    response = remote_call(node, GetParameters, f'/{target}/get_parameters',
+                           GetParameters.Request(names=names), timeout_s, spin=spin)
+    if isinstance(response, str):
+        return response
+    return {n: parameter_value_to_python(v) for n, v in zip(names, response.values,
+                                                              strict=True)}
 
 
-def call_trigger(node, service: str, timeout_s: float = 5.0, attempts: int = 1
-                 ) -> tuple[bool, str]:
-    """Call a std_srvs/Trigger service from `node` (whose executor spins elsewhere);
-    (success, message). The request is sent up to `attempts` times, timeout_s / attempts
-    apart (DDS can drop the response to a client that is not matched yet). One client,
-    destroyed after the call."""
+def list_remote_parameters(node, target: str, timeout_s: float = 5.0, spin=None):
+    """The names of node `target`'s parameters, or a string saying why not."""
+    from rcl_interfaces.srv import ListParameters
+    response = remote_call(node, ListParameters, f'/{target}/list_parameters',
+                           ListParameters.Request(), timeout_s, spin=spin)
+    return response if isinstance(response, str) else sorted(response.result.names)
+
+
+def call_trigger(node, service: str, timeout_s: float = 5.0, attempts: int = 1,
+                 spin=None) -> tuple[bool, str]:
+    """Call a std_srvs/Trigger service from `node`; (success, message)."""
     from std_srvs.srv import Trigger
-    client = node.create_client(Trigger, service)
-    try:
-        if not client.wait_for_service(timeout_sec=timeout_s):
-            return False, f'{service}: not available'
-        for _ in range(attempts):
-            future = client.call_async(Trigger.Request())
-            if wait_for(future, timeout_s / attempts):
-                return future.result().success, future.result().message
-        return False, f'{service}: no answer in {timeout_s:g} s'
-    finally:
-        node.destroy_client(client)
+    response = remote_call(node, Trigger, service, Trigger.Request(), timeout_s, attempts,
+                           spin)
+    return (False, response) if isinstance(response, str) else (response.success,
+                                                                response.message)
+
+
+def call_set_bool(node, service: str, value: bool, timeout_s: float = 5.0,
+                  spin=None) -> tuple[bool, str]:
+    """Call a std_srvs/SetBool service from `node`; (success, message)."""
+    from std_srvs.srv import SetBool
+    response = remote_call(node, SetBool, service, SetBool.Request(data=value), timeout_s,
+                           spin=spin)
+    return (False, response) if isinstance(response, str) else (response.success,
+                                                                response.message)
 
 
 def make_executor(kind: str):
@@ -267,20 +292,6 @@ def shutting_down() -> bool:
     while rclpy.ok() and time.monotonic() < deadline:
         time.sleep(0.01)
     return not rclpy.ok()
-
-
-def start_host_local(who: str):
-    """dds_scope.apply_host_local for process `who`: its one-line summary, or None (and the
-    reason on stderr) when it cannot be host-local. An opted-out graph is warned about."""
-    from .dds_scope import apply_host_local, graph_on_network
-    try:
-        summary = apply_host_local()
-    except RuntimeError as err:
-        sys.stderr.write(f'{who}: error: {err}\n')
-        return None
-    if graph_on_network():
-        sys.stderr.write(f'{who}: WARNING: {summary}\n')
-    return summary
 
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h

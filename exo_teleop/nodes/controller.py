@@ -33,6 +33,7 @@ from ..core.jog import Jog, jog_refusal
 from ..core.model import ExoModel, ModelParams
 from ..core.safety import ON_SCHEDULE_FRACTION, OnScheduleAge
 from ..core.tables import JOINT_NAMES, N_JOINTS
+from .broadcast import diagnostics_qos
 from .common import (
     ParameterError,
     accept,
@@ -129,7 +130,7 @@ class ControllerNode(TopicNode):
         self.command_pub = self.create_publisher(JointState, '/exo/command', 10)
         # rbf mode: the learnt term W phi [N m] (its friction estimate, paper Fig. 7)
         self.rbf_pub = self.create_publisher(JointState, '/exo/controller/rbf', 10)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', diagnostics_qos())
         self.create_subscription(JointState, '/exo/reference', self._on_reference, 10)
         self.create_subscription(JointState, '/exo/observer/friction',
                                  lambda m: self._on_effort('friction', m), 10)

@@ -22,6 +22,7 @@ builds its environment from the bridge's parameters.
 import hashlib
 import ipaddress
 import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -125,6 +126,19 @@ def host_local_env(env) -> str:
 def apply_host_local() -> str:
     """host_local_env on this process's environment; call before rclpy.init."""
     return host_local_env(os.environ)
+
+
+def start_host_local(who: str):
+    """apply_host_local for process `who`: its one-line summary, or None (and the reason on
+    stderr) when it cannot be host-local. An opted-out graph is warned about."""
+    try:
+        summary = apply_host_local()
+    except RuntimeError as err:
+        sys.stderr.write(f'{who}: error: {err}\n')
+        return None
+    if graph_on_network():
+        sys.stderr.write(f'{who}: WARNING: {summary}\n')
+    return summary
 
 
 DISCOVERY_RANGES = ('SUBNET', 'LOCALHOST')

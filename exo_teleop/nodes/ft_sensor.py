@@ -23,6 +23,7 @@ from ..core.safety import ON_SCHEDULE_FRACTION, OnScheduleAge
 from ..devices import rdt
 from ..devices.datagram import TRANSPORTS, open_endpoint
 from ..devices.errors import MalformedFrameError
+from .broadcast import diagnostics_qos
 from .common import ParameterError, accept, declare, reject, run_node
 from .intra import TopicNode, active_hub
 
@@ -200,7 +201,7 @@ class FtSensor(TopicNode):
         self._bias_pending = set(self.sensors) if self.bias_on_start else set()
         self.pubs = {name: self.create_publisher(WrenchStamped, f'/exo/ft/{name}', 10)
                      for name in self.sensors}
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', diagnostics_qos())
         self.create_service(Trigger, '~/bias', self._on_bias)
         self.add_on_set_parameters_callback(self._on_parameters)
         self.rdt_clients = {

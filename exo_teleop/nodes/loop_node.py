@@ -24,6 +24,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 
+from .broadcast import diagnostics_qos
 from .common import ParameterError, declare, diag_status, publish_diagnostics
 from .intra import TopicNode
 from .rt_loop import LoopParams, RealTimeLoop
@@ -60,7 +61,7 @@ class LoopNode(TopicNode):
             params = LoopParams(**{**params.__dict__, 'cpu_affinity': ()})
         self.chain, self.previous_cycle, self.at_write = self._declare_chain()
         self.broadcaster = None if lockstep else self._start_broadcaster(hub)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', diagnostics_qos())
         self.clock_pub = self.create_publisher(Clock, '/clock', 10) if lockstep else None
         self.loop = RealTimeLoop(params, self.now_s,
                                  publish_clock=self._publish_clock if lockstep else None,

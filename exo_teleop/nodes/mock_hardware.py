@@ -49,6 +49,7 @@ from ..mock.mit_firmware import MotorBank
 from ..mock.rdt_sensor import RdtSensorServer
 from ..mock.timing import GapMeter
 from ..realtime import try_promote_thread
+from .broadcast import diagnostics_qos
 from .common import (
     ParameterError,
     accept,
@@ -158,7 +159,7 @@ class MockHardware(TopicNode):
             for thread in self._threads:
                 thread.start()
         self._scheduling_timer = self.create_timer(2.0, self._report_scheduling)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', diagnostics_qos())
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
             f'plant at {p["rate_hz"]:g} Hz, scenario {p["scenario"]}, motors {self.motor_ids} '

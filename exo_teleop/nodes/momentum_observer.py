@@ -25,6 +25,7 @@ from ..core.model import ExoModel, ModelParams
 from ..core.observer import MomentumObserver, ObserverParams
 from ..core.safety import ON_SCHEDULE_FRACTION, OnScheduleAge
 from ..core.tables import SENSOR_FRAME_OF as SENSOR_FRAMES
+from .broadcast import diagnostics_qos
 from .common import (
     accept,
     declare,
@@ -86,7 +87,7 @@ class MomentumObserverNode(TopicNode):
         self.pub_r = self.create_publisher(JointState, '/exo/observer/disturbance', 10)
         self.pub_ext = self.create_publisher(JointState, '/exo/external_torque', 10)
         self.pub_fric = self.create_publisher(JointState, '/exo/observer/friction', 10)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', diagnostics_qos())
         for name in SENSOR_FRAMES:
             self.create_subscription(WrenchStamped, f'/exo/ft/{name}',
                                      lambda msg, n=name: self._on_wrench(n, msg), 10)

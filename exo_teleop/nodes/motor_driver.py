@@ -21,6 +21,7 @@ from ..devices.can_bus import open_bus
 from ..devices.driver import ENABLE_REPLY_AGE_S, DriverCore
 from ..devices.errors import DeviceConfigError
 from ..realtime import promote_dds_threads, try_promote_thread
+from .broadcast import diagnostics_qos
 from .common import ParameterError, accept, joint_vector, reject, run_node
 from .driver_params import (
     JOINT_LIMITS,
@@ -73,7 +74,7 @@ class MotorDriver(TopicNode):
         self.commands_rejected = 0  # not a JointState of the four joints
         self._diag_t0, self._diag_cycles = time.monotonic(), 0
         self.state_pub = self.create_publisher(JointState, '/exo/joint_states', 10)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', diagnostics_qos())
         self.create_subscription(JointState, '/exo/command', self._on_command, 10)
         self.create_service(Trigger, '~/enable', self._on_enable)
         self.create_service(Trigger, '~/disable', self._on_disable)

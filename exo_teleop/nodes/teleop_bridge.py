@@ -54,6 +54,7 @@ from ..core.teleop import (
 )
 from . import link_datagrams
 from .bridge_remote import RemoteLink, declare_remote
+from .broadcast import diagnostics_qos
 from .common import (
     ParameterError,
     accept,
@@ -140,7 +141,7 @@ class TeleopBridge(TopicNode):
             'pose': self.create_publisher(PoseStamped, '/teleop/leader/pose', 10),
             'torque': self.create_publisher(JointState, '/teleop/feedback_torque', 10),
             'passivity': self.create_publisher(Float64MultiArray, '/teleop/passivity', 10),
-            'diag': self.create_publisher(DiagnosticArray, '/diagnostics', 10)}
+            'diag': self.create_publisher(DiagnosticArray, '/diagnostics', diagnostics_qos())}
         self.link = self._start_link()
         if self.link is None:
             # best effort: matches a remote publishing reliable or best effort (a reliable

@@ -164,6 +164,8 @@ def run(args) -> int:
     if args.lockstep:
         return run_lockstep(args, names, params, log_dir, stop)
     supervisor = Supervisor()
+    from .operator import socket_path
+    supervisor.serve(socket_path())  # `exo-teleop ctl` through this process (tools/operator.py)
     # the router stands for the network between the sites: real-time like the follower
     children = [Child('router', [sys.executable, '-m', *router], log_dir / 'router.log',
                       priority=REMOTE_SIM_PRIORITY)] \

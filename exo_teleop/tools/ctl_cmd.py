@@ -21,20 +21,16 @@ within --timeout.
 """
 
 import sys
-import time
 
 import yaml
 
-from ..core.tables import JOINT_NAMES
+from ..core.names import JOINT_NAMES
+from .operator import OperatorError as CtlError  # bad input, a missing node or no answer
+from .operator import open_session
+from .operator_dds import DdsSession as Session  # the session of tests and jog
 
 MODES = ('zero', 'pd', 'pd_mo', 'rbf')
 ON_OFF = ('on', 'off')
-DIAGNOSTICS_ROUND_S = 3.0  # at most this long after the first diagnostics (each node: 1/s)
-DIAGNOSTICS_MIN_ROUND_S = 1.1  # after the first: one period of every node's diagnostics (1 s)
-
-
-class CtlError(ValueError):
-    """Bad input, a missing node or no answer: one line, exit code 2."""
 
 
 def add_parser(sub, name: str) -> None:
@@ -45,141 +41,12 @@ def add_parser(sub, name: str) -> None:
     p.add_argument('action', choices=('status', 'enable', 'disable', 'mode', 'admittance',
                                       'clutch', 'bias', 'zero', 'jog', 'param'))
     p.add_argument('args', nargs='*', help='the action\'s arguments (see above)')
+    p.add_argument('--via', choices=('auto', 'bringup', 'dds'), default='auto',
+                   help='through the bringup\'s socket when it answers (auto, the default), '
+                        'or a DDS node of its own')
     p.add_argument('--torque', type=float, help='jog: the torque [N m]')
     p.add_argument('--for', dest='for_s', type=float, help='jog: how long [s]')
     p.set_defaults(run=run)
-
-
-class Session:
-    """A short-lived rclpy node that talks to the session."""
-
-    def __init__(self, timeout_s: float):
-        import rclpy
-
-        from ..nodes.common import start_host_local
-        if start_host_local('ctl') is None:
-            raise CtlError('cannot make this process host-local')
-        rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        self.rclpy = rclpy
-        self.node = rclpy.create_node('exo_teleop_ctl')
-        self.timeout_s = timeout_s
-
-    def close(self) -> None:
-        self.node.destroy_node()
-        if self.rclpy.ok():
-            self.rclpy.shutdown()
-
-    def _wait(self, future, what: str):
-        from ..nodes.common import wait_for
-        if not wait_for(future, self.timeout_s,
-                        lambda: self.rclpy.spin_once(self.node, timeout_sec=0.05)):
-            raise CtlError(f'{what}: no answer in {self.timeout_s:g} s')
-        return future.result()
-
-    def call(self, srv_type, service: str, request=None):
-        client = self.node.create_client(srv_type, service)
-        try:
-            if not client.wait_for_service(timeout_sec=self.timeout_s):
-                raise CtlError(f'{service}: no such service (is a session running, on '
-                               'this ROS_DOMAIN_ID?)')
-            return self._wait(client.call_async(request or srv_type.Request()), service)
-        finally:
-            self.node.destroy_client(client)
-
-    def parameters(self, node_name: str):
-        from rclpy.parameter_client import AsyncParameterClient
-        client = AsyncParameterClient(self.node, node_name)
-        if not client.wait_for_services(timeout_sec=self.timeout_s):
-            raise CtlError(f'{node_name}: no such node (is a session running, on this '
-                           'ROS_DOMAIN_ID?)')
-        return client
-
-    def get(self, node_name: str, names: list[str]) -> dict:
-        from rclpy.parameter import parameter_value_to_python
-        client = self.parameters(node_name)
-        result = self._wait(client.get_parameters(names), f'{node_name} get_parameters')
-        return {n: parameter_value_to_python(v) for n, v in zip(names, result.values,
-                                                                  strict=True)}
-
-    def list(self, node_name: str) -> dict:
-        client = self.parameters(node_name)
-        result = self._wait(client.list_parameters([], 0), f'{node_name} list_parameters')
-        names = sorted(result.result.names)
-        return self.get(node_name, names) if names else {}
-
-    def set(self, node_name: str, name: str, value) -> tuple[bool, str]:
-        from rclpy.parameter import Parameter
-        current = self.get(node_name, [name])[name]
-        if current is None:
-            import difflib
-            close = difflib.get_close_matches(name, list(self.list(node_name)), 1, cutoff=0.5)
-            hint = f'; did you mean {close[0]}?' if close else ''
-            raise CtlError(f'{node_name}: no parameter {name!r}{hint}')
-        value = coerce(name, value, current)
-        client = self.parameters(node_name)
-        result = self._wait(client.set_parameters([Parameter(name, value=value)]),
-                            f'{node_name} set_parameters')
-        r = result.results[0]
-        return r.successful, r.reason
-
-    def diagnostics(self, seconds: float, round_s: float = DIAGNOSTICS_ROUND_S) -> dict:
-        """The newest status of every name seen on /diagnostics: waits up to `seconds` for
-        the first message, then at least one diagnostics period (every node publishes once a
-        second) and until every node that publishes /diagnostics has been heard (a status
-        name starts with its node's name; the broadcaster names the loop's nodes it publishes
-        for), at most `round_s` more: every node is heard however long discovery took on a
-        loaded host, and the first message heard may be any node's."""
-        from diagnostic_msgs.msg import DiagnosticArray
-
-        from ..nodes.broadcast import DIAGNOSTICS_OF, STATUS_NAME
-        latest, heard, carried = {}, set(), set()
-
-        def on_msg(msg):
-            for st in msg.status:
-                latest[st.name] = st
-                heard.add(st.name.partition(':')[0])
-                if st.name == STATUS_NAME:  # the loop's nodes publish through it
-                    carried.update(v.value for v in st.values if v.key == DIAGNOSTICS_OF)
-        sub = self.node.create_subscription(DiagnosticArray, '/diagnostics', on_msg, 100)
-        end = time.monotonic() + seconds
-        first_s = None
-        while time.monotonic() < end:
-            self.rclpy.spin_once(self.node, timeout_sec=0.05)
-            now = time.monotonic()
-            if latest and first_s is None:
-                first_s, end = now, now + round_s
-            expected = self._diagnostics_publishers() | {
-                name for names in carried for name in names.split(',') if name}
-            if first_s is not None and now - first_s >= DIAGNOSTICS_MIN_ROUND_S and \
-                    expected <= heard:
-                break
-        self.node.destroy_subscription(sub)
-        return latest
-
-    def _diagnostics_publishers(self) -> frozenset:
-        """The names of the nodes that publish /diagnostics, as discovered so far."""
-        return frozenset(info.node_name for info in
-                         self.node.get_publishers_info_by_topic('/diagnostics')
-                         if info.node_name != self.node.get_name())
-
-
-def coerce(name: str, value, current):
-    """`value` in the type of the parameter's current value (an int for a double parameter
-    becomes a float; a list of ints for a double array, floats); else CtlError."""
-    if isinstance(current, bool) or isinstance(value, bool):
-        if not (isinstance(current, bool) and isinstance(value, bool)):
-            raise CtlError(f'{name}: expected {type(current).__name__}, got {value!r}')
-        return value
-    if isinstance(current, float) and isinstance(value, int):
-        return float(value)
-    if isinstance(current, list) and isinstance(value, list):
-        if current and isinstance(current[0], float):
-            return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
-                    for v in value]
-        return value
-    if type(current) is not type(value):
-        raise CtlError(f'{name}: expected {type(current).__name__}, got {value!r}')
-    return value
 
 
 def parse_value(text: str):
@@ -195,22 +62,21 @@ def need(args: list[str], count: int, usage: str) -> list[str]:
     return args
 
 
-def trigger(session: Session, service: str) -> int:
-    from std_srvs.srv import Trigger
-    result = session.call(Trigger, service)
-    print(f'{service}: {"ok" if result.success else "refused"}: {result.message}')
-    return 0 if result.success else 1
+def trigger(session, service: str) -> int:
+    ok, message = session.trigger(service)
+    print(f'{service}: {"ok" if ok else "refused"}: {message}')
+    return 0 if ok else 1
 
 
-def status(session: Session) -> int:
+def status(session) -> int:
     seen = session.diagnostics(session.timeout_s)
     if not seen:
         raise CtlError('no session: nothing on /diagnostics (is a session running, on this '
                        'ROS_DOMAIN_ID?)')
-    levels = {b'\x00': 'OK', b'\x01': 'WARN', b'\x02': 'ERROR', b'\x03': 'STALE'}
+    levels = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
     motors = [seen[f'motor_driver: {joint}'] for joint in JOINT_NAMES
               if f'motor_driver: {joint}' in seen]
-    values = {name: {v.key: v.value for v in st.values} for name, st in seen.items()}
+    values = {name: st.values for name, st in seen.items()}
     lines = []
     if motors:
         states = sorted({st.message for st in motors})
@@ -240,7 +106,7 @@ def status(session: Session) -> int:
     return 0
 
 
-def param(session: Session, args: list[str]) -> int:
+def param(session, args: list[str]) -> int:
     if not args or args[0] not in ('list', 'get', 'set'):
         raise CtlError('usage: exo-teleop ctl param list NODE | get NODE NAME | '
                        'set NODE NAME VALUE')
@@ -263,8 +129,7 @@ def param(session: Session, args: list[str]) -> int:
     return 0 if ok else 1
 
 
-def dispatch(session: Session, action: str, args: list[str]) -> int:
-    from std_srvs.srv import SetBool
+def dispatch(session, action: str, args: list[str]) -> int:
     if action == 'status':
         need(args, 0, 'status')
         return status(session)
@@ -293,10 +158,9 @@ def dispatch(session: Session, action: str, args: list[str]) -> int:
         (state,) = need(args, 1, 'clutch on|off')
         if state not in ON_OFF:
             raise CtlError(f'clutch: on or off, got {state!r}')
-        result = session.call(SetBool, '/teleop_bridge/clutch',
-                              SetBool.Request(data=state == 'on'))
-        print(f'/teleop_bridge/clutch: {result.message}')
-        return 0 if result.success else 1
+        ok, message = session.set_bool('/teleop_bridge/clutch', state == 'on')
+        print(f'/teleop_bridge/clutch: {message}')
+        return 0 if ok else 1
     return param(session, args)
 
 
@@ -341,7 +205,7 @@ def run(args) -> int:
             session = Session(args.timeout)
             return jog(session, joint, torque_nm, for_s)
         check_input(args.action, list(args.args))
-        session = Session(args.timeout)
+        session = open_session(args.timeout, args.via)
         return dispatch(session, args.action, list(args.args))
     except CtlError as err:
         sys.stderr.write(f'exo-teleop ctl: error: {err}\n')

@@ -5,8 +5,7 @@ the controller's jog (core/jog.py), with the joint's motion it caused; `ctl zero
 import math
 import time
 
-from ..core.jog import JOG_MAX_S
-from ..core.tables import JOINT_NAMES
+from ..core.names import JOINT_NAMES
 
 SETTLE_S = 0.2  # after the jog, before the joint's position is read again
 
@@ -23,6 +22,7 @@ def joint_of(text: str) -> str:
 
 def check_jog(args: list[str], torque_nm, for_s) -> tuple[str, float, float]:
     """(joint, torque [N m], duration [s]) of `jog JOINT --torque T --for S`, or ValueError."""
+    from ..core.jog import JOG_MAX_S
     if len(args) != 1 or torque_nm is None or for_s is None:
         raise ValueError('usage: exo-teleop ctl jog JOINT --torque T --for S')
     if not math.isfinite(torque_nm):
@@ -55,18 +55,18 @@ def newest_position(session, joint: str, wait_s: float) -> float:
 
 def jog(session, joint: str, torque_nm: float, for_s: float) -> int:
     """Refused above the driver's torque limit; else the pulse and the motion it caused."""
-    from rclpy.parameter import Parameter
     limit = session.get('motor_driver', ['torque_limit_nm'])['torque_limit_nm']
     if limit is not None and abs(torque_nm) > limit:
         print(f'jog: refused: |{torque_nm:g}| N m is above motor_driver.torque_limit_nm '
               f'{limit:g} N m')
         return 1
     before = newest_position(session, joint, session.timeout_s)
-    client = session.parameters('controller')
-    result = session._wait(client.set_parameters([
-        Parameter('jog_joint', value=joint), Parameter('jog_torque_nm', value=float(torque_nm)),
-        Parameter('jog_for_s', value=float(for_s))]), 'controller set_parameters')
-    refused = [r.reason for r in result.results if not r.successful]
+    from ..nodes.common import set_remote_parameters
+    results = session._answer(set_remote_parameters(
+        session.node, 'controller', {'jog_joint': joint, 'jog_torque_nm': float(torque_nm),
+                                     'jog_for_s': float(for_s)}, session.timeout_s,
+        spin=session.spin))
+    refused = [reason for ok, reason in results if not ok]
     if refused:
         print(f'jog: refused by the controller: {refused[0]}')
         return 1

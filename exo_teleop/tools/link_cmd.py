@@ -109,19 +109,19 @@ def _acl_enabled(config) -> bool:
 
 
 def status(args) -> int:
-    from .ctl_cmd import CtlError, Session
     from .link_lines import describe
+    from .operator import OperatorError, open_session
     try:
-        session = Session(args.timeout)
-    except CtlError as err:
+        session = open_session(args.timeout)
+        try:
+            seen = session.diagnostics(args.timeout)
+        finally:
+            session.close()
+    except OperatorError as err:
         raise LinkCmdError(str(err)) from None
-    try:
-        seen = session.diagnostics(args.timeout)
-    finally:
-        session.close()
     st = seen.get('teleop_bridge: link')
     if st is None:
         raise LinkCmdError('no teleop_bridge on /diagnostics (is a teleoperation session '
                            'running, on this ROS_DOMAIN_ID?)')
-    print('\n'.join(describe(st.message, {v.key: v.value for v in st.values})))
+    print('\n'.join(describe(st.message, st.values)))
     return 0

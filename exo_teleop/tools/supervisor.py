@@ -1,7 +1,10 @@
-"""The operator's side of a running session: a small rclpy node that counts joint states,
-keeps the newest diagnostics, calls the nodes' services and sets their parameters."""
+"""The bringup's client of its session: a small rclpy node that counts joint states, keeps
+the newest diagnostics, calls the nodes' services and sets their parameters; it also answers
+`exo-teleop ctl` on the session's socket (tools/operator.py)."""
 
 import threading
+
+from .operator import Status
 
 
 class Supervisor:
@@ -23,6 +26,8 @@ class Supervisor:
             for topic in self.counts}
         self.errors = []  # 'node: status: message' of each ERROR diagnostic, as it began
         self._in_error = {}  # status name -> its message, while in ERROR
+        self.latest = {}  # status name -> its newest Status
+        self._latest_lock = threading.Lock()
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
                                       50)
         self.executor = SingleThreadedExecutor()
@@ -41,6 +46,10 @@ class Supervisor:
         """A status that enters ERROR, or changes its message while in it, is one new line;
         a latched fault repeated once a second is not (a status that leaves ERROR and comes
         back is)."""
+        with self._latest_lock:
+            for status in msg.status:
+                self.latest[status.name] = Status(status.level[0], status.message,
+                                                  {v.key: v.value for v in status.values})
         for status in msg.status:
             if status.level != b'\x02':
                 self._in_error.pop(status.name, None)
@@ -57,6 +66,38 @@ class Supervisor:
         from exo_teleop.nodes.common import spin_once
         while not self._stop.is_set() and spin_once(self.executor, 0.05):
             pass
+
+    def diagnostics(self) -> dict:
+        """{status name: its newest Status}."""
+        with self._latest_lock:
+            return dict(self.latest)
+
+    def serve(self, path) -> None:
+        """Answer `exo-teleop ctl` on the Unix socket `path`, in a thread, until close()."""
+        from .operator import serve
+        self._server = threading.Thread(target=serve, args=(self, path, self._stop),
+                                        name='ctl-socket', daemon=True)
+        self._server.start()
+
+    def set_bool(self, service: str, value: bool, timeout_s: float = 5.0) -> tuple[bool, str]:
+        from ..nodes.common import call_set_bool
+        return call_set_bool(self.node, service, value, timeout_s)
+
+    def get_parameters(self, node_name: str, names: list[str], timeout_s: float = 5.0):
+        from ..nodes.common import get_remote_parameters
+        from .operator import OperatorError
+        found = get_remote_parameters(self.node, node_name.lstrip('/'), names, timeout_s)
+        if isinstance(found, str):
+            raise OperatorError(found)
+        return found
+
+    def list_parameters(self, node_name: str, timeout_s: float = 5.0) -> dict:
+        from ..nodes.common import list_remote_parameters
+        from .operator import OperatorError
+        names = list_remote_parameters(self.node, node_name.lstrip('/'), timeout_s)
+        if isinstance(names, str):
+            raise OperatorError(names)
+        return self.get_parameters(node_name, names, timeout_s) if names else {}
 
     def trigger(self, service: str, timeout_s: float = 5.0) -> tuple[bool, str]:
         """Call a std_srvs/Trigger service; (success, message) (sent again once if no
@@ -77,6 +118,9 @@ class Supervisor:
         import rclpy
         self._stop.set()
         self._thread.join(timeout=2.0)
+        server = getattr(self, '_server', None)
+        if server is not None:
+            server.join(timeout=2.0)
         self.node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

@@ -1,0 +1,202 @@
+"""The operator's side of a running session, one interface for `exo-teleop ctl`, `link
+status` and the bringup: the newest diagnostics, the nodes' Trigger and SetBool services,
+their parameters.
+
+Two ways in, the same answers:
+- `BringupSession`: through the bringup's own client (tools/supervisor.py), on a Unix socket
+  that only this user can open (`socket_path`). The bringup's node has discovered the graph
+  and keeps the newest diagnostics of every node, so a command answers in a few hundred
+  milliseconds even beside a 1 kHz session on two cores, and no new DDS participant joins
+  the graph (each one costs every process of the session discovery work).
+- `DdsSession`: a short-lived rclpy node of its own (nodes run with `ros2 run`, no bringup).
+`open_session` takes the bringup's when its socket answers, else DDS.
+"""
+
+import json
+import os
+import socket
+import tempfile
+import time
+from collections import namedtuple
+from pathlib import Path
+
+# level: 0 OK, 1 WARN, 2 ERROR, 3 STALE; values: {key: value}
+Status = namedtuple('Status', 'level message values')
+DIAGNOSTICS_ROUND_S = 3.0  # at most this long after the first diagnostics (each node: 1/s)
+DIAGNOSTICS_SETTLE_S = 1.0  # no new publisher or node for this long: all of them discovered
+SOCKET_TIMEOUT_S = 30.0  # a bringup answers well within this, whatever it waits for
+
+
+class OperatorError(ValueError):
+    """A missing node, service or answer: one line (ctl: exit code 2)."""
+
+
+def socket_path(domain_id: str | None = None) -> Path:
+    """The bringup's socket for the session on ROS_DOMAIN_ID (a directory only this user
+    can enter)."""
+    domain = os.environ.get('ROS_DOMAIN_ID', '0') if domain_id is None else domain_id
+    return Path(tempfile.gettempdir()) / f'exo_teleop_{os.getuid()}' / f'ctl_{domain}.sock'
+
+
+def coerce(name: str, value, current):
+    """`value` in the type of the parameter's current value (an int for a double parameter
+    becomes a float; a list of ints for a double array, floats); else OperatorError."""
+    if isinstance(current, bool) or isinstance(value, bool):
+        if not (isinstance(current, bool) and isinstance(value, bool)):
+            raise OperatorError(f'{name}: expected {type(current).__name__}, got {value!r}')
+        return value
+    if isinstance(current, float) and isinstance(value, int):
+        return float(value)
+    if isinstance(current, list) and isinstance(value, list) and current and \
+            isinstance(current[0], float):
+        return [float(v) for v in value]
+    return value
+
+
+class Session:
+    """What both ways share: set = get (the current type) + coerce + set."""
+
+    def set(self, node_name: str, name: str, value) -> tuple[bool, str]:
+        current = self.get(node_name, [name])[name]
+        if current is None:
+            import difflib
+            close = difflib.get_close_matches(name, list(self.list(node_name)), 1, cutoff=0.5)
+            hint = f'; did you mean {close[0]}?' if close else ''
+            raise OperatorError(f'{node_name}: no parameter {name!r}{hint}')
+        return self.set_raw(node_name, name, coerce(name, value, current))
+
+
+# -- through the bringup ------------------------------------------------------------------
+class BringupSession(Session):
+    """The bringup's client, over its socket (one request per connection)."""
+
+    via = 'bringup'
+
+    def __init__(self, path: Path, timeout_s: float):
+        self.path, self.timeout_s = path, timeout_s
+        self.request({'op': 'ping'})
+
+    def request(self, message: dict):
+        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+            s.settimeout(max(self.timeout_s, 1.0) + SOCKET_TIMEOUT_S)
+            s.connect(str(self.path))
+            s.sendall(json.dumps({**message, 'timeout_s': self.timeout_s}).encode() + b'\n')
+            data = b''
+            while not data.endswith(b'\n'):
+                chunk = s.recv(65536)
+                if not chunk:
+                    break
+                data += chunk
+        reply = json.loads(data or b'{}')
+        if 'error' in reply:
+            raise OperatorError(reply['error'])
+        return reply.get('result')
+
+    def close(self) -> None:
+        pass
+
+    def diagnostics(self, seconds: float) -> dict:
+        found = self.request({'op': 'diagnostics', 'seconds': seconds})
+        return {name: Status(*st) for name, st in found.items()}
+
+    def trigger(self, service: str) -> tuple[bool, str]:
+        return tuple(self.request({'op': 'trigger', 'service': service}))
+
+    def set_bool(self, service: str, value: bool) -> tuple[bool, str]:
+        return tuple(self.request({'op': 'set_bool', 'service': service, 'value': value}))
+
+    def get(self, node_name: str, names: list[str]) -> dict:
+        return self.request({'op': 'get', 'node': node_name, 'names': names})
+
+    def list(self, node_name: str) -> dict:
+        return self.request({'op': 'list', 'node': node_name})
+
+    def set_raw(self, node_name: str, name: str, value) -> tuple[bool, str]:
+        return tuple(self.request({'op': 'set', 'node': node_name, 'name': name,
+                                   'value': value}))
+
+
+def open_session(timeout_s: float, via: str = 'auto'):
+    """The bringup's session when its socket answers (via auto or bringup), else DDS."""
+    if via not in ('auto', 'bringup', 'dds'):
+        raise OperatorError(f'--via: auto, bringup or dds, got {via!r}')
+    if via != 'dds':
+        path = socket_path()
+        try:
+            return BringupSession(path, timeout_s)
+        except (OSError, ValueError) as err:
+            if via == 'bringup':
+                raise OperatorError(f'no bringup on {path} ({err})') from None
+    from .operator_dds import DdsSession
+    return DdsSession(timeout_s)
+
+
+# -- the bringup's side ---------------------------------------------------------------------
+def serve(supervisor, path: Path, stop) -> None:
+    """Answer requests on `path` with the supervisor's node until `stop` is set (a thread of
+    the bringup). The directory is 0700, the socket 0600."""
+    path.parent.mkdir(mode=0o700, exist_ok=True)
+    os.chmod(path.parent, 0o700)
+    path.unlink(missing_ok=True)
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as server:
+        server.bind(str(path))
+        os.chmod(path, 0o600)
+        server.listen(8)
+        server.settimeout(0.2)
+        try:
+            while not stop.is_set():
+                try:
+                    conn, _ = server.accept()
+                except TimeoutError:
+                    continue
+                with conn:
+                    conn.settimeout(5.0)
+                    answer(supervisor, conn)
+        finally:
+            path.unlink(missing_ok=True)
+
+
+def answer(supervisor, conn) -> None:
+    data = b''
+    try:
+        while not data.endswith(b'\n'):
+            chunk = conn.recv(65536)
+            if not chunk:
+                return
+            data += chunk
+        request = json.loads(data)
+        reply = {'result': handle(supervisor, request)}
+    except OperatorError as err:
+        reply = {'error': str(err)}
+    except (ValueError, KeyError, TypeError) as err:
+        reply = {'error': f'bad request ({err})'}
+    except OSError:
+        return
+    try:
+        conn.sendall(json.dumps(reply).encode() + b'\n')
+    except OSError:
+        pass
+
+
+def handle(supervisor, request: dict):
+    op, timeout_s = request['op'], float(request.get('timeout_s', 5.0))
+    if op == 'ping':
+        return 'pong'
+    if op == 'diagnostics':
+        end = time.monotonic() + min(float(request['seconds']), timeout_s)
+        while not supervisor.latest and time.monotonic() < end:
+            time.sleep(0.05)
+        return {name: list(st) for name, st in supervisor.diagnostics().items()}
+    if op == 'trigger':
+        return supervisor.trigger(request['service'], timeout_s)
+    if op == 'set_bool':
+        return supervisor.set_bool(request['service'], bool(request['value']), timeout_s)
+    if op == 'get':
+        return supervisor.get_parameters(request['node'], list(request['names']), timeout_s)
+    if op == 'list':
+        return supervisor.list_parameters(request['node'], timeout_s)
+    if op == 'set':
+        reason = supervisor.set_parameter(request['node'], request['name'], request['value'],
+                                          timeout_s)
+        return [not reason, reason]
+    raise OperatorError(f'unknown request {op!r}')
