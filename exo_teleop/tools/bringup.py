@@ -23,6 +23,7 @@ Motors are enabled only once /exo/joint_states arrives. Logs: one file per child
 
 import argparse
 import json
+import os
 import signal
 import sys
 import tempfile
@@ -165,7 +166,9 @@ def run(args) -> int:
         return run_lockstep(args, names, params, log_dir, stop)
     supervisor = Supervisor()
     from .operator import socket_path
-    supervisor.serve(socket_path())  # `exo-teleop ctl` through this process (tools/operator.py)
+    if not supervisor.serve(socket_path()):  # `exo-teleop ctl` through this process
+        say(f'another bringup answers ctl on ROS_DOMAIN_ID {os.environ.get("ROS_DOMAIN_ID")}: '
+            'ctl reaches this session through DDS')
     # the router stands for the network between the sites: real-time like the follower
     children = [Child('router', [sys.executable, '-m', *router], log_dir / 'router.log',
                       priority=REMOTE_SIM_PRIORITY)] \

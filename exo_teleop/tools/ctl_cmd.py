@@ -26,8 +26,8 @@ import yaml
 
 from ..core.names import JOINT_NAMES
 from .operator import OperatorError as CtlError  # bad input, a missing node or no answer
-from .operator import open_session
 from .operator_dds import DdsSession as Session  # the session of tests and jog
+from .operator_dds import open_session
 
 MODES = ('zero', 'pd', 'pd_mo', 'rbf')
 ON_OFF = ('on', 'off')

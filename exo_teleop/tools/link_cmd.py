@@ -110,7 +110,8 @@ def _acl_enabled(config) -> bool:
 
 def status(args) -> int:
     from .link_lines import describe
-    from .operator import OperatorError, open_session
+    from .operator import OperatorError
+    from .operator_dds import open_session
     try:
         session = open_session(args.timeout)
         try:

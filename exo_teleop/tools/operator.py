@@ -8,8 +8,9 @@ Two ways in, the same answers:
   and keeps the newest diagnostics of every node, so a command answers in a few hundred
   milliseconds even beside a 1 kHz session on two cores, and no new DDS participant joins
   the graph (each one costs every process of the session discovery work).
-- `DdsSession`: a short-lived rclpy node of its own (nodes run with `ros2 run`, no bringup).
-`open_session` takes the bringup's when its socket answers, else DDS.
+- `DdsSession` (tools/operator_dds.py): a short-lived rclpy node of its own (nodes run with
+  `ros2 run`, no bringup).
+`operator_dds.open_session` takes the bringup's when its socket answers, else DDS.
 """
 
 import json
@@ -32,10 +33,27 @@ class OperatorError(ValueError):
 
 
 def socket_path(domain_id: str | None = None) -> Path:
-    """The bringup's socket for the session on ROS_DOMAIN_ID (a directory only this user
-    can enter)."""
+    """The bringup's socket for the session on ROS_DOMAIN_ID in this network namespace (two
+    namespaces of one host share /tmp, not their graphs), in a directory only this user can
+    enter."""
     domain = os.environ.get('ROS_DOMAIN_ID', '0') if domain_id is None else domain_id
-    return Path(tempfile.gettempdir()) / f'exo_teleop_{os.getuid()}' / f'ctl_{domain}.sock'
+    try:
+        netns = os.stat('/proc/self/ns/net').st_ino
+    except OSError:
+        netns = 0
+    return Path(tempfile.gettempdir()) / f'exo_teleop_{os.getuid()}' / \
+        f'ctl_{netns}_{domain}.sock'
+
+
+def answers(path: Path) -> bool:
+    """Whether a bringup serves `path` now."""
+    try:
+        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+            s.settimeout(1.0)
+            s.connect(str(path))
+        return True
+    except OSError:
+        return False
 
 
 def coerce(name: str, value, current):
@@ -47,9 +65,13 @@ def coerce(name: str, value, current):
         return value
     if isinstance(current, float) and isinstance(value, int):
         return float(value)
-    if isinstance(current, list) and isinstance(value, list) and current and \
-            isinstance(current[0], float):
-        return [float(v) for v in value]
+    if isinstance(current, list) and isinstance(value, list):
+        if current and isinstance(current[0], float):
+            return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                    for v in value]
+        return value
+    if type(current) is not type(value):
+        raise OperatorError(f'{name}: expected {type(current).__name__}, got {value!r}')
     return value
 
 
@@ -116,32 +138,26 @@ class BringupSession(Session):
                                    'value': value}))
 
 
-def open_session(timeout_s: float, via: str = 'auto'):
-    """The bringup's session when its socket answers (via auto or bringup), else DDS."""
-    if via not in ('auto', 'bringup', 'dds'):
-        raise OperatorError(f'--via: auto, bringup or dds, got {via!r}')
-    if via != 'dds':
-        path = socket_path()
-        try:
-            return BringupSession(path, timeout_s)
-        except (OSError, ValueError) as err:
-            if via == 'bringup':
-                raise OperatorError(f'no bringup on {path} ({err})') from None
-    from .operator_dds import DdsSession
-    return DdsSession(timeout_s)
-
-
 # -- the bringup's side ---------------------------------------------------------------------
-def serve(supervisor, path: Path, stop) -> None:
-    """Answer requests on `path` with the supervisor's node until `stop` is set (a thread of
-    the bringup). The directory is 0700, the socket 0600."""
+def listen(path: Path):
+    """The bound, listening socket at `path` (directory 0700, socket 0600); None when
+    another bringup answers there (its session keeps it: ctl reaches this one by DDS)."""
     path.parent.mkdir(mode=0o700, exist_ok=True)
     os.chmod(path.parent, 0o700)
-    path.unlink(missing_ok=True)
-    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as server:
-        server.bind(str(path))
-        os.chmod(path, 0o600)
-        server.listen(8)
+    if answers(path):
+        return None
+    path.unlink(missing_ok=True)  # a bringup that was killed left it
+    server = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    server.bind(str(path))
+    os.chmod(path, 0o600)
+    server.listen(8)
+    return server
+
+
+def serve(supervisor, server, path: Path, stop) -> None:
+    """Answer requests on `server` with the supervisor's node until `stop` is set (a thread
+    of the bringup); then remove `path`."""
+    with server:
         server.settimeout(0.2)
         try:
             while not stop.is_set():

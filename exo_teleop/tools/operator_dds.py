@@ -3,7 +3,15 @@ with `ros2 run`, or no bringup socket): tools/operator.py's interface."""
 
 import time
 
-from .operator import DIAGNOSTICS_ROUND_S, DIAGNOSTICS_SETTLE_S, OperatorError, Session, Status
+from .operator import (
+    DIAGNOSTICS_ROUND_S,
+    DIAGNOSTICS_SETTLE_S,
+    BringupSession,
+    OperatorError,
+    Session,
+    Status,
+    socket_path,
+)
 
 
 class DdsSession(Session):
@@ -36,8 +44,11 @@ class DdsSession(Session):
 
     @staticmethod
     def _answer(result):
+        """The response, or OperatorError with why none came."""
         if isinstance(result, str):
-            raise OperatorError(result)
+            hint = ' (is a session running, on this ROS_DOMAIN_ID?)' \
+                if result.endswith('not available') else ''
+            raise OperatorError(result + hint)
         return result
 
     def trigger(self, service: str) -> tuple[bool, str]:
@@ -122,3 +133,17 @@ class DdsSession(Session):
         return frozenset(info.node_name for info in
                          self.node.get_publishers_info_by_topic('/diagnostics')
                          if info.node_name != self.node.get_name())
+
+
+def open_session(timeout_s: float, via: str = 'auto'):
+    """The bringup's session when its socket answers (via auto or bringup), else DDS."""
+    if via not in ('auto', 'bringup', 'dds'):
+        raise OperatorError(f'--via: auto, bringup or dds, got {via!r}')
+    if via != 'dds':
+        path = socket_path()
+        try:
+            return BringupSession(path, timeout_s)
+        except (OSError, ValueError) as err:
+            if via == 'bringup':
+                raise OperatorError(f'no bringup on {path} ({err})') from None
+    return DdsSession(timeout_s)

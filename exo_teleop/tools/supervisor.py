@@ -72,12 +72,17 @@ class Supervisor:
         with self._latest_lock:
             return dict(self.latest)
 
-    def serve(self, path) -> None:
-        """Answer `exo-teleop ctl` on the Unix socket `path`, in a thread, until close()."""
-        from .operator import serve
-        self._server = threading.Thread(target=serve, args=(self, path, self._stop),
+    def serve(self, path) -> bool:
+        """Answer `exo-teleop ctl` on the Unix socket `path`, in a thread, until close();
+        False when another bringup serves that path."""
+        from .operator import listen, serve
+        server = listen(path)
+        if server is None:
+            return False
+        self._server = threading.Thread(target=serve, args=(self, server, path, self._stop),
                                         name='ctl-socket', daemon=True)
         self._server.start()
+        return True
 
     def set_bool(self, service: str, value: bool, timeout_s: float = 5.0) -> tuple[bool, str]:
         from ..nodes.common import call_set_bool

@@ -98,17 +98,52 @@ def test_no_session_fails_cleanly(tmp_path):
 
 @REALTIME
 def test_the_command_line_status_and_a_refusal(session):
-    # ctl is a normal process beside the real-time loop, emulator and link on 2 cores: a
-    # starved one can miss a node's once-a-second diagnostics, so up to three tries
-    for _ in range(3):
+    # status shows each node's newest diagnostics (once a second): right after the session
+    # enabled the motors the driver's last report may still say disabled, so up to 5 s
+    end = time.monotonic() + 5.0
+    while True:
         out = ctl('status')
         assert out.returncode == 0, out.stderr
-        if 'motors      enabled' in out.stdout and 'controller  mode pd_mo' in out.stdout:
+        if 'motors      enabled' in out.stdout and 'controller  mode pd_mo' in out.stdout or \
+                time.monotonic() > end:
             break
+        time.sleep(0.5)
     assert 'motors      enabled' in out.stdout and 'controller  mode pd_mo' in out.stdout
     assert 'admittance  on' in out.stdout and 'loop ' in out.stdout
     out = ctl('param', 'set', 'motor_driver', 'torque_limit_nm', '60')
     assert out.returncode == 1 and 'above its value at start' in out.stdout, out
+
+
+@REALTIME
+def test_through_the_bringup_status_and_disable_answer_a_person_at_once(session,
+                                                                          ctl_session):
+    """The command line reaches the bringup's own client (its socket, tools/operator.py):
+    status within 3 s and disable within 2 s beside the running session (the bounds the
+    operator's headroom asks for), the disable seen by the driver itself over DDS."""
+    start = time.monotonic()
+    out = ctl('--via', 'bringup', 'status')
+    status_s = time.monotonic() - start
+    assert out.returncode == 0, out.stderr
+    assert 'motors      ' in out.stdout and 'loop ' in out.stdout, out.stdout
+    assert status_s <= 3.0, status_s
+    start = time.monotonic()
+    out = ctl('--via', 'bringup', 'disable')
+    disable_s = time.monotonic() - start
+    assert out.returncode == 0 and 'ok' in out.stdout, out
+    assert disable_s <= 2.0, disable_s
+    assert ctl_session.diagnostics(2.5)['motor_driver: elbow'].message == 'disabled'
+    for _ in range(3):  # as test_enable_disable: a starved emulator may refuse once
+        if ctl('--via', 'bringup', 'enable').returncode == 0:
+            break
+        time.sleep(0.3)
+    assert ctl_session.diagnostics(2.5)['motor_driver: elbow'].message == 'enabled'
+
+
+def test_via_bringup_without_one_names_the_socket(tmp_path):
+    env = dict(os.environ, ROS_DOMAIN_ID='229')  # nobody there
+    out = subprocess.run([*CLI, 'ctl', '--via', 'bringup', 'status'], capture_output=True,
+                         text=True, timeout=60, env=env)
+    assert out.returncode == 2 and 'no bringup on' in out.stderr and 'ctl_' in out.stderr, out
 
 
 @REALTIME

@@ -1,0 +1,102 @@
+"""The operator's socket to the bringup (tools/operator.py): what a request gets, who may
+open it, and that a second bringup never takes the first one's."""
+
+import os
+import stat
+import threading
+
+import pytest
+
+from exo_teleop.tools.operator import (
+    BringupSession,
+    OperatorError,
+    Status,
+    listen,
+    serve,
+    socket_path,
+)
+
+
+class FakeSupervisor:
+    """What the bringup's client answers with, and what it was asked."""
+
+    def __init__(self):
+        self.latest = {'motor_driver: elbow': Status(0, 'enabled', {'q_rad': '0.5'})}
+        self.asked = []
+
+    def diagnostics(self):
+        return dict(self.latest)
+
+    def trigger(self, service, timeout_s):
+        self.asked.append(('trigger', service))
+        return (service == '/motor_driver/disable', 'motors out of motor mode')
+
+    def set_bool(self, service, value, timeout_s):
+        self.asked.append(('set_bool', service, value))
+        return (True, f'engaged: {value}')
+
+    def get_parameters(self, node, names, timeout_s):
+        if node != 'controller':
+            raise OperatorError(f'/{node}/get_parameters: not available')
+        return {n: {'mode': 'pd_mo', 'kp_nm_rad': [40.0] * 4}.get(n) for n in names}
+
+    def list_parameters(self, node, timeout_s):
+        return {'mode': 'pd_mo', 'kp_nm_rad': [40.0] * 4}
+
+    def set_parameter(self, node, name, value, timeout_s):
+        self.asked.append(('set', node, name, value))
+        return '' if name == 'mode' else 'refused: read-only'
+
+
+@pytest.fixture
+def served(tmp_path):
+    path = tmp_path / 'exo' / 'ctl.sock'
+    fake, stop = FakeSupervisor(), threading.Event()
+    server = listen(path)
+    thread = threading.Thread(target=serve, args=(fake, server, path, stop), daemon=True)
+    thread.start()
+    yield fake, path
+    stop.set()
+    thread.join(timeout=5.0)
+
+
+def test_each_request_gets_the_supervisors_answer(served):
+    fake, path = served
+    s = BringupSession(path, timeout_s=2.0)
+    assert s.diagnostics(1.0) == {'motor_driver: elbow': Status(0, 'enabled',
+                                                                {'q_rad': '0.5'})}
+    assert s.trigger('/motor_driver/disable') == (True, 'motors out of motor mode')
+    assert s.set_bool('/teleop_bridge/clutch', False) == (True, 'engaged: False')
+    assert s.get('controller', ['mode']) == {'mode': 'pd_mo'}
+    assert s.set('controller', 'kp_nm_rad', [50, 50, 50, 50]) == (False, 'refused: read-only')
+    assert ('set', 'controller', 'kp_nm_rad', [50.0] * 4) in fake.asked  # ints -> floats
+    with pytest.raises(OperatorError, match='mode: expected str'):
+        s.set('controller', 'mode', 3)
+    with pytest.raises(OperatorError, match='/recorder/get_parameters: not available'):
+        s.get('recorder', ['output'])
+
+
+def test_only_this_user_can_open_it_and_a_live_one_is_never_taken(served):
+    fake, path = served
+    assert stat.S_IMODE(path.parent.stat().st_mode) == 0o700
+    assert stat.S_IMODE(path.stat().st_mode) == 0o600
+    assert listen(path) is None  # a second bringup on the same domain and namespace
+    assert BringupSession(path, 1.0).trigger('/motor_driver/disable')[0]
+
+
+def test_a_stale_socket_is_replaced(tmp_path):
+    path = tmp_path / 'exo' / 'ctl.sock'
+    server = listen(path)
+    server.close()  # a bringup killed with SIGKILL leaves the file behind
+    assert path.exists()
+    again = listen(path)
+    assert again is not None
+    again.close()
+
+
+def test_the_path_is_per_user_domain_and_network_namespace(monkeypatch):
+    monkeypatch.setenv('ROS_DOMAIN_ID', '17')
+    path = socket_path()
+    assert path.name == f'ctl_{os.stat("/proc/self/ns/net").st_ino}_17.sock'
+    assert path.parent.name == f'exo_teleop_{os.getuid()}'
+    assert socket_path('18') != path
