@@ -49,6 +49,8 @@ from argparse import Namespace
 from pathlib import Path
 
 from exo_teleop.realtime import scheduling_of, try_promote_thread
+from exo_teleop.tools.operator import Status
+from exo_teleop.tools.supervisor import Supervisor
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import benchlib  # noqa: E402
@@ -60,6 +62,7 @@ HOLD_S = 1.5  # a fault stays injected this long
 DETECT_GRACE_S = 3.0  # ...and up to this much longer while nothing reported it yet
 TORQUE_BEFORE_NM = 0.3  # faults timed to zero torque are injected while this much flows
 GAP_S = (2.0, 4.0)  # quiet time between two faults
+NO_STATUS = Status(0, '', {})  # a status not heard yet
 
 
 def fault_list(config: dict) -> list[dict]:
@@ -224,76 +227,51 @@ def timeline_from_bag(bag: Path) -> Timeline | None:
     return timeline if timeline.plant_gaps else None
 
 
-class World:
-    """The bench's rclpy node: truth, diagnostics, feedback torque; services and parameters."""
+class World(Supervisor):
+    """The bench's client of the session (tools/supervisor.py, the bringup's): with the
+    truth, the loop's rates, a timeline of the diagnostics as heard live and the driver's
+    errors with their stamps; publishers of bad input."""
 
     def __init__(self):
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import WrenchStamped
-        from rclpy.executors import SingleThreadedExecutor
         from sensor_msgs.msg import JointState
-        self.node = rclpy.create_node('bench_faults')
         self.lock = threading.Lock()
         self.truth = []  # (stamp s, max |tau|)
         self.timeline = Timeline()  # as heard live (the bag's is read after the session)
-        self.diag = {}  # status name -> (level, message, values)
-        self.errors = []  # (stamp s, 'name: message') of each new motor_driver ERROR
+        self.driver_errors = []  # (stamp s, 'name: message') of each new motor_driver ERROR
         self._error_text = {}  # status name -> its current ERROR message (latched: repeated)
         self.loop_rates_hz = []  # the loop's own rate, once a second
+        super().__init__('bench_faults', init=False)
         self.node.create_subscription(JointState, '/mock/truth/joint_states', self._on_truth,
                                       1000)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 200)
         self.command_pub = self.node.create_publisher(JointState, '/exo/command', 10)
         self.wrench_pub = self.node.create_publisher(WrenchStamped, '/exo/ft/hand', 10)
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self):
-        while not self._stop.is_set():
-            self.executor.spin_once(timeout_sec=0.05)
 
     def _on_truth(self, msg):
         t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         with self.lock:
             self.truth.append((t, max(abs(x) for x in msg.effort)))
 
-    def _on_diag(self, msg):
+    def on_diagnostics(self, msg):
         now = time.time()
         # when the node published it (a loaded host may deliver it late)
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         with self.lock:
             for st in msg.status:
                 values = {v.key: v.value for v in st.values}
-                self.diag[st.name] = (st.level, st.message, values)
                 if st.name == 'rt_loop: loop' and 'rate_hz' in values:
                     self.loop_rates_hz.append(float(values['rate_hz']))
                 self.timeline.add(now, st.name, values)
                 if st.name.startswith('motor_driver'):
                     text = st.message if st.level == b'\x02' else None
                     if text is not None and text != self._error_text.get(st.name):
-                        self.errors.append((stamp, f'{st.name}: {text}'))
+                        self.driver_errors.append((stamp, f'{st.name}: {text}'))
                     self._error_text[st.name] = text
 
     def counter(self, word: str) -> int:
         """Timeline.counter, as heard live."""
         with self.lock:
             return self.timeline.counter(word)
-
-    def trigger(self, service: str, timeout_s=5.0):
-        from exo_teleop.nodes.common import call_trigger
-        return call_trigger(self.node, service, timeout_s)
-
-    def set_params(self, node_name: str, values: dict, timeout_s=5.0):
-        """[(successful, reason)] per parameter (common.set_remote_parameters: no client
-        left behind, unlike AsyncParameterClient, whose leaked clients slowed this bench
-        until it missed the truth in earlier campaigns)."""
-        from exo_teleop.nodes.common import set_remote_parameters
-        results = set_remote_parameters(self.node, node_name, values, timeout_s)
-        return [(False, results)] if isinstance(results, str) else results
 
     def publish_bad(self, what: str, seconds: float = 0.5):
         from geometry_msgs.msg import WrenchStamped
@@ -319,7 +297,7 @@ class World:
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
             with self.lock:
-                values = self.diag.get('mock_hardware: plant', (None, None, {}))[2]
+                values = self.diagnostics().get('mock_hardware: plant', NO_STATUS).values
             changed = float(values.get('fault_changed_at_s', 0.0))
             if changed >= since - 0.001:
                 return changed
@@ -330,10 +308,6 @@ class World:
         with self.lock:
             return any(t > since and tau > TORQUE_BEFORE_NM for t, tau in self.truth[-50:])
 
-    def close(self):
-        self._stop.set()
-        self._thread.join(timeout=2.0)
-        self.node.destroy_node()
 
 
 def start_session(out: Path, settings: list[str], outside: tuple):
@@ -400,10 +374,11 @@ def engage(world: World, timeout_s: float = 20.0) -> bool:
 def detected(world: World, fault: dict, t0: float, before: dict) -> bool:
     kind = fault['detect'][0]
     if kind == 'driver_error':
-        return any(t >= t0 - 0.1 and fault['detect'][1] in text for t, text in world.errors)
+        return any(t >= t0 - 0.1 and fault['detect'][1] in text
+                   for t, text in world.driver_errors)
     if kind == 'diag':
-        level, message, _ = world.diag.get(fault['detect'][1], (b'\x00', '', {}))
-        return level != b'\x00' and any(w in message for w in fault['detect'][2:])
+        level, message, _ = world.diagnostics().get(fault['detect'][1], NO_STATUS)
+        return level != 0 and any(w in message for w in fault['detect'][2:])
     if kind == 'counter':
         return world.counter(fault['detect'][1]) > before.get(fault['detect'][1], 0)
     return False
@@ -420,7 +395,7 @@ def inject(world, children, argv, envs, fault, out, counts) -> dict:
     t0 = time.time()
     refused = None
     if 'mock' in fault:
-        world.set_params('mock_hardware', fault['mock'])
+        world.set_parameters('mock_hardware', fault['mock'])
     elif 'kill' in fault:
         children[fault['kill']].proc.send_signal(signal.SIGKILL)
     elif 'publish' in fault:
@@ -428,7 +403,7 @@ def inject(world, children, argv, envs, fault, out, counts) -> dict:
                          daemon=True).start()
     elif 'parameter' in fault:
         node, name, value = fault['parameter']
-        refused = world.set_params(node, {name: value})[0]
+        refused = world.set_parameters(node, {name: value})[0]
     seen = False
     hold_end = time.monotonic() + HOLD_S
     end = hold_end + DETECT_GRACE_S
@@ -445,7 +420,7 @@ def inject(world, children, argv, envs, fault, out, counts) -> dict:
             t0 = record['t_s'] = changed
     record['until_s'] = until  # zero times are read after the session (zero_times)
     if fault['name'].startswith('silent'):  # the driver's own count, in on-schedule time
-        counts = [int(m.group(1)) for t, text in list(world.errors) if t >= t0 - 0.1
+        counts = [int(m.group(1)) for t, text in list(world.driver_errors) if t >= t0 - 0.1
                   for m in [re.search(r'silent for (\d+) ms', text)] if m]
         record['silent_counted_ms'] = counts[0] if counts else None
         record['zero_bound_s'] = fault['zero_bound_s']
@@ -454,7 +429,7 @@ def inject(world, children, argv, envs, fault, out, counts) -> dict:
         record['feedback'] = True
     # clear and recover
     if 'clear' in fault:
-        world.set_params('mock_hardware', fault['clear'])
+        world.set_parameters('mock_hardware', fault['clear'])
     if 'kill' in fault:
         children[fault['kill']].proc.wait(timeout=10)
         counts[fault['kill']] = counts.get(fault['kill'], 0) + 1
@@ -764,7 +739,7 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
     finally:
         session_end_s = time.time()  # from here the bench stops the session
         world.trigger('/motor_driver/disable')
-        errors = list(world.errors)
+        errors = list(world.driver_errors)
         link_losses = world.counter('link_losses') - link_losses_before
         rates = sorted(world.loop_rates_hz) or [math.nan]
         world.close()

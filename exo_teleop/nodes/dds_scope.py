@@ -7,7 +7,7 @@ see host_local_profile), with discovery by unicast to 127.0.0.1 (no multicast), 
 ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT so that rmw_fastrtps keeps that profile. It does
 this whatever ROS_AUTOMATIC_DISCOVERY_RANGE, ROS_STATIC_PEERS or FASTDDS_BUILTIN_TRANSPORTS
 say: those variables alone never put the motors on a network. (rmw_fastrtps's own LOCALHOST
-range is not enough: it adds a UDP transport that listens on 0.0.0.0, measured here.)
+range is not enough: it adds a UDP transport that listens on 0.0.0.0.)
 ROS_DOMAIN_ID is kept; on loopback it only separates sessions of this host.
 
 Opting out is explicit: EXO_TELEOP_GRAPH_ON_NETWORK=1 (set by `exo-teleop bringup

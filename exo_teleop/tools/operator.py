@@ -17,7 +17,6 @@ import json
 import os
 import socket
 import tempfile
-import time
 from collections import namedtuple
 from pathlib import Path
 
@@ -199,20 +198,17 @@ def handle(supervisor, request: dict):
     if op == 'ping':
         return 'pong'
     if op == 'diagnostics':
-        end = time.monotonic() + min(float(request['seconds']), timeout_s)
-        while not supervisor.latest and time.monotonic() < end:
-            time.sleep(0.05)
-        return {name: list(st) for name, st in supervisor.diagnostics().items()}
+        seconds = min(float(request['seconds']), timeout_s)
+        return {name: list(st) for name, st in supervisor.diagnostics(seconds).items()}
     if op == 'trigger':
         return supervisor.trigger(request['service'], timeout_s)
     if op == 'set_bool':
         return supervisor.set_bool(request['service'], bool(request['value']), timeout_s)
     if op == 'get':
-        return supervisor.get_parameters(request['node'], list(request['names']), timeout_s)
+        return supervisor.get(request['node'], list(request['names']), timeout_s)
     if op == 'list':
-        return supervisor.list_parameters(request['node'], timeout_s)
+        return supervisor.list(request['node'], timeout_s)
     if op == 'set':
-        reason = supervisor.set_parameter(request['node'], request['name'], request['value'],
-                                          timeout_s)
-        return [not reason, reason]
+        return supervisor.set_raw(request['node'], request['name'], request['value'],
+                                  timeout_s)
     raise OperatorError(f'unknown request {op!r}')

@@ -209,7 +209,13 @@ def view_bag(args, rec, keep_serving: bool) -> int:
         raise ValueError(str(err)) from None
     logger, decimator = SessionLogger(rec, batch_scalars=True), Decimator(args.hz)
     skipped = set()
+    # Ctrl-C's handler before the line that says the bag is shown: a SIGINT sent on reading
+    # it must not fall into the gap before wait() (a process started with SIGINT ignored
+    # would then serve until --duration)
+    stop = stop_requested() if keep_serving else None
     for m in messages:
+        if stop:
+            break
         receipt_s = m.log_time_ns * 1e-9
         if not decimator.keep(m.topic, receipt_s):
             continue
@@ -226,15 +232,16 @@ def view_bag(args, rec, keep_serving: bool) -> int:
     if skipped:
         sys.stdout.write(f'view: not shown (types without a view): {", ".join(sorted(skipped))}\n')
     if keep_serving:
-        wait(args.duration)
+        wait(args.duration, stop)
     rec.disconnect()
     return 0
 
 
-def wait(duration_s: float) -> None:
-    """Until Ctrl-C / SIGINT / SIGTERM, or duration_s (> 0)."""
+def wait(duration_s: float, stop: list | None = None) -> None:
+    """Until Ctrl-C / SIGINT / SIGTERM (the handlers of `stop`, installed now if None), or
+    duration_s (> 0)."""
     end = time.monotonic() + duration_s if duration_s > 0 else float('inf')
-    stop = stop_requested()
+    stop = stop_requested() if stop is None else stop
     try:
         while not stop and time.monotonic() < end:
             time.sleep(0.1)

@@ -24,7 +24,7 @@ class FakeSupervisor:
         self.latest = {'motor_driver: elbow': Status(0, 'enabled', {'q_rad': '0.5'})}
         self.asked = []
 
-    def diagnostics(self):
+    def diagnostics(self, seconds=0.0):
         return dict(self.latest)
 
     def trigger(self, service, timeout_s):
@@ -35,17 +35,17 @@ class FakeSupervisor:
         self.asked.append(('set_bool', service, value))
         return (True, f'engaged: {value}')
 
-    def get_parameters(self, node, names, timeout_s):
+    def get(self, node, names, timeout_s):
         if node != 'controller':
             raise OperatorError(f'/{node}/get_parameters: not available')
         return {n: {'mode': 'pd_mo', 'kp_nm_rad': [40.0] * 4}.get(n) for n in names}
 
-    def list_parameters(self, node, timeout_s):
+    def list(self, node, timeout_s):
         return {'mode': 'pd_mo', 'kp_nm_rad': [40.0] * 4}
 
-    def set_parameter(self, node, name, value, timeout_s):
+    def set_raw(self, node, name, value, timeout_s):
         self.asked.append(('set', node, name, value))
-        return '' if name == 'mode' else 'refused: read-only'
+        return (True, '') if name == 'mode' else (False, 'refused: read-only')
 
 
 @pytest.fixture
