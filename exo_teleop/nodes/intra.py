@@ -31,7 +31,7 @@ import time
 from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 
 from ..bag import cdr
 
@@ -106,8 +106,12 @@ class IntraPublisher:
 
     def publish(self, msg) -> None:
         """Deliver to every composed subscriber, then to DDS if anyone outside listens.
-        Counted once delivered: a message that ROS's shutdown cut off mid-delivery is not."""
+        Counted once delivered: a message that ROS's shutdown cut off mid-delivery is not.
+        `msg` may be its CDR bytes already (as rclpy's publish takes them): a subscriber that
+        wants the message gets it deserialized once."""
         data = None
+        if isinstance(msg, bytes):
+            data, msg = msg, None
         for sub in self._local:
             if not sub.active or sub.from_dds:
                 continue
@@ -117,6 +121,8 @@ class IntraPublisher:
                         data = cdr.serialize(msg, serialize_message)
                     sub.callback(data)
                 else:
+                    if msg is None:
+                        msg = deserialize_message(data, self.msg_type)
                     sub._call(msg)
             except Exception as err:  # noqa: BLE001 - one subscriber must not stop the cycle
                 if not sub.node.context.ok():
@@ -130,7 +136,7 @@ class IntraPublisher:
         if broadcaster is not None:
             broadcaster.offer(self, msg, data, _serialize)
         elif self._publisher.get_subscription_count() > 0:
-            self._publisher.publish(msg)
+            self._publisher.publish(data if msg is None else msg)
             self.serialized += 1
 
     def get_subscription_count(self) -> int:

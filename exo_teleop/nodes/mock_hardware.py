@@ -31,12 +31,14 @@ bus, and the same messages for the same seed.
 import collections
 import threading
 import time
+from types import SimpleNamespace
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
+from ..bag import cdr
 from ..core.human import HumanArm, HumanArmParams, random_smooth_motion
 from ..core.plant import Plant, PlantParams
 from ..core.tables import JOINT_NAMES, N_JOINTS
@@ -54,7 +56,6 @@ from .common import (
     ParameterError,
     accept,
     diag_status,
-    joint_state,
     publish_diagnostics,
     reject,
     run_node,
@@ -361,20 +362,28 @@ class MockHardware(TopicNode):
             self._publish_truth_locked(stamp)
 
     def _publish_truth_locked(self, stamp) -> None:
-        plant = self.plant
-        self._truth['joint_states'].publish(joint_state(stamp, plant.q, plant.qd,
-                                                            self.applied_torque))
+        """The truth as CDR bytes (bag/cdr.py's encoders on plain records, the same bytes as
+        rclpy's): a third of the cost of building and publishing six messages 100 times a
+        second, on the emulator's GIL."""
+        plant, header = self.plant, SimpleNamespace(stamp=stamp, frame_id='')
+
+        def states(position=(), velocity=(), effort=()) -> bytes:
+            return cdr.joint_state(SimpleNamespace(
+                header=header, name=JOINT_NAMES, position=list(position),
+                velocity=list(velocity), effort=list(effort)))
+        self._truth['joint_states'].publish(states(plant.q.tolist(), plant.qd.tolist(),
+                                                   self.applied_torque.tolist()))
         arm_q = self.arm.joint_positions(np.array([self.t_sim]))[0]
-        self._truth['arm_joint_states'].publish(joint_state(stamp, arm_q))
-        self._truth['friction'].publish(joint_state(stamp, effort=plant.tau_f))
-        self._truth['external_torque'].publish(joint_state(stamp, effort=plant.tau_ext))
+        self._truth['arm_joint_states'].publish(states(arm_q.tolist()))
+        self._truth['friction'].publish(states(effort=plant.tau_f.tolist()))
+        self._truth['external_torque'].publish(states(effort=plant.tau_ext.tolist()))
         forces = {'elbow': plant.f_elbow, 'hand': plant.f_hand}
+        base = SimpleNamespace(stamp=stamp, frame_id='exo_base')
         for name, pub in self._truth_wrench.items():
-            msg = WrenchStamped()
-            msg.header.stamp = stamp
-            msg.header.frame_id = 'exo_base'
-            msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = forces[name].tolist()
-            pub.publish(msg)
+            fx, fy, fz = forces[name].tolist()
+            pub.publish(cdr.wrench_stamped(SimpleNamespace(header=base, wrench=SimpleNamespace(
+                force=SimpleNamespace(x=fx, y=fy, z=fz),
+                torque=SimpleNamespace(x=0.0, y=0.0, z=0.0)))))
 
 
 def main(args=None):

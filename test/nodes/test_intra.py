@@ -260,3 +260,29 @@ def test_now_follows_use_sim_time_as_rclpy_clock_does(ros):
         assert 0 <= stamp.nanosec < 1_000_000_000
     finally:
         node.destroy_node()
+
+
+def test_cdr_bytes_published_reach_raw_and_typed_subscribers_alike(ros):
+    """A publisher may hand over the CDR bytes itself (the mock's truth does): a raw
+    subscriber gets those exact bytes, a typed one the message they decode to, with rclpy's
+    own serializer as the reference."""
+    from rclpy.serialization import serialize_message
+    hub = IntraProcess().__enter__()
+    try:
+        publisher_node, listener = TopicNode('bytes_publisher'), TopicNode('bytes_listener')
+        raw, typed = [], []
+        listener.create_subscription(JointState, '/mock/truth/joint_states', raw.append, 10,
+                                     raw=True)
+        listener.create_subscription(JointState, '/mock/truth/joint_states', typed.append, 10)
+        pub = publisher_node.create_publisher(JointState, '/mock/truth/joint_states', 10)
+        hub.finalize()
+        msg = joint_state(Time(sec=7, nanosec=11), [0.1, 0.2, 0.3, 0.4], [1.0] * 4, [-2.0] * 4)
+        data = serialize_message(msg)
+        pub.publish(data)
+        assert raw == [data]
+        assert len(typed) == 1 and list(typed[0].position) == [0.1, 0.2, 0.3, 0.4]
+        assert typed[0].header.stamp.nanosec == 11 and list(typed[0].effort) == [-2.0] * 4
+    finally:
+        listener.destroy_node()
+        publisher_node.destroy_node()
+        hub.__exit__(None, None, None)
