@@ -99,17 +99,17 @@ def test_no_session_fails_cleanly(tmp_path):
 @REALTIME
 def test_the_command_line_status_and_a_refusal(session):
     # status shows each node's newest diagnostics (once a second): right after the session
-    # enabled the motors the driver's last report may still say disabled, so up to 5 s
+    # enabled the motors and the admittance, the driver's or the admittance's last report may
+    # still be from before, so up to 5 s until every one of them is the session's state
+    wanted = ('motors      enabled', 'controller  mode pd_mo', 'admittance  on', 'loop ')
     end = time.monotonic() + 5.0
     while True:
         out = ctl('status')
         assert out.returncode == 0, out.stderr
-        if 'motors      enabled' in out.stdout and 'controller  mode pd_mo' in out.stdout or \
-                time.monotonic() > end:
+        if all(w in out.stdout for w in wanted) or time.monotonic() > end:
             break
         time.sleep(0.5)
-    assert 'motors      enabled' in out.stdout and 'controller  mode pd_mo' in out.stdout
-    assert 'admittance  on' in out.stdout and 'loop ' in out.stdout
+    assert all(w in out.stdout for w in wanted), out.stdout
     out = ctl('param', 'set', 'motor_driver', 'torque_limit_nm', '60')
     assert out.returncode == 1 and 'above its value at start' in out.stdout, out
 
