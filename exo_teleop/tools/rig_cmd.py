@@ -37,6 +37,8 @@ from ..core.tables import N_JOINTS, check_positive, check_vector
 from ..paths import config_path
 from . import rig_steps as steps
 
+# the motor steps after the CAN interface, in order (skipped when what they need failed)
+AFTER_CAN = ('motor IDs', 'reply ranges', 'zero offsets', 'direction', 'gravity hold')
 MOCK_READY_S = 30.0  # the mock's start (imports pinocchio) on a loaded host
 
 
@@ -223,14 +225,12 @@ def check_motors(driver: dict, rig: RigCheckParams) -> list[steps.Step]:
         channels = sorted({ch or driver['can_channel'] for ch in driver['motor_channels']})
         out += [steps.check_socketcan(ch, rig.can_bitrate) for ch in channels]
         if any(s.status == 'fail' for s in out):
-            return out + skipped(('motor IDs', 'reply ranges', 'zero offsets', 'direction',
-                                  'gravity hold'), 'the CAN interface')
+            return out + skipped(AFTER_CAN, 'the CAN interface')
     chain, configs, link = open_chain(driver)
     if link is not None:
         out.append(link)
     if chain is None:
-        return out + skipped(('motor IDs', 'reply ranges', 'zero offsets', 'direction',
-                              'gravity hold'), 'the CAN interface')
+        return out + skipped(AFTER_CAN, 'the CAN interface')
     with chain:
         scanned = list(range(1, rig.scan_max_id + 1))
         scanned += [c.motor_id for c in configs if c.motor_id not in scanned]
@@ -239,8 +239,7 @@ def check_motors(driver: dict, rig: RigCheckParams) -> list[steps.Step]:
             answered.update(steps.scan_ids(bus, scanned, configs[0].ranges))
         out.append(steps.check_ids(configs, answered, scanned))
         if out[-1].status == 'fail':
-            return out + skipped(('reply ranges', 'zero offsets', 'direction',
-                                  'gravity hold'), 'every motor answering')
+            return out + skipped(AFTER_CAN[1:], 'every motor answering')
         out.append(steps.check_replies(configs, answered))
         mover = steps.Mover(chain, float(driver['torque_limit_nm']), rig.max_velocity_rad_s)
         posture = np.asarray(rig.posture_rad, dtype=float)
