@@ -45,6 +45,7 @@ TOPICS = {
 }
 SERVER_START_S = 30.0  # the viewer binary's start-up on a loaded 2-core host
 STATUS_EVERY_S = 5.0
+FLUSH_EVERY_S = 0.25  # live: the plots' values go to the viewer in columns this often
 
 
 def add_parser(sub, name: str) -> None:
@@ -207,7 +208,7 @@ def view_bag(args, rec, keep_serving: bool) -> int:
         messages = read_messages(args.bag, args.topics or None)
     except BagError as err:
         raise ValueError(str(err)) from None
-    logger, decimator = SessionLogger(rec, batch_scalars=True), Decimator(args.hz)
+    logger, decimator = SessionLogger(rec), Decimator(args.hz)
     skipped = set()
     # Ctrl-C's handler before the line that says the bag is shown: a SIGINT sent on reading
     # it must not fall into the gap before wait() (a process started with SIGINT ignored
@@ -293,14 +294,19 @@ def view_live(args, rec) -> int:
     stop = stop_requested()
     end = time.monotonic() + args.duration if args.duration > 0 else float('inf')
     next_status = time.monotonic() + STATUS_EVERY_S
+    next_flush = time.monotonic() + FLUSH_EVERY_S
     try:
         while not stop and time.monotonic() < end and spin_once(executor, 0.05):
+            if time.monotonic() >= next_flush:
+                next_flush = time.monotonic() + FLUSH_EVERY_S
+                logger.flush()
             if time.monotonic() >= next_status:
                 next_status += STATUS_EVERY_S
                 show_drops(rec, decimator, args.hz)
     except KeyboardInterrupt:
         pass
     finally:
+        logger.flush()
         show_drops(rec, decimator, args.hz)
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()

@@ -14,9 +14,12 @@ Entities:
   `plots/<topic>/force|torque/<axis>` for wrenches; `plots/loop/*` the loop's rate and state
   age from /diagnostics; `diagnostics`: WARN and ERROR statuses as text.
 
-A bag is logged with `batch_scalars=True`: the scalar series are kept and sent as columns
-by `flush()` (one `send_columns` per series instead of one `log` per value: a 12 s session
-of ~100k messages took 64 s one value at a time on the 2-core host).
+The scalar series are kept and sent as columns by `flush()` (one `send_columns` per series
+instead of one `log` per value): a bag at its end (or every BATCH_ROWS values), a live session
+every few tenths of a second. One chunk per value is what a browser's viewer cannot keep up
+with: beside a 1 kHz session it fell a minute and a half behind, and a 12 s bag of ~100k
+messages took 64 s to log one value at a time. The 3-D scene is posed at most
+`SceneParams.pose_hz` times a second per entity (a screen shows no more).
 """
 
 import numpy as np
@@ -67,9 +70,10 @@ class SessionLogger:
     """Logs the messages of one session to `recording` (see the module docstring)."""
 
     def __init__(self, recording: rr.RecordingStream, exo: ExoModel | None = None,
-                 params: SceneParams | None = None, batch_scalars: bool = False):
+                 params: SceneParams | None = None, batch_scalars: bool = True):
         self.rec = recording
         self.batch_scalars = batch_scalars
+        self._posed_s: dict[str, float] = {}  # scene entity -> stamp of its last pose [s]
         self._series: dict[str, tuple[list[float], list[float]]] = {}  # path: (times, values)
         self._buffered = 0
         self.params = params or SceneParams()
@@ -83,6 +87,15 @@ class SessionLogger:
 
     def _count(self, topic: str) -> None:
         self.logged[topic] = self.logged.get(topic, 0) + 1
+
+    def _pose_due(self, path: str, stamp_s: float) -> bool:
+        """Whether the scene entity `path` is posed at stamp_s (at most pose_hz per second;
+        a stamp earlier than the last one, a bag's other session say, always is)."""
+        last = self._posed_s.get(path)
+        if last is not None and 0.0 <= stamp_s - last < 1.0 / self.params.pose_hz:
+            return False
+        self._posed_s[path] = stamp_s
+        return True
 
     def _scalar(self, path: str, stamp_s: float, value: float) -> None:
         """One value of a series at stamp_s (the caller has set the time when not batching)."""
@@ -125,9 +138,11 @@ class SessionLogger:
             exo = topic == '/exo/joint_states'
             pose = self.exo_pose if exo else self.arm_pose
             pose.update(q)
+            path = 'world/exo' if exo else 'world/arm'
+            if not self._pose_due(path, stamp_s):
+                return
             points = pose.points()
             color = EXO_COLOR if exo else ARM_COLOR
-            path = 'world/exo' if exo else 'world/arm'
             self.rec.log(path, rr.LineStrips3D([points], colors=[color], radii=0.006))
             self.rec.log(f'{path}/joints', rr.Points3D(points, colors=[color], radii=0.012))
 
@@ -145,15 +160,20 @@ class SessionLogger:
             R, origin = np.eye(3), self.exo_pose.points()[-1]
         else:
             return
+        path = f'world/forces/{entity(topic)}'
+        if not self._pose_due(path, stamp_s):
+            return
         vector = force_arrow(R, force, self.params)
-        self.rec.log(f'world/forces/{entity(topic)}',
+        self.rec.log(path,
                      rr.Arrows3D(origins=[origin], vectors=[vector],
                                  colors=[FORCE_COLORS.get(topic, (120, 120, 120))]))
 
     def pose(self, topic: str, stamp_s: float, position) -> None:
         self.rec.set_time(TIMELINE, timestamp=stamp_s)
         self._count(topic)
-        self.rec.log(f'world/{entity(topic)}', rr.Points3D([position], radii=0.025))
+        path = f'world/{entity(topic)}'
+        if self._pose_due(path, stamp_s):
+            self.rec.log(path, rr.Points3D([position], radii=0.025))
 
     def array(self, topic: str, stamp_s: float, data) -> None:
         self.rec.set_time(TIMELINE, timestamp=stamp_s)

@@ -19,6 +19,7 @@ SKELETON_FRAMES = ('exo_base', 'link_1', 'link_2', 'link_3', 'link_4', 'hand')
 @dataclass(frozen=True)
 class SceneParams:
     newton_to_m: float = 0.01  # arrow length per newton of force [m/N]
+    pose_hz: float = 30.0  # the 3-D scene (skeletons, arrows) at most this often per entity
 
 
 class Skeleton:
