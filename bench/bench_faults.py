@@ -116,11 +116,9 @@ def fault_list(config: dict) -> list[dict]:
         {'name': 'teleop link loss', 'kill': 'remote_sim', 'detect': ('counter', 'link_losses'),
          'feedback_bound_s': link_bound(period), 'bound_of': link_bound},
         {'name': 'NaN command (outside publisher)', 'publish': 'nan_command',
-         'detect': ('counter', 'commands_rejected'),
-         'log': ('/exo/command rejected: ', 'not finite')},
+         'detect': ('counter', 'commands_rejected')},
         {'name': 'wrong-frame wrench (outside publisher)', 'publish': 'wrong_frame_wrench',
-         'detect': ('counter', 'rejected_wrenches'),
-         'log': ('/exo/ft/hand rejected: ', 'frame_id')},
+         'detect': ('counter', 'rejected_wrenches')},
         {'name': 'bad parameter at run time', 'parameter': ('motor_driver', 'torque_limit_nm',
                                                             60.0),
          'detect': ('refused',)},
@@ -141,9 +139,15 @@ class Timeline:
         self.plant_gaps = []  # (s, the mock plant's worst step gap [ms])
         self.loop_rates = []  # (s, the loop's or driver's rate in its window [Hz])
         self.counts = {}  # 'status/key' -> [(s, value)] of every integer value
+        self.alarms = []  # (s, status name, level, message) of every report not OK
+        self.link_lost_s = set()  # the bridge's link losses (wall clock)
 
-    def add(self, t: float, name: str, values: dict) -> None:
+    def add(self, t: float, name: str, values: dict, level: int = 0, message: str = '') -> None:
         """One status of a /diagnostics message reported at t."""
+        if level:
+            self.alarms.append((t, name, level, message))
+        if name == 'teleop_bridge: link':
+            self.link_lost_s.update(float(x) for x in values.get('link_lost_at_s', '').split())
         for key, value in values.items():
             if value.lstrip('-').isdigit():
                 self.counts.setdefault(f'{name}/{key}', []).append((t, int(value)))
@@ -202,10 +206,19 @@ class Timeline:
 
     def counter_rose(self, word: str, since: float, until: float) -> bool:
         """Whether a counter named `word` went up from one report to the next within (since,
-        until]: a restarted node's drop to 0 is not a rise, its counting on from there is."""
-        return any(since < t <= until and value > previous
+        until]: a restarted node's drop to 0 is not a rise, its counting on from there is (a
+        first report above 0 included: it counted from 0)."""
+        return any(since < t <= until and (value > previous or 0 < value < previous)
                    for series in self._named(word)
                    for (_, previous), (t, value) in itertools.pairwise(series))
+
+    def alarmed(self, name: str, words: tuple[str, ...], since: float, until: float,
+                level: int = 1) -> bool:
+        """Whether a status named `name` (or starting with it and ':') reported at least
+        `level` with one of `words` in its message within [since, until]."""
+        return any(since <= t <= until and lv >= level and any(w in text for w in words)
+                   and (n == name or n.startswith(name + ':'))
+                   for t, n, lv, text in self.alarms)
 
 
 def timeline_from_bag(bag: Path) -> Timeline | None:
@@ -223,8 +236,14 @@ def timeline_from_bag(bag: Path) -> Timeline | None:
         msg = deserialize_message(m.data, DiagnosticArray)
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         for st in msg.status:
-            timeline.add(stamp, st.name, {v.key: v.value for v in st.values})
+            timeline.add(stamp, st.name, {v.key: v.value for v in st.values},
+                         level_of(st), st.message)
     return timeline if timeline.plant_gaps else None
+
+
+def level_of(status) -> int:
+    """A DiagnosticStatus's level as an int (rclpy gives a byte)."""
+    return status.level[0] if isinstance(status.level, bytes) else int(status.level)
 
 
 class World(Supervisor):
@@ -261,9 +280,9 @@ class World(Supervisor):
                 values = {v.key: v.value for v in st.values}
                 if st.name == 'rt_loop: loop' and 'rate_hz' in values:
                     self.loop_rates_hz.append(float(values['rate_hz']))
-                self.timeline.add(now, st.name, values)
+                self.timeline.add(now, st.name, values, level_of(st), st.message)
                 if st.name.startswith('motor_driver'):
-                    text = st.message if st.level == b'\x02' else None
+                    text = st.message if level_of(st) == 2 else None
                     if text is not None and text != self._error_text.get(st.name):
                         self.driver_errors.append((stamp, f'{st.name}: {text}'))
                     self._error_text[st.name] = text
@@ -535,111 +554,88 @@ def feedback_zero_times(bag: Path, records: list[dict], faults: list[dict]) -> N
                             if r['t_s'] < t <= r['until_s'] and tau < 1e-6), None)
 
 
-ROS_LOG_LINE = re.compile(r'^\[(\w+)\] \[(\d+(?:\.\d+)?)\] \[([^\]]+)\]: (.*)$')
-
-
-def log_events(paths, word: str) -> list[tuple[float, str]]:
-    """(unix s, text) of every ROS log line in these files whose text starts with word."""
-    events = []
-    for path in paths:
-        for line in Path(path).read_text(errors='replace').splitlines():
-            match = ROS_LOG_LINE.match(line)
-            if match and match.group(4).startswith(word):
-                events.append((float(match.group(2)), match.group(4)))
-    return sorted(events)
-
-
-def log_line_of(fault: dict) -> tuple[str, str] | None:
-    """(how the line starts, a word in it) that the node detecting this fault logs: a driver
-    fault's 'FAULT: ...', or the fault's own `log` (a rejection's warning)."""
-    if fault['detect'][0] == 'driver_error':
-        return 'FAULT: ', fault['detect'][1]
-    return fault.get('log')
-
-
-def detections_from_log(log: Path, records: list[dict], faults: list[dict]) -> None:
-    """A fault the bench did not see live (its /diagnostics reached a starved bench after the
-    grace, or a restarted node's first report came after it) but that the node detecting it
-    logged within [t - 0.1, until + grace] counts as detected: the session's logs (`log` and
-    every other *.log beside it: a node apart logs to its own) are the graph's own record.
-    Marked `detected_in_log`."""
-    lines = {f['name']: log_line_of(f) for f in faults}
-    missed = [r for r in records if not r['detected'] and lines[r['fault']]]
-    if not missed or not log.exists():
-        return
-    logs = sorted(log.parent.glob('*.log'))
-    for r in missed:
-        start, word = lines[r['fault']]
-        if any(r['t_s'] - 0.1 <= t <= r['until_s'] + DETECT_GRACE_S and word in text
-               for t, text in log_events(logs, start)):
-            r['detected'] = r['detected_in_log'] = True
-
-
 def detections_from_timeline(timeline: Timeline, records: list[dict],
                              faults: list[dict]) -> None:
-    """A counter fault the bench did not see live (a starved bench can miss the 1 Hz report)
-    whose counter rose in the bag's /diagnostics within (t, until + grace] counts as
-    detected: the bag is the graph's own record. Marked `detected_in_bag`."""
+    """A fault the bench did not see live (a starved bench can miss the 1 Hz report, a
+    restarted node's first report can come after the grace) that the bag's /diagnostics show
+    within [t - 0.1, until + grace] counts as detected: its counter rose, its status reported
+    the fault (a driver fault: a motor_driver status at ERROR naming it). The bag is the
+    graph's own record. Marked `detected_in_bag`."""
     kinds = {f['name']: f['detect'] for f in faults}
     for r in records:
-        kind = kinds[r['fault']]
-        if not r['detected'] and kind[0] == 'counter' and \
-                timeline.counter_rose(kind[1], r['t_s'], r['until_s'] + DETECT_GRACE_S):
+        kind, since, until = kinds[r['fault']], r['t_s'] - 0.1, r['until_s'] + DETECT_GRACE_S
+        if r['detected']:
+            continue
+        if kind[0] == 'counter':
+            seen = timeline.counter_rose(kind[1], since, until)
+        elif kind[0] == 'driver_error':
+            seen = timeline.alarmed('motor_driver', (kind[1],), since, until, level=2)
+        elif kind[0] == 'diag':
+            seen = timeline.alarmed(kind[1], kind[2:], since, until)
+        else:
+            seen = False
+        if seen:
             r['detected'] = r['detected_in_bag'] = True
 
 
 def score_from_record(out: Path, records: list[dict], faults: list[dict], period: float,
-                      live: Timeline | None = None) -> str:
+                      live: Timeline | None = None) -> tuple[str, Timeline | None]:
     """Detections the bench missed live, times to zero torque and their bounds, from the
-    session's logs and bag (`live`: the bench's own timeline, used where the bag has none).
-    Returns where the timing came from: 'bag', 'live' or 'none' (records left as they are)."""
-    detections_from_log(out / 'compose.log', records, faults)
+    session's bag (`live`: the bench's own timeline, used where the bag has none).
+    Returns where the timing came from ('bag', 'live' or 'none': records left as they are)
+    and that timeline."""
     timeline = timeline_from_bag(out / 'bag')
     source = 'bag' if timeline is not None else 'live' if live is not None else 'none'
     timeline = timeline or live
     if timeline is None:
-        return source
+        return source, None
     detections_from_timeline(timeline, records, faults)
     zero_times(timeline, records, faults)
     feedback_zero_times(out / 'bag', records, faults)
     cycle_bounds(timeline, records, faults, period)
-    return source
+    return source, timeline
 
 
-def session_end_in_log(log: Path) -> float:
-    """A run recorded before 'session_end_s' was: its end is the driver's last 'disabled',
-    the bench's first step in stopping the session (inf: none logged)."""
-    return max((t for t, _ in log_events([log], 'disabled')), default=math.inf)
+def follower_stalls(bag: Path, longer_than_s: float = 0.05) -> list[tuple[float, float]]:
+    """(start, end) [wall s] of each gap longer than `longer_than_s` between two follower
+    wrenches, by their stamps: remote_sim stamps each one when it publishes it, so a gap is
+    one in the follower's own cycles (its host starved it), whatever the link did with them."""
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.serialization import deserialize_message
+
+    from exo_teleop.bag.reader import read_messages
+    stamps = []
+    for m in read_messages(bag, ['/teleop/follower/wrench']):
+        stamp = deserialize_message(m.data, WrenchStamped).header.stamp
+        stamps.append(stamp.sec + 1e-9 * stamp.nanosec)
+    stamps.sort()
+    return [(a, b) for a, b in itertools.pairwise(stamps) if b - a > longer_than_s]
 
 
-def link_losses_by_cause(out: Path, records: list[dict], link_timeout_s: float,
+def link_losses_by_cause(timeline: Timeline, stalls: list[tuple[float, float]],
+                         records: list[dict], link_timeout_s: float,
                          session_end_s: float = math.inf,
                          campaign_start_s: float = -math.inf) -> dict:
-    """The link losses the bridge logged outside every injected one, from the campaign's start
-    (the session engaged: the bridge's counter is read then) to the session's end (its
-    shutdown stops the follower first), each told apart by
-    whether the simulated follower itself stalled then (remote_sim logs each gap of its own
-    cycles over 50 ms, real time): `follower_starved` when one of at least 0.8 link_timeout_s
-    overlaps the loss's last link_timeout_s (+- 0.1 s), else `unexplained` (its time)."""
-    from exo_teleop.nodes.remote_sim import STALL_LOG
+    """The link losses the bridge reported (`link_lost_at_s` on its /diagnostics) outside every
+    injected one, from the campaign's start (the session engaged) to the session's end (its
+    shutdown stops the follower first), each told apart by whether the simulated follower
+    itself stalled then (`stalls`, follower_stalls): `follower_starved` when a stall of at
+    least 0.8 link_timeout_s overlaps the loss's last link_timeout_s (+- 0.1 s), else
+    `unexplained` (its time)."""
     injected = [(r['t_s'] - 0.1, r['until_s'] + 1.0) for r in records
                 if r['fault'] == 'teleop link loss']
-    losses = [t for t, _ in log_events([out / 'compose.log'], 'no follower wrench for')
-              if campaign_start_s <= t < session_end_s
-              and not any(a <= t <= b for a, b in injected)]
-    stalls = []
-    for t_end, text in log_events(sorted(out.glob('remote_sim*.log')), STALL_LOG + ' '):
-        gap_s = float(text.split()[1]) * 1e-3
-        stalls.append((t_end - gap_s, t_end, gap_s))
+    losses = sorted(t for t in timeline.link_lost_s if campaign_start_s <= t < session_end_s
+                    and not any(a <= t <= b for a, b in injected))
     starved, unexplained = 0, []
     for t in losses:
-        if any(gap >= 0.8 * link_timeout_s and start <= t + 0.1 and end >= t - link_timeout_s - 0.1
-               for start, end, gap in stalls):
+        if any(end - start >= 0.8 * link_timeout_s and start <= t + 0.1
+               and end >= t - link_timeout_s - 0.1 for start, end in stalls):
             starved += 1
         else:
             unexplained.append(round(t, 3))
     return {'not_injected': len(losses), 'follower_starved': starved,
-            'unexplained': unexplained, 'follower_stalls_ms': [round(g * 1e3) for *_, g in stalls]}
+            'unexplained': unexplained,
+            'follower_stalls_ms': [round((end - start) * 1e3) for start, end in stalls]}
 
 
 def false_faults_by_cause(bag: Path, false_faults: list[str]) -> dict:
@@ -759,11 +755,12 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
                            if not any(a <= t <= b + 1.0 for a, b in windows)})
     false_by_cause = false_faults_by_cause(out / 'bag', false_faults)
     bag = bag_counts(out / 'bag')
-    timing_from = score_from_record(out, records, faults,
-                                    1.0 / config['motor_driver']['rate_hz'], world.timeline)
+    timing_from, timeline = score_from_record(out, records, faults,
+                                              1.0 / config['motor_driver']['rate_hz'],
+                                              world.timeline)
     published = compose_published(out / 'compose.log').get('/exo/joint_states', 0)
-    by_cause = link_losses_by_cause(out, records,
-                                    config['teleop_bridge'].get('link_timeout_s', 0.1),
+    by_cause = link_losses_by_cause(timeline or world.timeline, follower_stalls(out / 'bag'),
+                                    records, config['teleop_bridge'].get('link_timeout_s', 0.1),
                                     session_end_s, campaign_start_s)
     return {'phase': phase, 'rate_hz': config['motor_driver']['rate_hz'],
             'loop_rate_hz': {'p50': rates[len(rates) // 2], 'min': rates[0]},
@@ -775,7 +772,7 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
             'joint_states_published': published,
             'link_losses_not_injected': link_losses - sum(
                 r['fault'] == 'teleop link loss' for r in records),
-            'link_losses_logged_not_injected': by_cause,
+            'link_losses_reported_not_injected': by_cause,
             'bench_scheduling': scheduling_of(os.getpid()),
             'joint_states_in_bag': bag.get('/exo/joint_states', 0), 'records': records,
             'driver_errors': [text for _, text in errors][:100], 'interrupted': interrupted}
@@ -793,10 +790,10 @@ def false_fault_text(by_cause: dict | None, false_faults: list[str]) -> str:
 
 
 def link_cause_text(by_cause: dict | None) -> str:
-    """' (logged: N, of them M the follower starved by the host; unexplained at ...)'."""
+    """' (reported: N, of them M the follower starved by the host; unexplained at ...)'."""
     if not by_cause:
         return ''
-    text = (f' (logged: {by_cause["not_injected"]}, of them {by_cause["follower_starved"]} '
+    text = (f' (reported: {by_cause["not_injected"]}, of them {by_cause["follower_starved"]} '
             'with the simulated follower stalled by the host')
     if by_cause['unexplained']:
         text += (f'; {len(by_cause["unexplained"])} unexplained, at '
@@ -843,7 +840,7 @@ def print_table(results: list[dict], seed: int) -> None:
             f'{result["crashes"] or "none"}; false faults: '
             f'{false_fault_text(result.get("false_faults_by_cause"), result["false_faults"])}; '
             f'link losses not injected: {result["link_losses_not_injected"]}'
-            f'{link_cause_text(result.get("link_losses_logged_not_injected"))}; '
+            f'{link_cause_text(result.get("link_losses_reported_not_injected"))}; '
             f'bench at {result["bench_scheduling"]}; '
             f'joint states: {result["joint_states_published"]} published by the loop process, '
             f'{result["joint_states_in_bag"]} in the bag\n')
@@ -912,21 +909,19 @@ def rescore(path: Path, settings: list[str]) -> int:
         faults = [f for f in fault_list(config) if PHASES[result['phase']]['faults'](f)]
         period = 1.0 / config['motor_driver']['rate_hz']
         bag = path.parent / result['phase'] / 'bag'
-        if score_from_record(path.parent / result['phase'], result['records'], faults,
-                             period) == 'bag':
+        source, timeline = score_from_record(path.parent / result['phase'], result['records'],
+                                             faults, period)
+        if source == 'bag':
             result['timing_from'] = 'bag'
+            result['link_losses_reported_not_injected'] = link_losses_by_cause(
+                timeline, follower_stalls(bag), result['records'],
+                config['teleop_bridge'].get('link_timeout_s', 0.1),
+                result.get('session_end_s', math.inf), result.get('campaign_start_s', -math.inf))
         else:  # the live timing the run recorded
             score(result['records'], faults, period)
         result['rows'] = summarize(result['records'], faults)
         result['false_faults'] = sorted({without_joint(f) for f in result['false_faults']})
         result['false_faults_by_cause'] = false_faults_by_cause(bag, result['false_faults'])
-        if (path.parent / result['phase'] / 'compose.log').exists():
-            result['link_losses_logged_not_injected'] = link_losses_by_cause(
-                path.parent / result['phase'], result['records'],
-                config['teleop_bridge'].get('link_timeout_s', 0.1),
-                result.get('session_end_s', session_end_in_log(
-                    path.parent / result['phase'] / 'compose.log')),
-                result.get('campaign_start_s', -math.inf))
     print_table(results, seed=None)
     return 0
 

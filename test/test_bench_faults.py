@@ -1,5 +1,6 @@
-"""bench/bench_faults.py's scoring (link losses nobody injected, driver faults in the log, counters
-across a restarted node), on hand-written logs and values."""
+"""bench/bench_faults.py's scoring from a session's structured record (link losses nobody
+injected, driver faults the bench missed live, counters across a restarted node), on
+hand-written /diagnostics values and a hand-written bag."""
 
 import importlib.util
 
@@ -14,67 +15,99 @@ def bench():
     return module
 
 
-def test_a_link_loss_is_the_hosts_only_when_the_follower_stalled_through_it(tmp_path):
-    """link_timeout_s 0.1. Losses at 100.0 (injected: 99.9-101.5 +1 s), 200.0 (remote_sim
-    stalled 183 ms, ending at 200.05: overlaps), 300.0 (a 60 ms stall: too short) and 400.0
-    (a 200 ms stall that ended at 399.0: long before)."""
-    loss = '[WARN] [{:.6f}] [teleop_bridge]: no follower wrench for 100 ms (or clutch out): ' \
-        'feedback fades to zero'
-    (tmp_path / 'compose.log').write_text('\n'.join([
-        '[INFO] [99.000000] [rt_loop]: started',
-        *(loss.format(t) for t in (100.0, 200.0, 300.0, 400.0)),
-        'compose: published {}']))
-    stall = '[WARN] [{:.6f}] [remote_sim]: stalled {} ms: no follower wrench published meanwhile'
-    (tmp_path / 'remote_sim.log').write_text('\n'.join([
-        stall.format(200.05, 183), stall.format(300.0, 60)]))
-    (tmp_path / 'remote_sim.1.log').write_text(stall.format(399.0, 200) + '\n')
+def test_a_link_loss_is_the_hosts_only_when_the_follower_stalled_through_it():
+    """link_timeout_s 0.1. The bridge reported losses at 100.0 (injected: 99.9-101.5 +1 s),
+    200.0 (the follower stalled 183 ms, ending at 200.05: overlaps), 300.0 (a 60 ms stall:
+    too short) and 400.0 (a 200 ms stall that ended at 399.0: long before)."""
+    module = bench()
+    timeline = module.Timeline()
+    timeline.add(150.0, 'teleop_bridge: link', {'link_losses': '1', 'link_lost_at_s': '100.000'})
+    timeline.add(450.0, 'teleop_bridge: link', {'link_losses': '4', 'link_lost_at_s':
+                                                '100.000 200.000 300.000 400.000'})
+    stalls = [(200.05 - 0.183, 200.05), (300.0 - 0.06, 300.0), (399.0 - 0.2, 399.0)]
     records = [{'fault': 'teleop link loss', 't_s': 99.95, 'until_s': 101.5},
                {'fault': 'silent motor 1', 't_s': 299.0, 'until_s': 301.0}]
-    causes = bench().link_losses_by_cause(tmp_path, records, 0.1)
+    causes = module.link_losses_by_cause(timeline, stalls, records, 0.1)
     assert causes['not_injected'] == 3
-    # the session's shutdown stops the follower first: a loss logged after its end is not one
-    (tmp_path / 'compose.log').write_text((tmp_path / 'compose.log').read_text().replace(
-        'compose: published', loss.format(500.0) + '\ncompose: published'))
-    assert bench().link_losses_by_cause(tmp_path, records, 0.1, 450.0) == causes
+    # the session's shutdown stops the follower first: a loss after its end is not one
+    timeline.add(510.0, 'teleop_bridge: link', {'link_lost_at_s': '200.000 300.000 400.000 '
+                                                '500.000'})
+    assert module.link_losses_by_cause(timeline, stalls, records, 0.1, 450.0) == causes
     # nor one before the campaign's start (the follower still starting): 200.0 drops out
-    early = bench().link_losses_by_cause(tmp_path, records, 0.1, 450.0, 250.0)
+    early = module.link_losses_by_cause(timeline, stalls, records, 0.1, 450.0, 250.0)
     assert early['not_injected'] == 2 and early['follower_starved'] == 0
     assert causes['follower_starved'] == 1
     assert causes['unexplained'] == [300.0, 400.0]
     assert sorted(causes['follower_stalls_ms']) == [60, 183, 200]
 
 
-def test_a_driver_fault_logged_in_time_counts_as_detected_though_the_bench_missed_it(tmp_path):
-    """Three motor errors the bench did not see live: one the driver logged 0.2 s after the
-    injection (detected), one it logged 5 s after the hold ended (past the 3 s grace: not),
-    and one with another code in the window (not: not this fault)."""
-    fault_line = '[ERROR] [{:.6f}] [motor_driver]: FAULT: motor 3 (shoulder_3) error {}: x; ' \
-        'all motors at zero torque until ~/enable'
-    (tmp_path / 'compose.log').write_text('\n'.join([
-        fault_line.format(100.2, 5), fault_line.format(206.5, 1), fault_line.format(300.3, 2),
-        'compose: published {}']))
-    faults = [{'name': f'motor error {c}', 'detect': ('driver_error', f'error {c}')}
-              for c in (1, 4, 5)]
+def test_the_followers_stalls_are_the_gaps_in_its_own_wrench_stamps(tmp_path):
+    """A bag whose /teleop/follower/wrench is stamped every 2 ms from 100 s, but for one
+    gap of 120 ms (from 101.0 s) and one of 40 ms (at 102.0 s: not over 50 ms); the bag's
+    receive times are out of step with the stamps (the link delivered late): the stamps
+    decide."""
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.serialization import serialize_message
+
+    from exo_teleop.bag.writer import BagWriter
+    stamps = [100.0 + 0.002 * i for i in range(501)]  # to 101.0
+    stamps += [101.12 + 0.002 * i for i in range(441)]  # 101.12 to 102.0
+    stamps += [102.04 + 0.002 * i for i in range(100)]
+    with BagWriter(tmp_path / 'bag') as bag:
+        bag.add_topic('/teleop/follower/wrench', 'geometry_msgs/msg/WrenchStamped')
+        for i, t in enumerate(stamps):
+            msg = WrenchStamped()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = int(t), round((t % 1) * 1e9)
+            received_ns = round((100.0 + 0.0021 * i) * 1e9)
+            bag.write('/teleop/follower/wrench', serialize_message(msg), received_ns)
+    stalls = bench().follower_stalls(tmp_path / 'bag')
+    assert len(stalls) == 1
+    (start, end), = stalls
+    assert abs(start - 101.0) < 1e-6 and abs(end - 101.12) < 1e-6
+
+
+def test_a_fault_the_bag_reported_in_time_counts_as_detected_though_the_bench_missed_it():
+    """Three motor errors the bench did not see live: the driver reported one at ERROR 0.6 s
+    after the injection (detected), one 5 s after the hold ended (past the 3 s grace: not),
+    and one with another code in the window (not: not this fault). A WARN naming the code is
+    not a driver fault. A stale hand sensor reported at WARN in time is detected."""
+    module = bench()
+    timeline = module.Timeline()
+    text = 'motor 3 (shoulder_3) error {}: x; all motors at zero torque until ~/enable'
+    timeline.add(100.6, 'motor_driver: shoulder_3', {}, 2, text.format(5))
+    timeline.add(206.5, 'motor_driver: shoulder_3', {}, 2, text.format(1))
+    timeline.add(300.3, 'motor_driver: shoulder_3', {}, 2, text.format(2))
+    timeline.add(300.4, 'motor_driver: shoulder_3', {}, 1, text.format(4))
+    timeline.add(400.5, 'ft_sensor: hand', {}, 1, 'stale: no record for 120 ms')
+    timeline.add(400.5, 'ft_sensor: elbow', {}, 0, 'stale?')  # OK: not an alarm
+    faults = [*({'name': f'motor error {c}', 'detect': ('driver_error', f'error {c}')}
+                for c in (1, 4, 5)),
+              {'name': 'sensor stall (hand)', 'detect': ('diag', 'ft_sensor: hand', 'stale')},
+              {'name': 'sensor stall (elbow)', 'detect': ('diag', 'ft_sensor: elbow', 'stale')}]
     records = [{'fault': 'motor error 5', 't_s': 100.0, 'until_s': 101.5, 'detected': False},
                {'fault': 'motor error 1', 't_s': 200.0, 'until_s': 201.5, 'detected': False},
-               {'fault': 'motor error 4', 't_s': 300.0, 'until_s': 301.5, 'detected': False}]
-    bench().detections_from_log(tmp_path / 'compose.log', records, faults)
-    assert [r['detected'] for r in records] == [True, False, False]
-    assert records[0]['detected_in_log'] and 'detected_in_log' not in records[1]
+               {'fault': 'motor error 4', 't_s': 300.0, 'until_s': 301.5, 'detected': False},
+               {'fault': 'sensor stall (hand)', 't_s': 400.0, 'until_s': 401.5,
+                'detected': False},
+               {'fault': 'sensor stall (elbow)', 't_s': 400.0, 'until_s': 401.5,
+                'detected': False}]
+    module.detections_from_timeline(timeline, records, faults)
+    assert [r['detected'] for r in records] == [True, False, False, True, False]
+    assert records[0]['detected_in_bag'] and 'detected_in_bag' not in records[1]
 
 
-def test_a_rejection_an_observer_apart_logged_counts_as_detected(tmp_path):
-    """A wrong-frame wrench at 100 s that the restarted observer (its own log, .2) rejected
-    at 100.6 s, before its first /diagnostics; one at 200 s that nobody logged."""
-    (tmp_path / 'compose.log').write_text('compose: published {}\n')
-    (tmp_path / 'momentum_observer.2.log').write_text(
-        "[WARN] [100.600000] [momentum_observer]: /exo/ft/hand rejected: frame_id "
-        "'exo_base', expected 'hand_ft'\n")
-    faults = [{'name': 'wrong-frame wrench', 'detect': ('counter', 'rejected_wrenches'),
-               'log': ('/exo/ft/hand rejected: ', 'frame_id')}]
+def test_a_rejection_by_a_restarted_node_counts_as_detected():
+    """A wrong-frame wrench at 100 s that the observer, restarted at 99.8 s, rejected: its
+    first report after the restart already says 3 (it counted from 0; the old incarnation
+    had said 48). One at 200 s that nobody rejected."""
+    module = bench()
+    timeline = module.Timeline()
+    for t, value in ((99.0, 48), (100.9, 3), (150.0, 3), (201.0, 3), (202.0, 3)):
+        timeline.add(t, 'momentum_observer: observer', {'rejected_wrenches': str(value)})
+    faults = [{'name': 'wrong-frame wrench', 'detect': ('counter', 'rejected_wrenches')}]
     records = [{'fault': 'wrong-frame wrench', 't_s': 100.0, 'until_s': 101.5, 'detected': False},
                {'fault': 'wrong-frame wrench', 't_s': 200.0, 'until_s': 201.5, 'detected': False}]
-    bench().detections_from_log(tmp_path / 'compose.log', records, faults)
+    module.detections_from_timeline(timeline, records, faults)
     assert [r['detected'] for r in records] == [True, False]
 
 

@@ -20,7 +20,9 @@ damping alpha v is added. /teleop/passivity (Float64MultiArray) carries
 [E_in, E_out, E_diss, PO, alpha] for inspection.
 Link loss: no valid /teleop/follower/wrench for link_timeout_s -> the feedback fades to zero
 within fade_down_s (50 ms) and a WARN; it fades back in over fade_up_s. A wrench with a
-non-finite value or another frame_id than follower_frame_id is rejected and counted.
+non-finite value or another frame_id than follower_frame_id is rejected and counted. Each
+loss is counted on /diagnostics ('teleop_bridge: link': `link_losses`, and `link_lost_at_s`,
+the wall clock of the newest LOSSES_KEPT, for fault campaigns).
 
 The remote side (`remote`, read-only; nodes/bridge_remote.py): `link` (default) starts
 `teleop_link` on DDS, the one process of the exoskeleton on the network; `zenoh` starts it on
@@ -30,7 +32,9 @@ it over 127.0.0.1 (and are published on this host's graph for the recorder); the
 wrench comes back from it and is republished here on /teleop/follower/wrench once validated.
 """
 
+import collections
 import math
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -73,6 +77,7 @@ MAX_DT_S = 0.05
 PASSIVITY_EVERY = 10  # samples between /teleop/passivity messages
 LEADER_RATE_HZ = 250.0  # default rate of the leader's outputs to the remote robot
 LEADER_TOLERANCE = 0.1  # a sample up to this fraction of a leader period early is due (jitter)
+LOSSES_KEPT = 16  # the newest link losses on /diagnostics (link_lost_at_s)
 
 
 class TeleopBridge(TopicNode):
@@ -128,6 +133,7 @@ class TeleopBridge(TopicNode):
         self.link_up = False
         self.counts = {'samples': 0, 'wrenches': 0, 'rejected_joint_states': 0,
                        'rejected_wrenches': 0, 'link_losses': 0}
+        self.lost_at_s = collections.deque(maxlen=LOSSES_KEPT)  # wall clock of each loss
         self._last_stamp = None
         self.leader_rate_hz = declare(self, 'leader_rate_hz', LEADER_RATE_HZ,
                                       'rate of /teleop/leader/* to the remote robot, by the '
@@ -275,6 +281,7 @@ class TeleopBridge(TopicNode):
                 self.get_logger().info('follower wrench back: feedback fades in')
             else:
                 self.counts['link_losses'] += 1
+                self.lost_at_s.append(time.time())
                 self.get_logger().warn('no follower wrench for '
                                        f'{self.link_timeout_s * 1e3:.0f} ms (or clutch out): '
                                        'feedback fades to zero')
@@ -312,7 +319,8 @@ class TeleopBridge(TopicNode):
         level = DiagnosticStatus.OK if self.link_up else DiagnosticStatus.WARN
         e = self.pc.energy
         values = dict(self.counts, feedback_gain=self.fade.gain, e_in_j=e.e_in,
-                      e_out_j=e.e_out, e_diss_j=e.e_diss)
+                      e_out_j=e.e_out, e_diss_j=e.e_diss,
+                      link_lost_at_s=' '.join(f'{t:.3f}' for t in self.lost_at_s))
         message = 'follower wrench fresh' if self.link_up else 'no follower wrench: feedback off'
         if self.link is not None:
             values.update(self.link.diagnostics())
