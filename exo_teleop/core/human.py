@@ -138,3 +138,43 @@ def random_smooth_motion(params: HumanArmParams, seed: int, n_sines: int = 3):
         return centre + smooth_ramp(t[:, 0], params.ramp_s) * amplitude * 0.5 * wave
 
     return motion
+
+
+class CuffTrack:
+    """The arm's cuff points at times that only move forward (a plant's steps), from exact
+    samples `knot_s` apart (`HumanArm.cuff_points_at`) by cubic Hermite interpolation: the
+    positions with their velocities as tangents, the velocities as the cubic's derivative.
+    The arm moves below a few hertz, so at 10 ms knots the error is below 1e-8 m and 1e-6
+    m/s (test_plant.py), for a tenth of the cost of an exact sample per step.
+
+    `at(t)` returns new (2, 3) arrays [m], [m/s]: [elbow cuff, hand cuff] in exo_base."""
+
+    def __init__(self, arm: HumanArm, knot_s: float = 0.01):
+        check_positive('knot_s', knot_s)
+        self.arm, self.knot_s = arm, knot_s
+        self.exact_samples = 0  # cuff_points_at calls so far
+        self._k0 = None  # index of the knot at or before the last t
+        self._knots = None  # (p0, v0, p1, v1): the two knots around it
+
+    def _sample(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        self.exact_samples += 1
+        return self.arm.cuff_points_at(k * self.knot_s)
+
+    def at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        h = self.knot_s
+        k = math.floor(t_s / h)
+        if k != self._k0:
+            if self._k0 is not None and k == self._k0 + 1:  # the next interval: one sample
+                _, _, p0, v0 = self._knots
+            else:
+                p0, v0 = self._sample(k)
+            self._knots = (p0, v0, *self._sample(k + 1))
+            self._k0 = k
+        p0, v0, p1, v1 = self._knots
+        s = t_s / h - k
+        s2, s3 = s * s, s * s * s
+        pos = ((2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * h * v0
+               + (3 * s2 - 2 * s3) * p1 + (s3 - s2) * h * v1)
+        vel = ((6 * s2 - 6 * s) * (p0 - p1) / h + (3 * s2 - 4 * s + 1) * v0
+               + (3 * s2 - 2 * s) * v1)
+        return pos, vel

@@ -39,7 +39,7 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
 from ..bag import cdr
-from ..core.human import HumanArm, HumanArmParams, random_smooth_motion
+from ..core.human import CuffTrack, HumanArm, HumanArmParams, random_smooth_motion
 from ..core.plant import Plant, PlantParams
 from ..core.tables import JOINT_NAMES, N_JOINTS
 from ..core.tables import SENSOR_FRAME_OF as SENSOR_FRAMES
@@ -81,6 +81,7 @@ class MockHardware(TopicNode):
         self.plant = Plant(PlantParams(q0_rad=tuple(p['q0_rad'])))
         self.dt = 1.0 / p['rate_hz']
         self.arm = self._make_arm(p['scenario'], p['seed'])
+        self.cuffs = CuffTrack(self.arm)  # the arm at each plant step, from 10 ms samples
         self.detached = p['scenario'] == 'detached'  # no arm in the cuffs (tracking study)
         motor_ids, directions = wired(p)  # as mounted (a rig built wrong: swapped, inverted)
         configs = [MotorConfig(joint=j, motor_id=m, channel=p['can_channel'],
@@ -324,7 +325,7 @@ class MockHardware(TopicNode):
 
     def _step_plant(self) -> None:
         plant = self.plant
-        pos, vel = (None, None) if self.detached else self.arm.cuff_points_at(self.t_sim)
+        pos, vel = (None, None) if self.detached else self.cuffs.at(self.t_sim)
         with self._plant_lock:
             plant.sense(pos, vel)
             tau = np.array(self.bank.joint_torques(self.motor_ids))

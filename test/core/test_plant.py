@@ -107,3 +107,27 @@ def test_single_sample_cuff_points_match_the_vectorized_path(case):
         p1, v1 = arm.cuff_points_at(float(tk))
         np.testing.assert_allclose(p1, pos[k], atol=1e-12)
         np.testing.assert_allclose(v1, vel[k], atol=1e-6)
+
+
+@pytest.mark.parametrize('case', ['default', 'random smooth motion'])
+def test_the_cuff_track_interpolates_exact_samples_within_10_nanometres(case):
+    """CuffTrack (the mock's plant, 1 ms steps) against the exact cuff_points_at at every
+    step of 2 s, inside the start's ramp and after it: 1e-8 m, 1e-6 m/s; one exact sample
+    per 10 ms knot (201 for 2 s), not one per step; a jump back in time starts afresh."""
+    from exo_teleop.core.human import CuffTrack, HumanArm, HumanArmParams, random_smooth_motion
+    from exo_teleop.core.model import ExoModel
+    params = HumanArmParams()
+    motion = random_smooth_motion(params, seed=5) if case == 'random smooth motion' else None
+    arm = HumanArm(ExoModel(), params, joint_motion=motion)
+    track = CuffTrack(HumanArm(ExoModel(), params, joint_motion=motion), knot_s=0.01)
+    worst_p = worst_v = 0.0
+    for step in range(2000):
+        t = 0.2 + step * 1e-3
+        p, v = track.at(t)
+        p_exact, v_exact = arm.cuff_points_at(t)
+        worst_p = max(worst_p, np.abs(p - p_exact).max())
+        worst_v = max(worst_v, np.abs(v - v_exact).max())
+    assert worst_p < 1e-8 and worst_v < 1e-6, (worst_p, worst_v)
+    assert track.exact_samples == 201
+    p, v = track.at(0.5)
+    np.testing.assert_allclose(p, arm.cuff_points_at(0.5)[0], atol=1e-9)
