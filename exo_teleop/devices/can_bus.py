@@ -1,11 +1,16 @@
 """CAN transports by name (python-can): `socketcan` (production, can0), `virtual` (one
 process), `socketcand` (TCP to a socketcand daemon, e.g. the mock on 127.0.0.1)."""
 
+import binascii
+import collections
 import logging
 import queue
+import select
+import socket
 import time
 
 import can
+from can.interfaces.socketcand.socketcand import SocketCanDaemonBus
 from can.interfaces.virtual import VirtualBus as _PythonCanVirtualBus
 
 from .errors import DeviceConfigError
@@ -41,6 +46,71 @@ class VirtualBus(_PythonCanVirtualBus):
             raise can.CanOperationError('Could not send message to one or more recipients')
 
 
+MAX_PENDING_TEXT = 200  # bytes without a closing '>' before they are dropped as malformed
+
+
+def parse_frames(text: bytes, channel: str = '') -> tuple[list[can.Message], bytes]:
+    """socketcand rawmode text -> (the frames in it, the unfinished rest).
+
+    `< frame ID SECS.USECS DATAHEX >` is a frame (an id of 3 hex digits is a standard one);
+    `< error ... >` and a `< frame ... >` that does not parse come out as error frames (the
+    receiver counts them as malformed); anything else between `<` and `>` (`< ok >`) is
+    skipped. Text before a `<` is dropped, as is an unfinished rest over MAX_PENDING_TEXT."""
+    frames = []
+    while (end := text.find(b'>')) >= 0:
+        start = text.find(b'<', 0, end)
+        fields = text[start + 1:end].split() if start >= 0 else [b'error']
+        text = text[end + 1:]
+        if not fields or fields[0] not in (b'frame', b'error'):
+            continue
+        try:
+            if fields[0] != b'frame' or len(fields) not in (3, 4):
+                raise ValueError(fields[0])
+            data = binascii.unhexlify(fields[3]) if len(fields) == 4 else b''
+            frames.append(can.Message(
+                timestamp=float(fields[2]), arbitration_id=int(fields[1], 16), data=data,
+                dlc=len(data), is_extended_id=len(fields[1]) != 3, is_rx=True,
+                channel=channel))
+        except (ValueError, binascii.Error):
+            frames.append(can.Message(timestamp=time.time(), is_error_frame=True, data=b'\0',
+                                      dlc=1, is_rx=True, channel=channel))
+    if len(text) > MAX_PENDING_TEXT:
+        text = b''
+    return frames, text
+
+
+class SocketcandBus(SocketCanDaemonBus):
+    """python-can's socketcand client (its handshake, send and shutdown) with a receive of
+    its own: parse_frames over bytes. python-can 4.6's decodes to str, logs each message at
+    debug level (the f-string built even when off) and re-slices its buffer per frame; that
+    was about a tenth of a 1 kHz cycle of the driver here. A closed connection raises
+    CanOperationError (python-can's returned no frame forever)."""
+
+    def __init__(self, channel: str, host: str, port: int, tcp_tune: bool = True, **kwargs):
+        super().__init__(channel=channel, host=host, port=port, tcp_tune=tcp_tune, **kwargs)
+        self._sock = self._SocketCanDaemonBus__socket  # python-can's own socket, connected
+        self._quickack = tcp_tune
+        self._frames: collections.deque = collections.deque()
+        self._text = b''
+
+    def _recv_internal(self, timeout):
+        if self._frames:
+            return self._frames.popleft(), False
+        try:
+            if not select.select([self._sock], [], [], timeout)[0]:
+                return None, False
+            chunk = self._sock.recv(4096)
+            if self._quickack:
+                self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_QUICKACK, 1)
+        except OSError as err:
+            raise can.CanOperationError(f'socketcand receive failed: {err}') from err
+        if not chunk:
+            raise can.CanOperationError('socketcand closed the connection')
+        frames, self._text = parse_frames(self._text + chunk, self.channel)
+        self._frames.extend(frames)
+        return (self._frames.popleft(), False) if self._frames else (None, False)
+
+
 def open_bus(interface: str, channel: str, host: str = '127.0.0.1',
              port: int = 29536) -> can.BusABC:
     """Open a python-can bus; DeviceConfigError names the bad parameter."""
@@ -53,8 +123,7 @@ def open_bus(interface: str, channel: str, host: str = '127.0.0.1',
             # python-can warns on every TCP read that splits a frame (normal on a stream), and
             # logs a traceback for a failed receive that MitMotorChain reports in one line
             logging.getLogger('can.interfaces.socketcand.socketcand').setLevel(logging.CRITICAL)
-            return can.Bus(interface='socketcand', channel=channel, host=host, port=int(port),
-                           tcp_tune=True)
+            return SocketcandBus(channel=channel, host=host, port=int(port), tcp_tune=True)
         if interface == 'virtual':
             return VirtualBus(channel=channel, receive_own_messages=False)
         return can.Bus(interface='socketcan', channel=channel)

@@ -8,8 +8,10 @@ Position 16 bit, the rest 12 bit, each a linear map of [min, max] (MIT Cheetah f
 Special frames: FF x7 then FC (enter motor mode), FD (exit), FE (set zero).
 """
 
+import functools
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from .errors import DeviceConfigError, MalformedFrameError
 
@@ -49,8 +51,7 @@ class MotorRanges:
                 raise DeviceConfigError(f'{name}: must be a finite number > 0, got {value!r}')
 
 
-@dataclass(frozen=True)
-class MitCommand:
+class MitCommand(NamedTuple):
     """A decoded command: position [rad], velocity [rad/s], gains, feed-forward torque [N m]."""
 
     p: float
@@ -60,8 +61,7 @@ class MitCommand:
     t_ff: float
 
 
-@dataclass(frozen=True)
-class MitReply:
+class MitReply(NamedTuple):
     """A decoded reply: motor id (data[0]), p [rad], v [rad/s], t [N m], temperature, error."""
 
     motor_id: int
@@ -106,8 +106,19 @@ def encode_command(p: float, v: float, kp: float, kd: float, t_ff: float,
 
 
 def torque_command(t_ff: float, ranges: MotorRanges) -> bytes:
-    """Torque mode: kp = kd = 0, p = v = 0, t_ff = the torque [N m]."""
-    return encode_command(0.0, 0.0, 0.0, 0.0, t_ff, ranges)
+    """Torque mode: kp = kd = 0, p = v = 0, t_ff = the torque [N m]. The same bytes as
+    encode_command(0, 0, 0, 0, t_ff): the first six (p, v, kp, kd) depend on the ranges
+    only, so only the torque's 12 bits are encoded per call (4 commands per cycle)."""
+    if math.isnan(t_ff):
+        raise ValueError('t_ff: NaN cannot be encoded')
+    t_u = float_to_uint(t_ff, -ranges.t_max, ranges.t_max, 12)
+    return _zero_gains_prefix(ranges) + bytes([t_u >> 8, t_u & 0xFF])  # kd = 0: no kd bits
+
+
+@functools.cache
+def _zero_gains_prefix(ranges: MotorRanges) -> bytes:
+    """The first six bytes of a command with p = v = kp = kd = 0 (MotorRanges is frozen)."""
+    return encode_command(0.0, 0.0, 0.0, 0.0, 0.0, ranges)[:6]
 
 
 def decode_command(data: bytes, ranges: MotorRanges) -> MitCommand:

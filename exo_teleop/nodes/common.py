@@ -95,10 +95,20 @@ def joint_state(stamp, position=None, velocity=None, effort=None,
     msg = JointState()
     msg.header.stamp = stamp
     msg.name = list(joints)
-    msg.position = [] if position is None else [float(x) for x in position]
-    msg.velocity = [] if velocity is None else [float(x) for x in velocity]
-    msg.effort = [] if effort is None else [float(x) for x in effort]
+    msg.position = _floats(position)
+    msg.velocity = _floats(velocity)
+    msg.effort = _floats(effort)
     return msg
+
+
+def _floats(values) -> list[float]:
+    """values as a list of Python floats ([] for None); an array in one call (a few times
+    per message, several messages per 1 kHz cycle)."""
+    if values is None:
+        return []
+    if isinstance(values, np.ndarray):
+        return values.astype(float, copy=False).tolist()
+    return [float(x) for x in values]
 
 
 def read_joint_state(node, msg, topic: str, *fields: str, optional: tuple = ()):

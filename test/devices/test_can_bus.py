@@ -78,3 +78,48 @@ def test_a_full_receiver_queue_is_an_error_not_a_silent_loss(channel):
     finally:
         sender.shutdown()
         receiver.shutdown()
+
+
+def test_socketcand_text_parses_into_frames_across_reads():
+    """Hand-written socketcand rawmode text: two frames in one read, a third split over two
+    reads, an `< ok >` skipped, an extended id (8 hex digits), a frame without data, a
+    frame that does not parse and text without an opening `<` (each an error frame)."""
+    from exo_teleop.devices.can_bus import MAX_PENDING_TEXT, parse_frames
+    first = (b'< frame 001 1700000000.250000 01FF7E >< ok >< frame 12345678 1.5  >'
+             b'< frame 002 2.000000 0A')
+    frames, rest = parse_frames(first, 'can0')
+    assert [(f.arbitration_id, bytes(f.data), f.timestamp, f.is_extended_id) for f in frames] \
+        == [(0x001, b'\x01\xff\x7e', 1700000000.25, False), (0x12345678, b'', 1.5, True)]
+    assert all(f.channel == 'can0' and not f.is_error_frame and f.dlc == len(f.data)
+               for f in frames)
+    assert rest == b'< frame 002 2.000000 0A'
+    frames, rest = parse_frames(rest + b'0B >< frame 0x9 nan? zz >junk >', 'can0')
+    assert (frames[0].arbitration_id, bytes(frames[0].data)) == (0x002, b'\x0a\x0b')
+    assert [f.is_error_frame for f in frames] == [False, True, True] and rest == b''
+    # an unfinished rest longer than any frame is dropped
+    assert parse_frames(b'< frame ' + b'0' * MAX_PENDING_TEXT)[1] == b''
+
+
+def test_the_socketcand_bus_talks_to_the_mock_server_over_tcp():
+    """SocketcandBus against the mock's socketcand server on 127.0.0.1 (another thread): the
+    handshake, a command out, the emulated motor's reply back; the server closing is an
+    error, not an endless wait."""
+    from exo_teleop.devices import mit
+    from exo_teleop.devices.can_bus import SocketcandBus
+    from exo_teleop.devices.motors import MotorConfig
+    from exo_teleop.mock.can_servers import SocketcandServer
+    from exo_teleop.mock.mit_firmware import MotorBank
+    bank = MotorBank([MotorConfig(joint='elbow', motor_id=4, channel='can0')])
+    server = SocketcandServer(bank, 'can0', port=0)
+    bus = open_bus('socketcand', 'can0', port=server.port)
+    try:
+        assert isinstance(bus, SocketcandBus)
+        bus.send(can.Message(arbitration_id=4, data=mit.ENTER_MOTOR_MODE, is_extended_id=False))
+        reply = bus.recv(2.0)
+        assert reply is not None and reply.data[0] == 4 and len(reply.data) == 8
+        server.close()
+        with pytest.raises(can.CanError):
+            for _ in range(50):
+                bus.recv(0.1)
+    finally:
+        bus.shutdown()

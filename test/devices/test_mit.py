@@ -16,6 +16,17 @@ def test_zero_torque_command_hand_computed():
     assert mit.torque_command(0.0, AK10_9) == bytes.fromhex('7FFF7FF0000007FF')
 
 
+def test_torque_commands_hand_computed():
+    """Torque mode (p = v = kp = kd = 0: 7FFF 7FF 000 000) with t = 6 N m: int(71*4095/130)
+    = 2236 = 0x8BC; clipped at +-65: 0xFFF, 0x000. Ranges with t_max 18: t = 6 is
+    int(24*4095/36) = 2730 = 0xAAA (the first six bytes do not depend on the ranges)."""
+    assert mit.torque_command(6.0, AK10_9) == bytes.fromhex('7FFF7FF0000008BC')
+    assert mit.torque_command(1e3, AK10_9) == bytes.fromhex('7FFF7FF000000FFF')
+    assert mit.torque_command(-1e3, AK10_9) == bytes.fromhex('7FFF7FF000000000')
+    small = mit.MotorRanges(p_max=4.0, v_max=30.0, t_max=18.0)
+    assert mit.torque_command(6.0, small) == bytes.fromhex('7FFF7FF000000AAA')
+
+
 def test_full_command_hand_computed():
     """p=1: int(13.5*65535/25)=35388=0x8A3C; v=-2: int(48*4095/100)=1965=0x7AD;
     kp=10: int(81.9)=0x051; kd=1: 819=0x333; t=6: int(71*4095/130)=2236=0x8BC."""
