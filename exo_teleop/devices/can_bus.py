@@ -57,10 +57,10 @@ def parse_frames(text: bytes, channel: str = '') -> tuple[list[can.Message], byt
     receiver counts them as malformed); anything else between `<` and `>` (`< ok >`) is
     skipped. Text before a `<` is dropped, as is an unfinished rest over MAX_PENDING_TEXT."""
     frames = []
-    while (end := text.find(b'>')) >= 0:
-        start = text.find(b'<', 0, end)
-        fields = text[start + 1:end].split() if start >= 0 else [b'error']
-        text = text[end + 1:]
+    *items, text = text.split(b'>')
+    for item in items:
+        start = item.find(b'<')
+        fields = item[start + 1:].split() if start >= 0 else [b'error']
         if not fields or fields[0] not in (b'frame', b'error'):
             continue
         try:
