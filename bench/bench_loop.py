@@ -9,6 +9,10 @@ process from /proc. With recording, "missing" = messages the loop published (its
 minus those in the bag, for /exo/joint_states and /exo/command.
 Separate rows: latency = command arrival at motor_driver - the stamp of the joint state it
 answers (motor_driver.latency_log), as before this topology existed.
+Where the time goes: after its figures are taken, the default recorded row is profiled for
+PROFILE_S with py-spy (the loop process and the mock's, at once; samples of threads holding
+the GIL, so CPU spent in Python and the C it calls, not waits), and each process's threads
+and top functions (self time, the frame the sample was in) go into the table.
 
 Run: `python bench/bench_loop.py [--duration 20]` with env.sh sourced (or `make bench`).
 """
@@ -91,17 +95,74 @@ def bag_counts(bag: Path) -> dict:
     return counts
 
 
+PROFILE_S = 10.0  # py-spy's record of the default recorded row
+PROFILE_TOP = 8  # functions per process in the table
+
+
+def profile(pids: dict[int, str], seconds: float, out_dir: Path) -> dict:
+    """py-spy on the loop process and the mock at once for `seconds`: {label: {'samples',
+    'threads': {name: share %}, 'top': [[function, share %]]}} or {label: {'error': text}}."""
+    import shutil
+    spy = shutil.which('py-spy')
+    if spy is None:
+        return {'py-spy': {'error': 'not installed'}}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    runs = {}
+    for pid, label in pids.items():
+        if label not in ('compose', 'mock_hardware'):
+            continue
+        raw = out_dir / f'profile_{label}.txt'
+        runs[label] = (raw, subprocess.Popen(
+            [spy, 'record', '--pid', str(pid), '--threads', '--gil', '--rate', '250',
+             '--duration', str(int(seconds)), '--format', 'raw', '--output', str(raw)],
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
+    result = {}
+    for label, (raw, proc) in runs.items():
+        _, err = proc.communicate(timeout=seconds + 60)
+        result[label] = (top_entries(raw.read_text()) if raw.exists() else
+                         {'error': (err.strip().splitlines() or ['no output'])[-1]})
+    return result
+
+
+def top_entries(raw: str) -> dict:
+    """py-spy's raw (collapsed) stacks -> samples, each thread's share and the functions with
+    the most self time (the innermost frame of a sample), in % of the process's samples."""
+    threads, leaves, total = {}, {}, 0
+    for line in raw.splitlines():
+        stack, _, count = line.rpartition(' ')
+        if not stack or not count.isdigit():
+            continue
+        frames, n = stack.split(';'), int(count)
+        total += n
+        thread = frames[0].split(': ', 1)[-1]
+        threads[thread] = threads.get(thread, 0) + n
+        leaf = short_frame(frames[-1]) if len(frames) > 1 else thread
+        leaves[leaf] = leaves.get(leaf, 0) + n
+    share = {k: round(100.0 * v / max(total, 1), 1) for k, v in threads.items()}
+    top = sorted(leaves.items(), key=lambda kv: -kv[1])[:PROFILE_TOP]
+    return {'samples': total, 'threads': share,
+            'top': [[name, round(100.0 * n / max(total, 1), 1)] for name, n in top]}
+
+
+def short_frame(frame: str) -> str:
+    """'Plant.step (exo_teleop/core/plant.py:105)' -> 'Plant.step (plant.py)'."""
+    function, _, where = frame.partition(' (')
+    return f"{function} ({where.rsplit('/', 1)[-1].split(':')[0]})" if where else function
+
+
 CLIENT_FIND_S = 30.0  # at most: the clients count once their topics are found
 LOGS = Path('out/bench_loop')  # each row's bringup logs, kept for a look afterwards
+PROFILED = 'default, record inprocess (default)'  # the row with py-spy's profile
 
 
 def session(tmp: Path, label: str, extra: list[str], duration: float, config: str,
-            clients: int = 0) -> dict:
+            clients: int = 0, profile_s: float = 0.0) -> dict:
     """One bringup of `duration` s after a 2 s warm-up (and the outside clients' start);
-    figures of the steady part."""
+    figures of the steady part; then, with profile_s, py-spy's profile (profile)."""
     log = tmp / f'latency_{label}.npy'
     argv = [sys.executable, '-m', 'exo_teleop.tools.cli', 'bringup', '--config', config,
-            '--duration', str(duration + 3.0 + (CLIENT_FIND_S + 5.0 if clients else 0.0)),
+            '--duration', str(duration + 3.0 + (CLIENT_FIND_S + 5.0 if clients else 0.0)
+                              + (profile_s + 5.0 if profile_s else 0.0)),
             '--log-dir', str(LOGS / f'logs_{label}'),
             '--set', f'motor_driver.latency_log={log}', *extra]
     found, stop = {}, threading.Event()
@@ -123,6 +184,7 @@ def session(tmp: Path, label: str, extra: list[str], duration: float, config: st
     n_driver0 = len(found.get('driver', []))
     time.sleep(duration)
     cpu = {pids[p]: 100.0 * (cpu_s(p) - cpu0[p]) / (time.monotonic() - t0) for p in pids}
+    spent = profile(pids, profile_s, LOGS / f'logs_{label}') if profile_s else None
     client_hz = [c['hz'] if c else {} for c in outside_client.stop(outside)]
     loop = found.get('loop', [])[n_loop0:]
     n_driver = len(found.get('driver', []))
@@ -133,6 +195,8 @@ def session(tmp: Path, label: str, extra: list[str], duration: float, config: st
     stop.set()
     thread.join(timeout=5)
     row = {'label': label, 'cpu_pct': cpu, 'clients': clients}
+    if spent is not None:
+        row['profile'] = spent
     if client_hz:  # per topic, the slowest client's rate
         row['client_hz'] = {t: min(c.get(t, 0.0) for c in client_hz) for t in client_hz[0]}
     if loop:
@@ -247,6 +311,18 @@ def table(record: dict) -> str:
     for s in speeds:
         out(f"| {s['label']} | {s['sim_s']:.1f} | {s['loop_wall_s']:.2f} | {s['speed']:.2f} | "
               f"{s['cpu_ms_per_cycle']:.3f} |")
+    for r in rows:
+        for process, spent in sorted(r.get('profile', {}).items()):
+            if 'error' in spent:
+                out(f"\n{process} ({r['label']}): not profiled ({spent['error']})")
+                continue
+            threads = ', '.join(f'{name} {pct:.0f} %' for name, pct in
+                                sorted(spent['threads'].items(), key=lambda kv: -kv[1]))
+            out(f"\n| where {process} spends its time ({r['label']}, py-spy, "
+                f"{spent['samples']} samples holding the GIL: {threads}) | self % |")
+            out('|---|---|')
+            for name, pct in spent['top']:
+                out(f'| {name} | {pct:.1f} |')
     clients = [r for r in rows if 'client_hz' in r or r['label'].startswith('loop events, '
                                                                          'SCHED_FIFO 50')]
     if clients:
@@ -298,7 +374,8 @@ def main() -> int:
             if args.only not in label:
                 continue
             rows.append(session(tmp, label.replace(' ', '_').replace(',', ''), extra,
-                                args.duration, args.config, clients))
+                                args.duration, args.config, clients,
+                                PROFILE_S if label == PROFILED else 0.0))
             rows[-1]['label'] = label
         speeds = [] if args.only else [lockstep_speed(tmp, 10.0, record)
                                        for record in (False, True)]

@@ -38,3 +38,22 @@ def test_a_changed_figure_is_caught(tmp_path, monkeypatch):
     assert benchlib.docs_blocks('bench_teleop') == [(page, tampered)]
     assert benchlib.update_docs('bench_teleop', table) == [page]
     assert page.read_text() == f'intro\n{head}\n{expected}\n{tail}\nrest\n'
+
+
+def test_the_loop_benchs_profile_counts_self_time_per_function_and_thread():
+    """bench_loop's py-spy summary on hand-written raw stacks (py-spy --threads --format raw):
+    10 samples, 6 in the loop thread (4 of them in Plant.step itself, 2 in a child), 4 in the
+    writer; each thread's and function's share of all 10."""
+    bench_loop = importlib.import_module('bench_loop')
+    raw = '\n'.join([
+        'thread (11): exo-rt-loop;Thread.run (threading.py:982);Plant.step '
+        '(/work/exo_teleop/core/plant.py:105) 4',
+        'thread (11): exo-rt-loop;Thread.run (threading.py:982);Plant.step '
+        '(/work/exo_teleop/core/plant.py:105);friction (/work/exo_teleop/core/friction.py:57) 2',
+        'thread (12): recorder-writer;Thread.run (threading.py:982);flush '
+        '(/work/exo_teleop/bag/process.py:89) 4', ''])
+    spent = bench_loop.top_entries(raw)
+    assert spent['samples'] == 10
+    assert spent['threads'] == {'exo-rt-loop': 60.0, 'recorder-writer': 40.0}
+    assert spent['top'] == [['Plant.step (plant.py)', 40.0], ['flush (process.py)', 40.0],
+                            ['friction (friction.py)', 20.0]]
