@@ -154,27 +154,30 @@ class CuffTrack:
         self.arm, self.knot_s = arm, knot_s
         self.exact_samples = 0  # cuff_points_at calls so far
         self._k0 = None  # index of the knot at or before the last t
-        self._knots = None  # (p0, v0, p1, v1): the two knots around it
+        self._p1v1 = None  # the exact sample at the knot after it (flat)
+        self._coefficients = None  # (4, 6): the cubic in s between the two knots
 
     def _sample(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         self.exact_samples += 1
-        return self.arm.cuff_points_at(k * self.knot_s)
+        pos, vel = self.arm.cuff_points_at(k * self.knot_s)
+        return pos.ravel(), vel.ravel()
 
     def at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         h = self.knot_s
         k = math.floor(t_s / h)
         if k != self._k0:
             if self._k0 is not None and k == self._k0 + 1:  # the next interval: one sample
-                _, _, p0, v0 = self._knots
+                p0, v0 = self._p1v1
             else:
                 p0, v0 = self._sample(k)
-            self._knots = (p0, v0, *self._sample(k + 1))
+            p1, v1 = self._p1v1 = self._sample(k + 1)
+            m0, m1 = h * v0, h * v1  # the tangents in s = (t - t_k) / h
+            # p(s) = sum_i c_i s^i, the cubic through (p0, m0) at s = 0 and (p1, m1) at 1
+            self._coefficients = np.array([p0, m0, 3.0 * (p1 - p0) - 2.0 * m0 - m1,
+                                           2.0 * (p0 - p1) + m0 + m1])
             self._k0 = k
-        p0, v0, p1, v1 = self._knots
         s = t_s / h - k
-        s2, s3 = s * s, s * s * s
-        pos = ((2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * h * v0
-               + (3 * s2 - 2 * s3) * p1 + (s3 - s2) * h * v1)
-        vel = ((6 * s2 - 6 * s) * (p0 - p1) / h + (3 * s2 - 4 * s + 1) * v0
-               + (3 * s2 - 2 * s) * v1)
-        return pos, vel
+        basis = np.array([[1.0, s, s * s, s * s * s],
+                          [0.0, 1.0 / h, 2.0 * s / h, 3.0 * s * s / h]])
+        pos_vel = basis @ self._coefficients  # (2, 6): position, velocity
+        return pos_vel[0].reshape(2, 3), pos_vel[1].reshape(2, 3)

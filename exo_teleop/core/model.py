@@ -184,12 +184,12 @@ class ModelState:
         own frame (elbow_ft / hand_ft, as the F/T sensors report it). It is rotated into
         exo_base axes and mapped with the LOCAL_WORLD_ALIGNED Jacobian: J_e^T w_e + J_h^T w_h.
         """
-        tau = np.zeros(N_JOINTS)
-        for J, fid, wrench in ((self.J_elbow, self._fid_elbow, wrench_elbow_ft),
-                               (self.J_hand, self._fid_hand, wrench_hand_ft)):
-            R = self.data.oMf[fid].rotation  # exo_base <- sensor
-            w = np.asarray(wrench, dtype=float)
-            tau += J[:3].T @ (R @ w[:3]) + J[3:].T @ (R @ w[3:])
+        oMf = self.data.oMf
+        # each wrench as rows [f; m]: rows @ R^T = (R f, R m) in exo_base, then J^T w as w @ J
+        tau = (np.reshape(wrench_elbow_ft, (2, 3)) @ oMf[self._fid_elbow].rotation.T).ravel() \
+            @ self.J_elbow
+        tau += (np.reshape(wrench_hand_ft, (2, 3)) @ oMf[self._fid_hand].rotation.T).ravel() \
+            @ self.J_hand
         return tau
 
     def frame_pose(self, name: str) -> np.ndarray:

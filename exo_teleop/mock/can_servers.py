@@ -86,7 +86,7 @@ def parse_send(command: str) -> tuple[int, bytes] | None:
         return None
     try:
         arbitration_id, dlc = int(parts[1], 16), int(parts[2], 16)
-        data = bytes(int(b, 16) for b in parts[3:])
+        data = bytes([int(b, 16) for b in parts[3:]])
     except ValueError:
         return None
     return (arbitration_id, data) if len(data) == dlc else None
