@@ -1,9 +1,12 @@
 """`exo-teleop view [BAG]`: the session in the browser (Rerun): the exoskeleton posed by its
 joint states, the human arm, the cuff forces, and the time series of view/logger.py.
 
-Live, it subscribes over DDS like any outside client (raw: each 1 kHz topic is decimated to
---hz before a message is deserialized, and the drops are counted and shown). With a BAG it
-feeds the bag's messages through the same logger. The viewer is the Rerun CLI's web viewer,
+Live, it subscribes over DDS like any outside client (raw: each topic is decimated to --hz
+before a message is deserialized, and the drops are counted and shown), by default to
+LIVE_TOPICS with the series the panels plot (each series costs the SDK a call per flush:
+every series of every topic was two thirds of the view's own CPU); `--topics` names others,
+with every series of them. With a BAG it feeds the bag's messages through the same logger,
+every series of every topic. The viewer is the Rerun CLI's web viewer,
 listening on 127.0.0.1 only (`rerun --serve-web --bind 127.0.0.1`; the SDK's own serve
 functions listen on every interface); `--save FILE.rrd` also writes what the viewer receives.
 """
@@ -43,9 +46,17 @@ TOPICS = {
     '/mock/truth/wrench/hand': 'geometry_msgs/msg/WrenchStamped',
     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
 }
+# live by default: the topics the panels plot or the 3-D scene draws (view/logger.py)
+LIVE_TOPICS = ('/exo/joint_states', '/exo/command', '/exo/reference', '/exo/ft/elbow',
+               '/exo/ft/hand', '/exo/observer/friction', '/exo/external_torque',
+               '/teleop/leader/pose', '/teleop/follower/wrench', '/mock/truth/arm_joint_states',
+               '/mock/truth/friction', '/mock/truth/external_torque', '/diagnostics')
+# the default decimation: live, what a screen shows and a loaded host can draw (the view's
+# own CPU is about proportional to it); a bag is logged once, as columns
+LIVE_HZ, BAG_HZ = 30.0, 100.0
 SERVER_START_S = 30.0  # the viewer binary's start-up on a loaded 2-core host
 STATUS_EVERY_S = 5.0
-FLUSH_EVERY_S = 0.25  # live: the plots' values go to the viewer in columns this often
+FLUSH_EVERY_S = 1.0  # live: the plots' values go to the viewer in columns this often
 
 
 def add_parser(sub, name: str) -> None:
@@ -54,8 +65,9 @@ def add_parser(sub, name: str) -> None:
                                   'browser (Rerun, on 127.0.0.1)')
     p.add_argument('bag', nargs='?', help='bag directory or .mcap file (default: live)')
     p.add_argument('--topics', nargs='*', default=[], help='only these topics')
-    p.add_argument('--hz', type=float, default=100.0,
-                   help='at most this many messages per second per topic (0 = every one)')
+    p.add_argument('--hz', type=float, default=None,
+                   help='at most this many messages per second per topic (0 = every one; '
+                        f'default {LIVE_HZ:g} live, {BAG_HZ:g} for a bag)')
     p.add_argument('--port', type=int, default=9876, help="the viewer's gRPC port (127.0.0.1)")
     p.add_argument('--web-port', type=int, default=9090, help='the web viewer (127.0.0.1)')
     p.add_argument('--save', help='also write what the viewer receives to this .rrd file')
@@ -69,6 +81,8 @@ def add_parser(sub, name: str) -> None:
 def check_args(args) -> None:
     """Bad input as one ValueError naming the option (exit 2), before anything starts."""
     from ..view.scene import Decimator
+    if args.hz is None:
+        args.hz = BAG_HZ if args.bag else LIVE_HZ
     Decimator(args.hz)
     for option in ('port', 'web_port'):
         port = getattr(args, option)
@@ -259,13 +273,15 @@ def view_live(args, rec) -> int:
 
     from ..nodes.common import spin_once, start_host_local
     from ..nodes.recorder import message_class
-    from ..view.logger import SessionLogger
+    from ..view.logger import PANEL_SERIES, SessionLogger
     from ..view.scene import Decimator
     if start_host_local('view') is None:
         return 2
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = rclpy.create_node('exo_teleop_view')
-    logger, decimator = SessionLogger(rec), Decimator(args.hz)
+    # by default what the panels and the 3-D scene show (--topics: every series of those)
+    logger = SessionLogger(rec, series=None if args.topics else PANEL_SERIES)
+    decimator = Decimator(args.hz)
     unreadable: dict[str, int] = {}  # topic -> messages that could not be shown
 
     def subscribe(topic: str, type_name: str) -> None:
@@ -281,7 +297,7 @@ def view_live(args, rec) -> int:
                 unreadable[topic] = unreadable.get(topic, 0) + 1
         node.create_subscription(cls, topic, on_bytes, 10, raw=True)
 
-    topics = args.topics or TOPICS
+    topics = args.topics or LIVE_TOPICS
     for topic in topics:
         subscribe(topic, TOPICS[topic])
     sys.stdout.write(f'view: live, {len(topics)} topics on ROS_DOMAIN_ID '

@@ -44,24 +44,27 @@ def entity(topic: str) -> str:
     return topic.strip('/')
 
 
+# the time-series panels the view opens with: (title, the series under plots/ they show)
+PANELS = (
+    ('joint position vs reference [rad]', ('exo/joint_states/position',
+                                           'exo/reference/position')),
+    ('torque: commanded vs measured [N m]', ('exo/command/effort', 'exo/joint_states/effort')),
+    ('friction: estimate vs truth [N m]', ('exo/observer/friction/effort',
+                                           'mock/truth/friction/effort')),
+    ('interaction torque: estimate vs truth [N m]', ('exo/external_torque/effort',
+                                                     'mock/truth/external_torque/effort')),
+    ('loop: rate [Hz], state age [ms]', ('loop',)))
+PANEL_SERIES = tuple(f'plots/{path}/' for _, paths in PANELS for path in paths)
+
+
 def blueprint() -> rrb.Blueprint:
-    """The layout the view opens with: the 3-D scene beside five time-series panels."""
-    def plots(name, *paths):
-        return rrb.TimeSeriesView(name=name, origin='/plots', contents=[f'/plots/{p}/**'
-                                                                        for p in paths])
+    """The layout the view opens with: the 3-D scene beside the PANELS."""
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(name='exoskeleton (exo_base, m)', origin='/world'),
-            rrb.Vertical(
-                plots('joint position vs reference [rad]', 'exo/joint_states/position',
-                      'exo/reference/position'),
-                plots('torque: commanded vs measured [N m]', 'exo/command/effort',
-                      'exo/joint_states/effort'),
-                plots('friction: estimate vs truth [N m]', 'exo/observer/friction/effort',
-                      'mock/truth/friction/effort'),
-                plots('interaction torque: estimate vs truth [N m]',
-                      'exo/external_torque/effort', 'mock/truth/external_torque/effort'),
-                plots('loop: rate [Hz], state age [ms]', 'loop')),
+            rrb.Vertical(*(rrb.TimeSeriesView(name=name, origin='/plots',
+                                              contents=[f'/plots/{p}/**' for p in paths])
+                           for name, paths in PANELS)),
             column_shares=[2, 3]),
         collapse_panels=True)
 
@@ -70,9 +73,14 @@ class SessionLogger:
     """Logs the messages of one session to `recording` (see the module docstring)."""
 
     def __init__(self, recording: rr.RecordingStream, exo: ExoModel | None = None,
-                 params: SceneParams | None = None, batch_scalars: bool = True):
+                 params: SceneParams | None = None, batch_scalars: bool = True,
+                 series: tuple[str, ...] | None = None):
+        """series: only the scalar series under these paths (PANEL_SERIES: what the panels
+        show); None: every series."""
         self.rec = recording
         self.batch_scalars = batch_scalars
+        self.series = series
+        self._shown: dict[str, bool] = {}  # series path -> whether it is logged
         self._posed_s: dict[str, float] = {}  # scene entity -> stamp of its last pose [s]
         self._series: dict[str, tuple[list[float], list[float]]] = {}  # path: (times, values)
         self._buffered = 0
@@ -99,6 +107,12 @@ class SessionLogger:
 
     def _scalar(self, path: str, stamp_s: float, value: float) -> None:
         """One value of a series at stamp_s (the caller has set the time when not batching)."""
+        if self.series is not None:
+            shown = self._shown.get(path)
+            if shown is None:
+                shown = self._shown[path] = path.startswith(self.series)
+            if not shown:
+                return
         if not self.batch_scalars:
             self.rec.log(path, rr.Scalars(value))
             return

@@ -118,7 +118,7 @@ def live(tmp_path_factory):
 
 
 @REALTIME
-def test_live_view_received_the_bags_joint_states_decimated_to_100_hz(live):
+def test_live_view_received_the_bags_joint_states_decimated_to_30_hz(live):
     chunks = rrd_chunks(live['rrd'])
     states = [m for m in read_messages(live['bag'], ['/exo/joint_states'])]
     from rclpy.serialization import deserialize_message
@@ -139,8 +139,8 @@ def test_live_view_received_the_bags_joint_states_decimated_to_100_hz(live):
         np.testing.assert_allclose([seen[t] for t in matched],
                                    [bag[t][joint] for t in matched], rtol=0, atol=1e-12)
         span_s = (max(seen) - min(seen)) * 1e-9
-        # decimated before deserializing: at most 100 per second (+ one), from ~1 kHz
-        assert len(seen) <= 100 * span_s + 2, (len(seen), span_s)
+        # decimated before deserializing: at most 30 per second live (+ one), from ~1 kHz
+        assert len(seen) <= 30 * span_s + 2, (len(seen), span_s)
         assert len(bag) > 3 * len(seen)
     assert 'dropped' in live['view_output'], live['view_output']
     # the scene: the exoskeleton's skeleton and both cuff forces were drawn
