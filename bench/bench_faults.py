@@ -617,15 +617,22 @@ def link_losses_by_cause(timeline: Timeline, stalls: list[tuple[float, float]],
                          session_end_s: float = math.inf,
                          campaign_start_s: float = -math.inf) -> dict:
     """The link losses the bridge reported (`link_lost_at_s` on its /diagnostics) outside every
-    injected one, from the campaign's start (the session engaged) to the session's end (its
-    shutdown stops the follower first), each told apart by whether the simulated follower
+    injected one (from the kill to 1 s after its recovery), from the campaign's start (the
+    session engaged) to the session's end (its shutdown stops the follower first), each told
+    apart by whether the simulated follower
     itself stalled then (`stalls`, follower_stalls): `follower_starved` when a stall of at
     least 0.8 link_timeout_s overlaps the loss's last link_timeout_s (+- 0.1 s), else
-    `unexplained` (its time)."""
-    injected = [(r['t_s'] - 0.1, r['until_s'] + 1.0) for r in records
+    `unexplained` (its time). The stalls counted are those of the campaign outside the
+    injected link losses (the bench killed the follower then)."""
+    # from the kill to 1 s after the recovery: the restarted follower's first cycles too
+    injected = [(r['t_s'] - 0.1, r.get('recovered_s', r['until_s']) + 1.0) for r in records
                 if r['fault'] == 'teleop link loss']
     losses = sorted(t for t in timeline.link_lost_s if campaign_start_s <= t < session_end_s
                     and not any(a <= t <= b for a, b in injected))
+    # the follower killed and restarted by the bench is not a stall of its host's
+    stalls = [(start, end) for start, end in stalls
+              if campaign_start_s <= end and start < session_end_s
+              and not any(start < b and end > a for a, b in injected)]
     starved, unexplained = 0, []
     for t in losses:
         if any(end - start >= 0.8 * link_timeout_s and start <= t + 0.1
@@ -770,8 +777,9 @@ def run_phase(phase: str, duration_s: float, rng, out: Path, settings: list[str]
             'rows': summarize(records, faults), 'crashes': crashes,
             'false_faults': false_faults, 'false_faults_by_cause': false_by_cause,
             'joint_states_published': published,
-            'link_losses_not_injected': link_losses - sum(
-                r['fault'] == 'teleop link loss' for r in records),
+            'link_losses_not_injected': by_cause['not_injected'],
+            'link_losses_follower_starved': by_cause['follower_starved'],
+            'link_losses_counted': link_losses,
             'link_losses_reported_not_injected': by_cause,
             'bench_scheduling': scheduling_of(os.getpid()),
             'joint_states_in_bag': bag.get('/exo/joint_states', 0), 'records': records,
@@ -847,8 +855,8 @@ def print_table(results: list[dict], seed: int) -> None:
 
 
 RECORD_KEYS = ('phase', 'rate_hz', 'loop_rate_hz', 'duration_s', 'injections', 'rows',
-               'link_losses_not_injected', 'joint_states_published', 'joint_states_in_bag',
-               'timing_from')
+               'link_losses_not_injected', 'link_losses_follower_starved',
+               'joint_states_published', 'joint_states_in_bag', 'timing_from')
 
 
 def bench_record(results: list[dict], seed: int) -> dict:
@@ -885,7 +893,9 @@ def table(record: dict) -> str:
                      f"{rate['p50']:.0f} Hz (median of its 1 s windows, slowest "
                      f"{rate['min']:.0f}); {phase['injections']} injections; crashes "
                      f"{len(phase['crashes'])}; false driver faults {phase['false_faults']}; "
-                     f"link losses not injected {phase['link_losses_not_injected']}; joint "
+                     f"link losses not injected {phase['link_losses_not_injected']} (with the "
+                     f"simulated follower stalled by the host: "
+                     f"{phase.get('link_losses_follower_starved', '?')}); joint "
                      f"states {phase['joint_states_in_bag']} in the bag of "
                      f"{phase['joint_states_published']} published.")
     return '\n'.join(lines)

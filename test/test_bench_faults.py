@@ -24,8 +24,12 @@ def test_a_link_loss_is_the_hosts_only_when_the_follower_stalled_through_it():
     timeline.add(150.0, 'teleop_bridge: link', {'link_losses': '1', 'link_lost_at_s': '100.000'})
     timeline.add(450.0, 'teleop_bridge: link', {'link_losses': '4', 'link_lost_at_s':
                                                 '100.000 200.000 300.000 400.000'})
-    stalls = [(200.05 - 0.183, 200.05), (300.0 - 0.06, 300.0), (399.0 - 0.2, 399.0)]
-    records = [{'fault': 'teleop link loss', 't_s': 99.95, 'until_s': 101.5},
+    # and the gap while the bench had the follower killed and restarted (99.95-104.0): not a
+    # stall of the host's, so not among them
+    stalls = [(100.0, 103.9), (200.05 - 0.183, 200.05), (300.0 - 0.06, 300.0),
+              (399.0 - 0.2, 399.0)]
+    records = [{'fault': 'teleop link loss', 't_s': 99.95, 'until_s': 101.5,
+                'recovered_s': 104.0},
                {'fault': 'silent motor 1', 't_s': 299.0, 'until_s': 301.0}]
     causes = module.link_losses_by_cause(timeline, stalls, records, 0.1)
     assert causes['not_injected'] == 3
