@@ -16,9 +16,9 @@ Entities:
 
 The scalar series are kept and sent as columns by `flush()` (one `send_columns` per series
 instead of one `log` per value): a bag at its end (or every BATCH_ROWS values), a live session
-every few tenths of a second. One chunk per value is what a browser's viewer cannot keep up
-with: beside a 1 kHz session it fell a minute and a half behind, and a 12 s bag of ~100k
-messages took 64 s to log one value at a time. The 3-D scene is posed at most
+once a second. One chunk per value is more than a browser's viewer can take in beside a
+1 kHz session, and logging a 12 s bag of ~100k messages one value at a time takes about a
+minute on a 2-core host. The 3-D scene is posed at most
 `SceneParams.pose_hz` times a second per entity (a screen shows no more).
 """
 
