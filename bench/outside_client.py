@@ -1,10 +1,12 @@
 """An outside client of a running session, as a plot tool or `ros2 topic echo` is one: it
 subscribes to every /exo topic it finds (raw bytes, nothing decoded, best effort as a
 viewer would), counts what arrives, and on SIGINT / SIGTERM prints one JSON line
-{"topics": {topic: messages}, "span_s": s, "start_unix_s": t0, "end_unix_s": t1} over the
-time since it found its topics. It looks until no new /exo topic has appeared for SETTLE_S
-(at most --find-s), then prints `counting` and counts. `start(n)`, `wait_counting(clients)`
-and `stop(clients)` run n of them.
+{"topics": {topic: messages}, "spans_s": {topic: s}, "span_s": s, "start_unix_s": t0,
+"end_unix_s": t1} over the time since it found its topics. It looks until no new /exo topic
+has appeared for SETTLE_S (at most --find-s), then prints `counting` and counts; it keeps
+looking once a second while it counts, and a topic found then is counted from then (its own
+span: on a loaded host discovery can pause longer than SETTLE_S). `start(n)`,
+`wait_counting(clients)` and `stop(clients)` run n of them.
 
     python bench/outside_client.py [--find-s 30]
 
@@ -23,7 +25,8 @@ import time
 from pathlib import Path
 
 PRIORITY = 30  # SCHED_FIFO: below the loop (50) and the emulated devices (40)
-SETTLE_S = 1.0  # no new topic for this long: the session's topics are all found
+SETTLE_S = 2.0  # no new topic for this long: start counting (and keep looking)
+LOOK_EVERY_S = 1.0  # while counting, look for topics not found yet this often
 
 
 def start(n: int, find_s: float = 30.0) -> list:
@@ -58,7 +61,9 @@ def stop(clients: list, timeout_s: float = 60.0) -> list:
             out.append(None)
             continue
         result = json.loads(text.strip().splitlines()[-1])
-        result['hz'] = {t: n / result['span_s'] for t, n in result['topics'].items()}
+        spans = result.get('spans_s', {})
+        result['hz'] = {t: n / max(spans.get(t, result['span_s']), 1e-9)
+                        for t, n in result['topics'].items()}
         out.append(result)
     return out
 
@@ -81,28 +86,41 @@ def main() -> int:
     stop = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.append(True))
-    counts = {}
+    counts, since = {}, {}  # topic -> messages, monotonic s it is counted from
+
+    def look() -> bool:
+        """Subscribe to every /exo topic not yet found; whether there was one."""
+        new = False
+        for topic, types in node.get_topic_names_and_types():
+            if topic.startswith('/exo/') and topic not in counts:
+                counts[topic], since[topic], new = 0, time.monotonic(), True
+                node.create_subscription(message_class(types[0]), topic,
+                                         lambda _, t=topic: counts.__setitem__(t, counts[t] + 1),
+                                         qos_profile_sensor_data, raw=True)
+        return new
+
     end = time.monotonic() + args.find_s
     found_s = time.monotonic()
     while time.monotonic() < end and not stop and \
             not (counts and time.monotonic() - found_s > SETTLE_S):
-        for topic, types in node.get_topic_names_and_types():
-            if topic.startswith('/exo/') and topic not in counts:
-                counts[topic] = 0
-                found_s = time.monotonic()
-                node.create_subscription(message_class(types[0]), topic,
-                                         lambda _, t=topic: counts.__setitem__(t, counts[t] + 1),
-                                         qos_profile_sensor_data, raw=True)
+        if look():
+            found_s = time.monotonic()
         executor.spin_once(timeout_sec=0.1)
-    for topic in counts:  # from here on
-        counts[topic] = 0
     start_s, start_unix_s = time.monotonic(), time.time()
+    for topic in counts:  # from here on
+        counts[topic], since[topic] = 0, start_s
     sys.stdout.write('counting\n')
     sys.stdout.flush()
+    next_look = start_s + LOOK_EVERY_S
     while not stop:
         executor.spin_once(timeout_sec=0.1)
-    span_s = time.monotonic() - start_s
+        if time.monotonic() >= next_look:
+            look()
+            next_look = time.monotonic() + LOOK_EVERY_S
+    end_s = time.monotonic()
+    span_s = end_s - start_s
     sys.stdout.write(json.dumps({'topics': counts, 'span_s': span_s,
+                                 'spans_s': {t: end_s - since[t] for t in counts},
                                  'start_unix_s': start_unix_s,
                                  'end_unix_s': start_unix_s + span_s}) + '\n')
     sys.stdout.flush()
