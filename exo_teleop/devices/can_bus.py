@@ -72,8 +72,8 @@ def parse_frames(text: bytes, channel: str = '') -> tuple[list[can.Message], byt
                 dlc=len(data), is_extended_id=len(fields[1]) != 3, is_rx=True,
                 channel=channel))
         except (ValueError, binascii.Error):
-            frames.append(can.Message(timestamp=time.time(), is_error_frame=True, data=b'\0',
-                                      dlc=1, is_rx=True, channel=channel))
+            frames.append(can.Message(timestamp=0.0, is_error_frame=True, data=b'\0', dlc=1,
+                                      is_rx=True, channel=channel))  # no stamp in it
     if len(text) > MAX_PENDING_TEXT:
         text = b''
     return frames, text

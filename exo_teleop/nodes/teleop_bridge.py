@@ -22,7 +22,8 @@ Link loss: no valid /teleop/follower/wrench for link_timeout_s -> the feedback f
 within fade_down_s (50 ms) and a WARN; it fades back in over fade_up_s. A wrench with a
 non-finite value or another frame_id than follower_frame_id is rejected and counted. Each
 loss is counted on /diagnostics ('teleop_bridge: link': `link_losses`, and `link_lost_at_s`,
-the wall clock of the newest LOSSES_KEPT, for fault campaigns).
+the node's clock at the newest LOSSES_KEPT: the system time in real time, for fault
+campaigns).
 
 The remote side (`remote`, read-only; nodes/bridge_remote.py): `link` (default) starts
 `teleop_link` on DDS, the one process of the exoskeleton on the network; `zenoh` starts it on
@@ -34,7 +35,6 @@ wrench comes back from it and is republished here on /teleop/follower/wrench onc
 
 import collections
 import math
-import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -133,7 +133,7 @@ class TeleopBridge(TopicNode):
         self.link_up = False
         self.counts = {'samples': 0, 'wrenches': 0, 'rejected_joint_states': 0,
                        'rejected_wrenches': 0, 'link_losses': 0}
-        self.lost_at_s = collections.deque(maxlen=LOSSES_KEPT)  # wall clock of each loss
+        self.lost_at_s = collections.deque(maxlen=LOSSES_KEPT)  # node clock of each loss
         self._last_stamp = None
         self.leader_rate_hz = declare(self, 'leader_rate_hz', LEADER_RATE_HZ,
                                       'rate of /teleop/leader/* to the remote robot, by the '
@@ -281,7 +281,7 @@ class TeleopBridge(TopicNode):
                 self.get_logger().info('follower wrench back: feedback fades in')
             else:
                 self.counts['link_losses'] += 1
-                self.lost_at_s.append(time.time())
+                self.lost_at_s.append(self.now_s())
                 self.get_logger().warn('no follower wrench for '
                                        f'{self.link_timeout_s * 1e3:.0f} ms (or clutch out): '
                                        'feedback fades to zero')

@@ -3,7 +3,8 @@ joint states, the human arm, the cuff forces, and the time series of view/logger
 
 Live, it subscribes over DDS like any outside client (raw: each topic is decimated to --hz
 before a message is deserialized, and the drops are counted and shown), by default to
-LIVE_TOPICS with the series the panels plot (each series costs the SDK a call per flush:
+the topics the panels and the 3-D scene show (view/logger.py shown_topics), with the series
+the panels plot (each series costs the SDK a call per flush:
 every series of every topic was two thirds of the view's own CPU); `--topics` names others,
 with every series of them. With a BAG it feeds the bag's messages through the same logger,
 every series of every topic. The viewer is the Rerun CLI's web viewer,
@@ -46,11 +47,6 @@ TOPICS = {
     '/mock/truth/wrench/hand': 'geometry_msgs/msg/WrenchStamped',
     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
 }
-# live by default: the topics the panels plot or the 3-D scene draws (view/logger.py)
-LIVE_TOPICS = ('/exo/joint_states', '/exo/command', '/exo/reference', '/exo/ft/elbow',
-               '/exo/ft/hand', '/exo/observer/friction', '/exo/external_torque',
-               '/teleop/leader/pose', '/teleop/follower/wrench', '/mock/truth/arm_joint_states',
-               '/mock/truth/friction', '/mock/truth/external_torque', '/diagnostics')
 # the default decimation: live, what a screen shows and a loaded host can draw (the view's
 # own CPU is about proportional to it); a bag is logged once, as columns
 LIVE_HZ, BAG_HZ = 30.0, 100.0
@@ -273,7 +269,7 @@ def view_live(args, rec) -> int:
 
     from ..nodes.common import spin_once, start_host_local
     from ..nodes.recorder import message_class
-    from ..view.logger import PANEL_SERIES, SessionLogger
+    from ..view.logger import PANEL_SERIES, SessionLogger, shown_topics
     from ..view.scene import Decimator
     if start_host_local('view') is None:
         return 2
@@ -297,7 +293,7 @@ def view_live(args, rec) -> int:
                 unreadable[topic] = unreadable.get(topic, 0) + 1
         node.create_subscription(cls, topic, on_bytes, 10, raw=True)
 
-    topics = args.topics or LIVE_TOPICS
+    topics = args.topics or shown_topics()
     for topic in topics:
         subscribe(topic, TOPICS[topic])
     sys.stdout.write(f'view: live, {len(topics)} topics on ROS_DOMAIN_ID '

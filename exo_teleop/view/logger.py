@@ -55,6 +55,16 @@ PANELS = (
                                                      'mock/truth/external_torque/effort')),
     ('loop: rate [Hz], state age [ms]', ('loop',)))
 PANEL_SERIES = tuple(f'plots/{path}/' for _, paths in PANELS for path in paths)
+# the topics the 3-D scene draws (joint_state, wrench, pose)
+SCENE_TOPICS = ('/exo/joint_states', '/mock/truth/arm_joint_states', *FORCE_COLORS,
+                '/teleop/leader/pose')
+
+
+def shown_topics() -> tuple[str, ...]:
+    """The topics the PANELS plot (`loop` is /diagnostics) or the 3-D scene draws."""
+    plotted = ['/diagnostics' if path == 'loop' else '/' + path.rsplit('/', 1)[0]
+               for _, paths in PANELS for path in paths]
+    return tuple(dict.fromkeys([*SCENE_TOPICS, *plotted]))
 
 
 def blueprint() -> rrb.Blueprint:
@@ -73,12 +83,10 @@ class SessionLogger:
     """Logs the messages of one session to `recording` (see the module docstring)."""
 
     def __init__(self, recording: rr.RecordingStream, exo: ExoModel | None = None,
-                 params: SceneParams | None = None, batch_scalars: bool = True,
-                 series: tuple[str, ...] | None = None):
+                 params: SceneParams | None = None, series: tuple[str, ...] | None = None):
         """series: only the scalar series under these paths (PANEL_SERIES: what the panels
         show); None: every series."""
         self.rec = recording
-        self.batch_scalars = batch_scalars
         self.series = series
         self._shown: dict[str, bool] = {}  # series path -> whether it is logged
         self._posed_s: dict[str, float] = {}  # scene entity -> stamp of its last pose [s]
@@ -106,16 +114,13 @@ class SessionLogger:
         return True
 
     def _scalar(self, path: str, stamp_s: float, value: float) -> None:
-        """One value of a series at stamp_s (the caller has set the time when not batching)."""
+        """One value of a series at stamp_s, kept for the next flush."""
         if self.series is not None:
             shown = self._shown.get(path)
             if shown is None:
                 shown = self._shown[path] = path.startswith(self.series)
             if not shown:
                 return
-        if not self.batch_scalars:
-            self.rec.log(path, rr.Scalars(value))
-            return
         times, values = self._series.setdefault(path, ([], []))
         times.append(stamp_s)
         values.append(value)
@@ -124,7 +129,7 @@ class SessionLogger:
             self.flush()
 
     def flush(self) -> None:
-        """Send the buffered scalar series, one column per series (batch_scalars)."""
+        """Send the buffered scalar series, one column per series."""
         for path, (times, values) in self._series.items():
             # as datetime64 [ns], rounded as rerun rounds one time (a list of floats is
             # converted one by one in Python: a third of a bag's time in the view)

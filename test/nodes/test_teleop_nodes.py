@@ -3,7 +3,6 @@ with the test's own kinematics (reference_model)."""
 
 import math
 import os
-import time
 
 import numpy as np
 import pytest
@@ -160,14 +159,16 @@ def test_link_loss_fades_the_feedback_out_within_50_ms_and_back_smoothly(bridge)
     assert np.abs(full).max() > 0.5
     # the follower goes silent after sample 599: the link counts as lost 0.1 s later
     # (link_timeout_s), and from then the feedback reaches zero within 50 ms
-    before_s = time.time()
     silent = [feed(bridge, 600 + k) for k in range(200)]
     np.testing.assert_allclose(silent[97], full)  # under 0.1 s: not yet lost
     assert 0.0 < np.abs(silent[140]).max() < np.abs(full).max()  # fading, not a step
     assert np.abs(silent[150]).max() < 1e-9  # zero 50 ms after the loss
     assert bridge.counts['link_losses'] == 1
-    # when, by the wall clock (a fault campaign's reference: link_lost_at_s on /diagnostics)
-    assert len(bridge.lost_at_s) == 1 and before_s <= bridge.lost_at_s[0] <= time.time()
+    # when, by the node's clock (a fault campaign's reference: link_lost_at_s on its
+    # diagnostics): the last wrench was heard at 100.598 s (the clock of sample 598), so the
+    # link is lost at the first sample more than link_timeout_s (0.1 s) later
+    assert len(bridge.lost_at_s) == 1
+    assert bridge.lost_at_s[0] == pytest.approx(100.699, abs=0.0011)
     back = []
     for k in range(600):
         bridge._on_wrench(wrench_msg([10.0, 0.0, 0.0]))
