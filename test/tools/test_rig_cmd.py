@@ -2,6 +2,7 @@
 the config's names, and the whole check against the mock, correct and miswired."""
 
 import json
+import re
 import subprocess
 import sys
 from types import SimpleNamespace
@@ -175,6 +176,10 @@ def test_miswired_mock_names_each_fault_with_its_fix(tmp_path):
     assert 'other way round' in inverted['value']
     assert 'motor_driver.direction to [1, 1, -1, 1]' in inverted['fix']
     assert 'no record from' in steps_by_name['F/T elbow']['value']
-    assert 'streams 100 Hz, the rig needs 1000 Hz' in steps_by_name['F/T hand']['value']
+    # the measured rate of the 100 Hz sensor: records counted over a window of real time
+    # (one record more or less with the window's phase: 99-101 Hz)
+    hand_text = steps_by_name['F/T hand']['value']
+    hand = re.search(r'streams (\d+) Hz, the rig needs 1000 Hz', hand_text)
+    assert hand and 95 <= int(hand.group(1)) <= 105, hand_text
     assert 'shoulder_3' in steps_by_name['gravity hold']['value']
     assert_report_matches_print(out, report)
