@@ -22,8 +22,6 @@ within --timeout.
 
 import sys
 
-import yaml
-
 from ..core.names import JOINT_NAMES
 from .operator import OperatorError as CtlError  # bad input, a missing node or no answer
 from .operator_dds import DdsSession as Session  # the session of tests and jog
@@ -50,6 +48,7 @@ def add_parser(sub, name: str) -> None:
 
 
 def parse_value(text: str):
+    import yaml  # here: every other action starts without it (a person waits for ctl)
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as err:
