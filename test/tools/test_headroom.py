@@ -1,0 +1,153 @@
+"""The operator keeps a core: beside a default recorded 1 kHz mock session, a person's tools
+answer. With the session running (its live view on, `bringup --record --view`):
+- the view's page in Chromium draws its 3-D view and its plots within 15 s of the browser's
+  start (the screenshot's regions, as test_view.py judges them);
+- `exo-teleop ctl status` answers within 3 s and `ctl disable` within 2 s, while the browser
+  loads the page;
+- the session's bag holds at least 950 joint states per second.
+
+These bounds are a person's, on this 2-core machine: they hold when the machine gives the
+session its cores. A virtual machine whose host is busy elsewhere runs everything slower, and
+then no code meets them; so the test first times a fixed workload that uses none of the
+project's code (HOST_WORKLOAD_S) and, when the machine runs it more than HOST_SLOWER times
+slower than it does when quiet, skips with both figures instead of judging."""
+
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from ros_helpers import free_port, output_of, start_logged, wait_for
+from test_view import CHROMIUM, IMPORT, XVFB, drawn_fraction, view_regions
+
+from exo_teleop.bag.reader import read_messages
+
+pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+
+REPO = Path(__file__).resolve().parents[2]
+EXO = [sys.executable, '-m', 'exo_teleop.tools.cli']
+SESSION_S = 30.0
+DRAW_BOUND_S = 15.0
+STATUS_BOUND_S, DISABLE_BOUND_S = 3.0, 2.0
+STATES_PER_S = 950.0
+WANTED = {'3-D view': 0.01, 'plots': 0.005}  # drawn share of each region (test_view.py)
+HOST_WORKLOAD_S = 0.050  # host_workload_s() on this machine when quiet (49.4-49.7 ms)
+HOST_SLOWER = 1.3
+
+
+def host_workload_s() -> float:
+    """Wall time of a fixed mix of small numpy products and Python lists (the kind of work
+    the loop does), none of it the project's."""
+    a = np.arange(16.0).reshape(4, 4) / 16.0
+    v = np.ones(4)
+    kept = {}
+    start = time.perf_counter()
+    for i in range(20000):
+        v = a @ v + 0.5
+        v /= float(v.max())
+        kept[i % 64] = [x * 1.0001 for x in v.tolist()]
+    return time.perf_counter() - start
+
+
+def timed_ctl(*args) -> tuple[float, subprocess.CompletedProcess]:
+    start = time.monotonic()
+    out = subprocess.run([*EXO, 'ctl', *args], capture_output=True, text=True, timeout=60)
+    return time.monotonic() - start, out
+
+
+def first_drawn_s(shots: Path, started_mono: float, until_s: float) -> tuple[float, dict]:
+    """Seconds from the browser's start to the first screenshot with both regions drawn
+    (screenshots shots/*.png named by their monotonic ms); inf if none until until_s."""
+    seen, drawn = set(), {}
+    while time.monotonic() - started_mono < until_s:
+        for shot in sorted(shots.glob('*.png')):
+            if shot in seen:
+                continue
+            seen.add(shot)
+            taken_s = int(shot.stem) / 1e3 - started_mono
+            drawn = {k: drawn_fraction(r) for k, r in view_regions(shot).items()}
+            if all(drawn[k] >= share for k, share in WANTED.items()):
+                return taken_s, drawn
+        time.sleep(0.3)
+    return float('inf'), drawn
+
+
+def browser_script(url: str, tmp: Path, shots: Path) -> str:
+    """Chromium on the page, and a screenshot of the display once a second, each named by
+    the monotonic time it was taken [ms] (written whole, then renamed)."""
+    stamp = "$(python3 -c 'import time; print(int(time.monotonic() * 1e3))')"
+    return (f'{CHROMIUM} --no-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader '
+            f'--ignore-gpu-blocklist --no-first-run --user-data-dir={tmp}/profile '
+            f'--window-position=0,0 --window-size=1400,900 "{url}" & b=$!; '
+            f'for i in $(seq 40); do sleep 1; t={stamp}; import -window root {tmp}/next.png '
+            f'&& mv {tmp}/next.png {shots}/$t.png; [ -e {tmp}/stop ] && break; done; kill $b')
+
+
+def bag_states_per_s(bag: Path) -> float:
+    """Joint states per second in the bag over the session, less its first and last 2 s."""
+    t_s = np.sort([m.log_time_ns for m in read_messages(bag, topics=['/exo/joint_states'])])
+    t_s = t_s / 1e9
+    steady = t_s[(t_s > t_s[0] + 2.0) & (t_s < t_s[-1] - 2.0)]
+    return (len(steady) - 1) / (steady[-1] - steady[0])
+
+
+@pytest.mark.skipif(not (CHROMIUM and XVFB and IMPORT), reason='Chromium, Xvfb or ImageMagick '
+                    'not installed (make test installs them with apt-get; it could not here)')
+def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_path):
+    workload_s = statistics.median(host_workload_s() for _ in range(3))
+    if workload_s > HOST_SLOWER * HOST_WORKLOAD_S:
+        pytest.skip(f'the machine runs the fixed workload in {workload_s * 1e3:.0f} ms against '
+                    f'{HOST_WORKLOAD_S * 1e3:.0f} ms when quiet: it is not giving the session '
+                    'its cores, headroom not judged')
+    grpc, web = free_port(), free_port()
+    bringup = start_logged([*EXO, 'bringup', '--duration', str(SESSION_S), '--record',
+                            str(tmp_path / 'bag'), '--view', '--view-ports', f'{grpc},{web}',
+                            '--log-dir', str(tmp_path / 'logs')], tmp_path / 'bringup.out')
+    browser = None
+    shots = tmp_path / 'shots'
+    shots.mkdir()
+    try:
+        assert wait_for(lambda: 'motors enabled' in output_of(bringup) or
+                        bringup.poll() is not None, 120.0, 0.1), output_of(bringup)[-3000:]
+        url = re.search(r'view: open (\S+)', output_of(bringup))
+        assert url and 'motors enabled' in output_of(bringup), output_of(bringup)[-3000:]
+        started = time.monotonic()
+        browser = subprocess.Popen([XVFB, '-a', '-s', '-screen 0 1400x900x24', 'bash', '-c',
+                                    browser_script(url.group(1), tmp_path, shots)],
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        status_s, status = timed_ctl('status')  # while the browser loads the page
+        disable_s, disable = timed_ctl('disable')
+        enable_s, enable = timed_ctl('enable')
+        drawn_s, drawn = first_drawn_s(shots, started, DRAW_BOUND_S + 15.0)
+        (tmp_path / 'stop').touch()
+        assert wait_for(lambda: bringup.poll() is not None, SESSION_S + 60.0, 0.2)
+    finally:
+        if browser is not None:
+            try:
+                browser.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                browser.kill()
+                browser.wait()
+        if bringup.poll() is None:
+            bringup.terminate()
+            bringup.wait(timeout=60)
+    shot = max(shots.glob('*.png'), default=None)
+    if shot is not None and (REPO / 'out').is_dir():
+        shutil.copy(shot, REPO / 'out' / 'headroom_screenshot.png')
+    assert status.returncode == 0 and 'motors ' in status.stdout, status
+    assert disable.returncode == 0 and 'ok' in disable.stdout, disable
+    assert enable.returncode == 0, enable
+    assert bringup.returncode == 0, output_of(bringup)[-3000:]
+    states_per_s = bag_states_per_s(tmp_path / 'bag')
+    figures = (f'drawn {drawn_s:.1f} s {drawn}, ctl status {status_s:.2f} s, disable '
+               f'{disable_s:.2f} s, enable {enable_s:.2f} s, bag {states_per_s:.0f} joint '
+               f'states/s, workload {workload_s * 1e3:.0f} ms')
+    print(figures)  # shown with -s, and with a failure
+    assert drawn_s <= DRAW_BOUND_S, figures
+    assert status_s <= STATUS_BOUND_S and disable_s <= DISABLE_BOUND_S, figures
+    assert states_per_s >= STATES_PER_S, figures
