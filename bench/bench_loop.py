@@ -34,8 +34,6 @@ import benchlib  # noqa: E402
 import outside_client  # noqa: E402
 
 TICKS = os.sysconf('SC_CLK_TCK')
-FLOOR = {'rate_hz': 992, 'busy_p50_ms': 0.574, 'busy_p99_ms': 1.243, 'age_p50_ms': 0.93,
-         'age_p99_ms': 3.8, 'cpu_pct': 60}  # a one-thread probe of the cycle, no nodes
 
 
 def cpu_s(pid: int) -> float:
@@ -283,10 +281,6 @@ def table(record: dict) -> str:
           'state age p50 / p99 ms | on time % | overruns | max gap ms | answered % | '
           'CPU % per process |')
     out('|---|---|---|---|---|---|---|---|---|---|---|')
-    out(f"| floor (one thread: the cycle without the nodes) | {FLOOR['rate_hz']} | - | "
-          f"{FLOOR['busy_p50_ms']} / "
-          f"{FLOOR['busy_p99_ms']} | - | {FLOOR['age_p50_ms']} / {FLOOR['age_p99_ms']} | - | "
-          f"- | - | - | loop {FLOOR['cpu_pct']} |")
     for r in rows:
         cpu = ', '.join(f'{k} {v:.0f}' for k, v in sorted(r['cpu_pct'].items()))
         age = (f"{fmt(r, 'age_p50_ms')} / {fmt(r, 'age_p99_ms')}" if 'age_p50_ms' in r else
