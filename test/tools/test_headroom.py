@@ -147,7 +147,6 @@ def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_p
     figures = (f'drawn {drawn_s:.1f} s {drawn}, ctl status {status_s:.2f} s, disable '
                f'{disable_s:.2f} s, enable {enable_s:.2f} s, bag {states_per_s:.0f} joint '
                f'states/s, workload {workload_s * 1e3:.0f} ms')
-    print(figures)  # shown with -s, and with a failure
     assert drawn_s <= DRAW_BOUND_S, figures
     assert status_s <= STATUS_BOUND_S and disable_s <= DISABLE_BOUND_S, figures
     assert states_per_s >= STATES_PER_S, figures
