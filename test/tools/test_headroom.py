@@ -1,7 +1,7 @@
 """The operator keeps a core: beside a default recorded 1 kHz mock session, a person's tools
 answer. With the session running (its live view on, `bringup --record --view`):
-- the view's page in Chromium draws its 3-D view and its plots within 15 s of the browser's
-  start (the screenshot's regions, as test_view.py judges them);
+- the view's page, opened in Chromium (already running, as a person's browser is), draws its
+  3-D view and its plots within 15 s (the screenshot's regions, as test_view.py judges them);
 - `exo-teleop ctl status` answers within 3 s and `ctl disable` within 2 s, while the browser
   loads the page;
 - the session's bag holds at least 950 joint states per second.
@@ -60,32 +60,53 @@ def timed_ctl(*args) -> tuple[float, subprocess.CompletedProcess]:
     return time.monotonic() - start, out
 
 
-def first_drawn_s(shots: Path, started_mono: float, until_s: float) -> tuple[float, dict]:
-    """Seconds from the browser's start to the first screenshot with both regions drawn
-    (screenshots shots/*.png named by their monotonic ms); inf if none until until_s."""
+def boot_s() -> float:
+    """CLOCK_BOOTTIME [s], the clock of /proc/uptime, which the browser's script stamps by."""
+    return time.clock_gettime(time.CLOCK_BOOTTIME)
+
+
+def first_drawn_s(shots: Path, opened_s: float, until_s: float) -> tuple[float, dict]:
+    """Seconds from the page's opening to the first screenshot with both regions drawn
+    (screenshots shots/*.png named by the uptime they were taken at [10 ms]); inf if none
+    until until_s after the opening."""
     seen, drawn = set(), {}
-    while time.monotonic() - started_mono < until_s:
+    while boot_s() - opened_s < until_s:
         for shot in sorted(shots.glob('*.png')):
-            if shot in seen:
+            taken_s = int(shot.stem) / 100.0
+            if shot in seen or taken_s < opened_s:
                 continue
             seen.add(shot)
-            taken_s = int(shot.stem) / 1e3 - started_mono
             drawn = {k: drawn_fraction(r) for k, r in view_regions(shot).items()}
             if all(drawn[k] >= share for k, share in WANTED.items()):
-                return taken_s, drawn
+                return taken_s - opened_s, drawn
         time.sleep(0.3)
     return float('inf'), drawn
 
 
-def browser_script(url: str, tmp: Path, shots: Path) -> str:
-    """Chromium on the page, and a screenshot of the display once a second, each named by
-    the monotonic time it was taken [ms] (written whole, then renamed)."""
-    stamp = "$(python3 -c 'import time; print(int(time.monotonic() * 1e3))')"
-    return (f'{CHROMIUM} --no-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader '
-            f'--ignore-gpu-blocklist --no-first-run --user-data-dir={tmp}/profile '
-            f'--window-position=0,0 --window-size=1400,900 "{url}" & b=$!; '
-            f'for i in $(seq 40); do sleep 1; t={stamp}; import -window root {tmp}/next.png '
-            f'&& mv {tmp}/next.png {shots}/$t.png; [ -e {tmp}/stop ] && break; done; kill $b')
+def browser_script(tmp: Path, shots: Path) -> str:
+    """Chromium, running (on a blank page) as a person's browser is, and a screenshot of the
+    display once a second, each named by the uptime it was taken at [10 ms] (written whole,
+    then renamed). The page opens in it, in a new tab, when the test writes its URL to
+    tmp/open; the uptime of that moment goes to tmp/opened."""
+    chromium = (f'{CHROMIUM} --no-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader '
+                f'--ignore-gpu-blocklist --no-first-run --user-data-dir={tmp}/profile '
+                '--window-position=0,0 --window-size=1400,900')
+    stamp = 'read up _ < /proc/uptime; t=${up/./}'
+    return (f'{chromium} about:blank & b=$!; n=0; '
+            f'while [ ! -e {tmp}/stop ] && [ $n -lt 600 ]; do n=$((n + 1)); sleep 0.1; '
+            f'if [ -e {tmp}/open ] && [ ! -e {tmp}/opened ]; then {stamp}; '
+            f'echo $t > {tmp}/opened; {chromium} "$(cat {tmp}/open)" & fi; '
+            f'if [ $((n % 10)) = 0 ]; then {stamp}; import -window root {tmp}/next.png '
+            f'&& mv {tmp}/next.png {shots}/$t.png; fi; done; kill $b')
+
+
+def browser_up(shots: Path) -> bool:
+    """Whether the newest screenshot shows a window (not the bare black display)."""
+    newest = max(shots.glob('*.png'), default=None)
+    if newest is None:
+        return False
+    import matplotlib.image
+    return float(matplotlib.image.imread(str(newest))[..., :3].mean()) > 0.2
 
 
 def bag_states_per_s(bag: Path) -> float:
@@ -116,14 +137,19 @@ def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_p
                         bringup.poll() is not None, 120.0, 0.1), output_of(bringup)[-3000:]
         url = re.search(r'view: open (\S+)', output_of(bringup))
         assert url and 'motors enabled' in output_of(bringup), output_of(bringup)[-3000:]
-        started = time.monotonic()
         browser = subprocess.Popen([XVFB, '-a', '-s', '-screen 0 1400x900x24', 'bash', '-c',
-                                    browser_script(url.group(1), tmp_path, shots)],
+                                    browser_script(tmp_path, shots)],
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        assert wait_for(lambda: browser_up(shots), 60.0, 0.2), 'the browser did not start'
+        time.sleep(2.0)  # settled, as a person's browser is before they open the page
+        (tmp_path / 'url').write_text(url.group(1))
+        (tmp_path / 'url').rename(tmp_path / 'open')  # whole, at once
         status_s, status = timed_ctl('status')  # while the browser loads the page
         disable_s, disable = timed_ctl('disable')
         enable_s, enable = timed_ctl('enable')
-        drawn_s, drawn = first_drawn_s(shots, started, DRAW_BOUND_S + 15.0)
+        assert wait_for(lambda: (tmp_path / 'opened').exists(), 10.0, 0.05)
+        opened_s = int((tmp_path / 'opened').read_text()) / 100.0
+        drawn_s, drawn = first_drawn_s(shots, opened_s, DRAW_BOUND_S + 15.0)
         (tmp_path / 'stop').touch()
         assert wait_for(lambda: bringup.poll() is not None, SESSION_S + 60.0, 0.2)
     finally:
