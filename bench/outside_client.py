@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 PRIORITY = 30  # SCHED_FIFO: below the loop (50) and the emulated devices (40)
+QUEUE_DEPTH = 50  # per topic: 1 s at the outside rate (50 Hz)
 SETTLE_S = 2.0  # no new topic for this long: start counting (and keep looking)
 LOOK_EVERY_S = 1.0  # while counting, look for topics not found yet this often
 
@@ -75,7 +76,7 @@ def main() -> int:
     args = parser.parse_args()
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import qos_profile_sensor_data
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
 
     from exo_teleop.nodes.recorder import message_class
@@ -87,6 +88,11 @@ def main() -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.append(True))
     counts, since = {}, {}  # topic -> messages, monotonic s it is counted from
+    # best effort, as the sensor-data profile, but 1 s deep at the outside rate: what is
+    # counted is what the session delivered, not what this client's own stall (three such
+    # clients share two cores with the session) pushed out of a 5-deep queue
+    qos = QoSProfile(depth=QUEUE_DEPTH, history=HistoryPolicy.KEEP_LAST,
+                     reliability=ReliabilityPolicy.BEST_EFFORT)
 
     def look() -> bool:
         """Subscribe to every /exo topic not yet found; whether there was one."""
@@ -96,7 +102,7 @@ def main() -> int:
                 counts[topic], since[topic], new = 0, time.monotonic(), True
                 node.create_subscription(message_class(types[0]), topic,
                                          lambda _, t=topic: counts.__setitem__(t, counts[t] + 1),
-                                         qos_profile_sensor_data, raw=True)
+                                         qos, raw=True)
         return new
 
     end = time.monotonic() + args.find_s

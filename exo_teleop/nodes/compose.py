@@ -18,6 +18,12 @@ Each node takes its parameters from its own section of the file, as with one pro
   times after the start ([[t_s, action], ...]; actions: enable, disable, trajectory_start,
   admittance_enable, admittance_disable, mode=MODE); the process exits after `--duration`
   simulated seconds and writes the simulated time of each action to `--timeline`.
+- `--wait-subscriber TOPIC` (the loop publishing to DDS itself, as in lockstep): the first
+  cycle waits, at most WAIT_SUBSCRIBER_S, until a subscriber outside the process is matched
+  on TOPIC. `bringup --view` passes it, so that its view, started first, is matched before
+  the session begins and shows all of it (DDS discovery took over a 2 s session's length
+  on a loaded host). With the broadcaster, the broadcaster serves outside subscribers and
+  the loop does not wait.
 """
 
 import argparse
@@ -40,6 +46,7 @@ from .common import (
 )
 
 TOPOLOGIES = ('executor', 'loop')
+WAIT_SUBSCRIBER_S = 10.0
 
 
 def node_classes() -> dict:
@@ -77,6 +84,9 @@ def parse_args(argv: list[str]):
                         help='lockstep: simulated seconds, then exit (0 = until Ctrl-C)')
     parser.add_argument('--schedule', default='[]', help='lockstep: JSON [[t_s, action], ...]')
     parser.add_argument('--timeline', help='lockstep: write the actions\' times (JSON) here')
+    parser.add_argument('--wait-subscriber', metavar='TOPIC',
+                        help='loop: start once a DDS subscriber of TOPIC is matched '
+                             f'(at most {WAIT_SUBSCRIBER_S:g} s)')
     args = parser.parse_args(own)
     if args.lockstep:
         args.topology = 'loop'
@@ -145,6 +155,23 @@ def build(names: list[str], classes: dict, args, hub, nodes: dict, executor):
     return loop_node
 
 
+def wait_subscriber(hub, topic: str, timeout_s: float) -> None:
+    """Until a DDS subscription outside this process is matched on `topic` (the loop's own
+    publisher of it), at most timeout_s; says which. Nothing to wait for with a broadcaster
+    (it matches outside subscribers itself) or when nothing composed publishes `topic`."""
+    publishers = hub.publishers_of(topic)
+    if hub.broadcaster is not None or not publishers:
+        return
+    start = time.monotonic()
+    while time.monotonic() - start < timeout_s:
+        if any(p.dds_subscription_count() > 0 for p in publishers):
+            sys.stdout.write(f'compose: {topic} matched outside after '
+                             f'{time.monotonic() - start:.2f} s; starting\n')
+            return
+        time.sleep(0.01)
+    sys.stdout.write(f'compose: no subscriber of {topic} after {timeout_s:g} s; starting\n')
+
+
 def main(argv=None) -> int:
     """Construct the named nodes in order, spin them, close them in reverse."""
     args, ros_args = parse_args(sys.argv[1:] if argv is None else argv)
@@ -176,6 +203,8 @@ def main(argv=None) -> int:
             plan = Schedule(nodes, loop_node.loop, timeline)
             for t_rel, action in schedule:
                 plan.add(t_rel, action)
+            if args.wait_subscriber:
+                wait_subscriber(hub, args.wait_subscriber, WAIT_SUBSCRIBER_S)
             loop_node.loop.start()
             priority = loop_node.loop.p.thread_priority
             if priority > 1 and not loop_node.loop.p.lockstep:

@@ -139,6 +139,10 @@ class IntraPublisher:
             self._publisher.publish(data if msg is None else msg)
             self.serialized += 1
 
+    def dds_subscription_count(self) -> int:
+        """Subscriptions matched on DDS (outside this process)."""
+        return self._publisher.get_subscription_count()
+
     def get_subscription_count(self) -> int:
         """Subscriptions matched on DDS plus the composed ones."""
         return self._publisher.get_subscription_count() + sum(

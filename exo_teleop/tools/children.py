@@ -81,6 +81,8 @@ def start_children(args, names: list[str], params: Path, executor: str,
             compose += ['--lockstep', '--speed', str(args.rate), '--duration', str(duration),
                         '--schedule', json.dumps(lockstep_schedule(args)),
                         '--timeline', str(log_dir / 'timeline.json')]
+            if view is not None:  # the loop publishes to DDS itself: it waits for the view
+                compose += ['--wait-subscriber', '/exo/joint_states']
     elif args.compose:
         members = [n for n in names if n not in SEPARATE]
         own = [n for n in names if n in SEPARATE]

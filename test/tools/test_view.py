@@ -348,6 +348,9 @@ def test_bringup_view_opens_the_view_with_the_session(tmp_path):
     # the session starts once the view subscribes, so that the view has all of it
     assert out.stdout.index('view: live; starting the session') < \
         out.stdout.index('lockstep: '), out.stdout
+    # and the loop, publishing to DDS itself in lockstep, began once the view was matched
+    compose_log = (tmp_path / 'logs' / 'compose.log').read_text()
+    assert 'compose: /exo/joint_states matched outside after' in compose_log, compose_log[-2000:]
     log = (tmp_path / 'logs' / 'view.log').read_text()
     shown = int(log.split('view: ')[-1].split(' messages shown')[0])
     assert shown > 100, log[-2000:]
