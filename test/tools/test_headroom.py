@@ -6,7 +6,7 @@ answer. With the session running (its live view on, `bringup --record --view`):
   loads the page;
 - the session's bag holds at least 950 joint states per second.
 
-These bounds are a person's, on this 2-core machine: they hold when the machine gives the
+These bounds are a person's, on the 2-core test machine: they hold when the machine gives the
 session its cores. A virtual machine whose host is busy elsewhere runs everything slower, and
 then no code meets them; so the test first times a fixed workload that uses none of the
 project's code (HOST_WORKLOAD_S) and, when the machine runs it more than HOST_SLOWER times
@@ -36,7 +36,7 @@ DRAW_BOUND_S = 15.0
 STATUS_BOUND_S, DISABLE_BOUND_S = 3.0, 2.0
 STATES_PER_S = 950.0
 WANTED = {'3-D view': 0.01, 'plots': 0.005}  # drawn share of each region (test_view.py)
-HOST_WORKLOAD_S = 0.050  # host_workload_s() on this machine when quiet (49.4-49.7 ms)
+HOST_WORKLOAD_S = 0.050  # host_workload_s() on the 2-core test machine when quiet (49.4-49.7 ms)
 HOST_SLOWER = 1.3
 
 
