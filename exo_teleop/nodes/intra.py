@@ -145,7 +145,7 @@ class IntraPublisher:
 
     def get_subscription_count(self) -> int:
         """Subscriptions matched on DDS plus the composed ones."""
-        return self._publisher.get_subscription_count() + sum(
+        return self.dds_subscription_count() + sum(
             s.active and not s.from_dds for s in self._local)
 
     def __getattr__(self, name):

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from ros_helpers import free_port, output_of, start_logged, wait_for
-from test_view import CHROMIUM, IMPORT, XVFB, drawn_fraction, view_regions
+from test_view import CHROMIUM, IMPORT, XVFB, chromium_command, drawn_fraction, view_regions
 
 from exo_teleop.bag.reader import read_messages
 
@@ -101,9 +101,7 @@ def browser_script(tmp: Path, shots: Path) -> str:
     display once a second, each named by the uptime it was taken at [10 ms] (written whole,
     then renamed). The page opens in it, in a new tab, when the test writes its URL to
     tmp/open; the uptime of that moment goes to tmp/opened."""
-    chromium = (f'{CHROMIUM} --no-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader '
-                f'--ignore-gpu-blocklist --no-first-run --user-data-dir={tmp}/profile '
-                '--window-position=0,0 --window-size=1400,900')
+    chromium = chromium_command(tmp / 'profile')
     stamp = 'read up _ < /proc/uptime; t=${up/./}'
     return (f'{chromium} about:blank & b=$!; n=0; '
             f'while [ ! -e {tmp}/stop ] && [ $n -lt 600 ]; do n=$((n + 1)); sleep 0.1; '

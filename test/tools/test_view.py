@@ -262,6 +262,14 @@ XVFB = shutil.which('xvfb-run')
 IMPORT = shutil.which('import')
 
 
+def chromium_command(profile: Path) -> str:
+    """Chromium in a 1400x900 window at the display's corner, software rasterizer, its own
+    profile (the screenshots' regions assume that window)."""
+    return (f'{CHROMIUM} --no-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader '
+            f'--ignore-gpu-blocklist --no-first-run --user-data-dir={profile} '
+            '--window-position=0,0 --window-size=1400,900')
+
+
 def drawn_fraction(region: np.ndarray) -> float:
     """Share of a screenshot region's pixels in colour (max - min channel > 0.3): the arm's
     links and the plots' lines. The viewer's own chrome, grid and text are grey: a page still
@@ -300,9 +308,7 @@ def test_browser_shows_the_3d_view_and_the_plots(live, tmp_path):
         assert wait_for(lambda: 'messages of' in view.stdout.readline(), 120.0, 0.0)
         shot, stop = tmp_path / 'view.png', tmp_path / 'stop'
         profile = tmp_path / 'chromium'
-        script = (f'{CHROMIUM} --no-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader '
-                  f'--ignore-gpu-blocklist --no-first-run --user-data-dir={profile} '
-                  f'--window-position=0,0 --window-size=1400,900 "{url}" & b=$!; '
+        script = (f'{chromium_command(profile)} "{url}" & b=$!; '
                   f'for i in $(seq 60); do sleep 2; import -window root {tmp_path}/next.png && '
                   f'mv {tmp_path}/next.png {shot}; [ -e {stop} ] && break; done; kill $b')
         browser = subprocess.Popen([XVFB, '-a', '-s', '-screen 0 1400x900x24', 'bash', '-c',
