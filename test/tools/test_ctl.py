@@ -63,6 +63,17 @@ def do(s, action, *args):
     return dispatch(s, action, list(args))
 
 
+def elbow_status(s, wanted: str, within_s: float = 15.0) -> str:
+    """The elbow driver's status message once it reads `wanted`, or the last one heard in
+    `within_s` ('' if none). A participant this test process has just made can take seconds
+    to discover the session's publishers on a loaded host, so no fixed window."""
+    end, message = time.monotonic() + within_s, ''
+    while time.monotonic() < end and message != wanted:
+        found = s.diagnostics(2.5).get('motor_driver: elbow')
+        message = found.message if found else message
+    return message
+
+
 def count_messages(s, topic: str, seconds=1.5) -> int:
     from sensor_msgs.msg import JointState
     got = []
@@ -131,12 +142,12 @@ def test_through_the_bringup_status_and_disable_answer_a_person_at_once(session,
     disable_s = time.monotonic() - start
     assert out.returncode == 0 and 'ok' in out.stdout, out
     assert disable_s <= 2.0, disable_s
-    assert ctl_session.diagnostics(2.5)['motor_driver: elbow'].message == 'disabled'
+    assert elbow_status(ctl_session, 'disabled') == 'disabled'
     for _ in range(3):  # as test_enable_disable: a starved emulator may refuse once
         if ctl('--via', 'bringup', 'enable').returncode == 0:
             break
         time.sleep(0.3)
-    assert ctl_session.diagnostics(2.5)['motor_driver: elbow'].message == 'enabled'
+    assert elbow_status(ctl_session, 'enabled') == 'enabled'
 
 
 def test_via_bringup_without_one_names_the_socket(tmp_path):
@@ -150,7 +161,7 @@ def test_via_bringup_without_one_names_the_socket(tmp_path):
 def test_enable_disable(ctl_session, capsys):
     s = ctl_session
     assert do(s, 'disable') == 0
-    assert s.diagnostics(2.5)['motor_driver: elbow'].message == 'disabled'
+    assert elbow_status(s, 'disabled') == 'disabled'
     assert do(s, 'disable') == 0  # idempotent
     # the driver refuses while a motor has owed it a reply for 100 ms of its own running
     # time: a starved emulator (its core stalled, the driver's not) is such a motor, so up
@@ -163,7 +174,7 @@ def test_enable_disable(ctl_session, capsys):
         time.sleep(0.3)
     else:
         raise AssertionError('enable refused three times: a motor never answered')
-    assert s.diagnostics(2.5)['motor_driver: elbow'].message == 'enabled'
+    assert elbow_status(s, 'enabled') == 'enabled'
 
 
 @REALTIME
