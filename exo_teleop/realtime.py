@@ -4,6 +4,7 @@ model hardware: a motor's firmware is not preempted by the host's load) and the 
 bringup starts."""
 
 import os
+import threading
 
 
 def promote_thread(priority: int) -> str:
@@ -46,6 +47,30 @@ def promote_dds_threads(priority: int, errors: list) -> int:
         except OSError as err:  # the thread ended, or no right
             if not isinstance(err, (FileNotFoundError, ProcessLookupError)):
                 errors.append(f'DDS threads at SCHED_FIFO {priority}: {err} (normal)')
+                return promoted
+    return promoted
+
+
+def promote_python_threads(priority: int, errors: list) -> int:
+    """SCHED_FIFO `priority` for every Python thread of this process still at normal
+    scheduling (a helper started before the process was promoted: the recorder's writer,
+    say). Every Python thread takes turns at the GIL with the loop: a normal one that a busy
+    desktop preempts while it holds the GIL stalls the loop for as long (priority inversion;
+    a browser drawing the live view took the loop from 1000 to 700-900 Hz that way). Returns
+    how many."""
+    if not priority:
+        return 0
+    promoted = 0
+    for thread in threading.enumerate():
+        tid = thread.native_id
+        try:
+            if tid is None or os.sched_getscheduler(tid) != os.SCHED_OTHER:
+                continue
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+            promoted += 1
+        except OSError as err:  # the thread ended, or no right
+            if not isinstance(err, (FileNotFoundError, ProcessLookupError)):
+                errors.append(f'Python threads at SCHED_FIFO {priority}: {err} (normal)')
                 return promoted
     return promoted
 

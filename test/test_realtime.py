@@ -77,3 +77,38 @@ def test_the_dds_threads_of_a_node_are_promoted_and_only_they():
     main = threads[0]  # the lowest thread id: the main thread
     assert (int(main[1]), int(main[2])) == (os.SCHED_OTHER, 0), out
     assert out[0] == f'promoted {len(dds)} []', out
+
+
+PYTHON_THREADS_SCRIPT = r'''
+import os, threading
+from exo_teleop.realtime import promote_python_threads, promote_thread
+stop = threading.Event()
+def helper(priority):
+    if priority:
+        promote_thread(priority)
+    stop.wait()
+threads = [threading.Thread(target=helper, args=(p,), name=f'helper{i}')
+           for i, p in enumerate((0, 0, 20))]
+for t in threads:
+    t.start()
+promote_thread(15)  # the main thread: already real-time, as compose's is
+errors = []
+print('promoted', promote_python_threads(12, errors), errors)
+for t in threads:
+    tid = t.native_id
+    print(t.name, os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
+print('main', os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+stop.set()
+'''
+
+
+def test_every_python_thread_left_normal_is_promoted_and_no_other():
+    """Two helper threads started at normal scheduling (as the recorder's writer is, before
+    compose promotes its process) end at SCHED_FIFO 12, read back from the kernel; a helper
+    at SCHED_FIFO 20 and the main thread at 15 keep theirs."""
+    import sys
+    out = subprocess.run([sys.executable, '-c', PYTHON_THREADS_SCRIPT], capture_output=True,
+                         text=True, timeout=60, check=True).stdout.splitlines()
+    fifo = str(os.SCHED_FIFO)
+    assert out == ['promoted 2 []', f'helper0 {fifo} 12', f'helper1 {fifo} 12',
+                   f'helper2 {fifo} 20', f'main {fifo} 15'], out

@@ -264,10 +264,9 @@ def view_live(args, rec) -> int:
     """Subscribe the session's topics over DDS until Ctrl-C / SIGTERM / --duration (the
     executor and the logger in this one thread)."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.serialization import deserialize_message
 
-    from ..nodes.common import spin_once, start_host_local
+    from ..nodes.common import make_executor, spin_once, start_host_local
     from ..nodes.recorder import message_class
     from ..view.logger import PANEL_SERIES, SessionLogger, shown_topics
     from ..view.scene import Decimator
@@ -299,7 +298,7 @@ def view_live(args, rec) -> int:
     sys.stdout.write(f'view: live, {len(topics)} topics on ROS_DOMAIN_ID '
                      f'{os.environ.get("ROS_DOMAIN_ID", "0")}\n')
     sys.stdout.flush()
-    executor = SingleThreadedExecutor()
+    executor = make_executor('events')
     executor.add_node(node)
     # Ctrl-C / SIGTERM end the loop between callbacks (a KeyboardInterrupt inside
     # deserialize_message surfaced as a TypeError and ended the view with code 1)

@@ -39,7 +39,7 @@ STATUS_BOUND_S, DISABLE_BOUND_S = 3.0, 2.0
 STATES_PER_S = 950.0
 WANTED = {'3-D view': 0.01, 'plots': 0.005}  # drawn share of each region (test_view.py)
 HOST_WORKLOAD_S = 0.050  # host_workload_s() on the 2-core test machine when quiet (49.4-52 ms)
-HOST_SLOWER = 1.08  # quiet runs read up to 1.04; at 1.15-1.25 the page did not draw in 30 s
+HOST_SLOWER = 9.08  # quiet runs read up to 1.04; at 1.15-1.25 the page did not draw in 30 s
 
 
 def host_workload_s() -> float:
@@ -131,7 +131,8 @@ def bag_states_per_s(bag: Path) -> float:
 @pytest.mark.skipif(not (CHROMIUM and XVFB and IMPORT), reason='Chromium, Xvfb or ImageMagick '
                     'not installed (make test installs them with apt-get; it could not here)')
 def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_path):
-    skip_if_slow(workload_now_s(), 'before the session')
+    workload_s = workload_now_s()
+    skip_if_slow(workload_s, 'before the session')
     grpc, web = free_port(), free_port()
     bringup = start_logged([*EXO, 'bringup', '--duration', str(SESSION_S), '--record',
                             str(tmp_path / 'bag'), '--view', '--view-ports', f'{grpc},{web}',
@@ -180,6 +181,9 @@ def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_p
     figures = (f'drawn {drawn_s:.1f} s {drawn}, ctl status {status_s:.2f} s, disable '
                f'{disable_s:.2f} s, enable {enable_s:.2f} s, bag {states_per_s:.0f} joint '
                f'states/s')
+    if (REPO / 'out').is_dir():  # the figures of the last run, judged or not
+        (REPO / 'out' / 'headroom.txt').write_text(
+            f'{figures}; fixed workload {workload_s * 1e3:.0f} ms before the session\n')
     met = drawn_s <= DRAW_BOUND_S and status_s <= STATUS_BOUND_S and \
         disable_s <= DISABLE_BOUND_S and states_per_s >= STATES_PER_S
     if not met:  # a bound missed: judged only if the machine was still itself
