@@ -8,8 +8,8 @@ answer. With the session running (its live view on, `bringup --record --view`):
 
 These bounds are a person's, on the 2-core test machine: they hold when the machine gives the
 session its cores. A virtual machine whose host is busy elsewhere runs everything slower, and
-then no code meets them (a CI run on a machine 1.24 times slower than when quiet: the page
-drawn in 26 s, 948 joint states per second). So the test times a fixed workload that uses
+then no code meets them (at 1.7 times slower than when quiet the page did not draw in 30 s;
+at 1.1-1.26 it drew in 9-14 s, close to the bound). So the test times a fixed workload that uses
 none of the project's code (HOST_WORKLOAD_S) before the session, and again after it when a
 bound was missed, and when the machine ran it more than HOST_SLOWER times slower than it
 does when quiet, skips with the figures instead of judging."""
@@ -39,7 +39,7 @@ STATUS_BOUND_S, DISABLE_BOUND_S = 3.0, 2.0
 STATES_PER_S = 950.0
 WANTED = {'3-D view': 0.01, 'plots': 0.005}  # drawn share of each region (test_view.py)
 HOST_WORKLOAD_S = 0.050  # host_workload_s() on the 2-core test machine when quiet (49.4-52 ms)
-HOST_SLOWER = 9.08  # quiet runs read up to 1.04; at 1.15-1.25 the page did not draw in 30 s
+HOST_SLOWER = 1.08  # quiet runs read up to 1.04; at 1.1-1.26 drawn in 9-14 s; at 1.7 not in 30 s
 
 
 def host_workload_s() -> float:
