@@ -10,7 +10,12 @@ them (the bridge at the loop's SCHED_FIFO 50, remote_sim and the router at 25, t
 link at its link_priority 30); this process plays the exoskeleton at the loop's priority
 (publishes /exo/joint_states at 500 Hz) and moves the hand 7 mm down, into the follower's
 floor 0.1 mm below it, and out again every 50 ms. The follower weighs 10 g, so its own
-motion adds about 1 ms. The links take turns (`--rounds`), so that what else the host does
+motion adds about 1 ms. The joint state that moves the hand in is sent at a random phase
+within its 2 ms tick (seeded, `--seed`): the feedback comes back on one of the harness's
+ticks, so with the contact always on a tick every round trip would be a whole number of
+ticks plus a constant, and two links whose times differ by less than a tick would land in
+the same step or in neighbouring ones by the phase of the processes' timers alone.
+The links take turns (`--rounds`), so that what else the host does
 falls on each alike; each link's round trips are pooled over its rounds.
 
 Round trip = first /teleop/feedback_torque with contact torque - the joint state that moved
@@ -21,7 +26,7 @@ feedback torques received per second, follower wrenches the bridge accepted per 
 of deserializing), the CPU of each process,
 and for Zenoh the link's own in-band round trip (its ping, on /diagnostics). Asserts nothing.
 
-Run: `python bench/bench_teleop.py [--duration 30] [--rounds 3]` with env.sh sourced (or
+Run: `python bench/bench_teleop.py [--duration 60] [--rounds 5] [--seed 1]` with env.sh sourced (or
 `make bench`); writes bench/results/bench_teleop.json.
 """
 
@@ -125,7 +130,7 @@ def start(kind: str, floor_z: float, tmp: Path, procs: dict) -> None:
         preexec_fn=fifo_preexec(LOOP_PRIORITY))
 
 
-def measure(kind: str, duration_s: float, tmp: Path) -> dict:
+def measure(kind: str, duration_s: float, tmp: Path, rng: np.random.Generator) -> dict:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
@@ -162,7 +167,10 @@ def measure(kind: str, duration_s: float, tmp: Path) -> dict:
         k = state['k'] = state['k'] + 1
         if k % STEP_EVERY == 0 and measuring:
             state['inside'] = not state['inside']
-            state['sent_at'] = time.monotonic() if state['inside'] else None
+            state['sent_at'] = None
+            if state['inside']:  # at a random phase within the tick (see the docstring)
+                time.sleep(rng.uniform(0.0, 1.0 / RATE_HZ))
+                state['sent_at'] = time.monotonic()
         q = q_in if state['inside'] else q_out
         pub.publish(joint_state(node.get_clock().now().to_msg(), q, [0.0] * 4, [0.0] * 4))
     pub = node.create_publisher(JointState, '/exo/joint_states', 10)
@@ -244,9 +252,11 @@ def pooled(kind: str, parts: list) -> dict:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--duration', type=float, default=30.0,
+    parser.add_argument('--duration', type=float, default=60.0,
                         help='seconds measured per link, split over the rounds')
-    parser.add_argument('--rounds', type=int, default=3,
+    parser.add_argument('--seed', type=int, default=1,
+                        help='of the contacts\' phases within a tick')
+    parser.add_argument('--rounds', type=int, default=5,
                         help='the links take turns this many times (the host\'s load then '
                              'falls on each alike)')
     parser.add_argument('--links', default=','.join(LINKS))
@@ -258,16 +268,19 @@ def main() -> int:
     import rclpy
     rclpy.init()
     parts = {kind: [] for kind in kinds}
+    rng = np.random.default_rng(args.seed)
     try:
         with tempfile.TemporaryDirectory(prefix='bench_teleop_') as tmp:
             for _ in range(args.rounds):
                 for kind in kinds:
                     out = Path(tempfile.mkdtemp(dir=tmp))  # a deployment of its own
-                    parts[kind].append(measure(kind, args.duration / args.rounds, out))
+                    parts[kind].append(measure(kind, args.duration / args.rounds, out,
+                                               rng))
     finally:
         rclpy.shutdown()
     rows = [pooled(kind, parts[kind]) for kind in kinds]
-    result = {'duration_s': args.duration, 'rounds': args.rounds, 'rate_hz': RATE_HZ,
+    result = {'duration_s': args.duration, 'rounds': args.rounds, 'seed': args.seed,
+              'rate_hz': RATE_HZ,
               'rows': rows}
     path = benchlib.write('bench_teleop', result)
     print('\n' + table(benchlib.read('bench_teleop')))
