@@ -25,7 +25,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 from ros_helpers import free_port, output_of, start_logged, wait_for
-from test_view import CHROMIUM, IMPORT, XVFB, chromium_command, drawn_fraction, view_regions
+from test_view import (
+    CHROMIUM,
+    IMPORT,
+    XVFB,
+    chromium_command,
+    drawn_fraction,
+    start_browser,
+    stop_browser,
+    view_regions,
+)
 
 from exo_teleop.bag.reader import read_messages
 
@@ -145,9 +154,7 @@ def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_p
                         bringup.poll() is not None, 120.0, 0.1), output_of(bringup)[-3000:]
         url = re.search(r'view: open (\S+)', output_of(bringup))
         assert url and 'motors enabled' in output_of(bringup), output_of(bringup)[-3000:]
-        browser = subprocess.Popen([XVFB, '-a', '-s', '-screen 0 1400x900x24', 'bash', '-c',
-                                    browser_script(tmp_path, shots)],
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        browser = start_browser(browser_script(tmp_path, shots))
         assert wait_for(lambda: browser_up(shots), 60.0, 0.2), 'the browser did not start'
         time.sleep(2.0)  # settled, as a person's browser is before they open the page
         (tmp_path / 'url').write_text(url.group(1))
@@ -162,11 +169,8 @@ def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_p
         assert wait_for(lambda: bringup.poll() is not None, SESSION_S + 60.0, 0.2)
     finally:
         if browser is not None:
-            try:
-                browser.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                browser.kill()
-                browser.wait()
+            (tmp_path / 'stop').touch()
+            stop_browser(browser, 20.0)
         if bringup.poll() is None:
             bringup.terminate()
             bringup.wait(timeout=60)

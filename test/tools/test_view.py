@@ -3,6 +3,7 @@
 What the viewer received is read back from the .rrd it saved (Rerun's own reader) and
 compared with the bag (the same messages, recorded by the session itself)."""
 
+import os
 import shutil
 import signal
 import subprocess
@@ -262,6 +263,28 @@ XVFB = shutil.which('xvfb-run')
 IMPORT = shutil.which('import')
 
 
+def start_browser(script: str) -> subprocess.Popen:
+    """`script` (bash) on a virtual display of 1400x900, in a process group of its own: the
+    group is xvfb-run, Xvfb, bash and Chromium's processes, which stop_browser ends together
+    (killing xvfb-run alone leaves Xvfb and Chromium running)."""
+    return subprocess.Popen([XVFB, '-a', '-s', '-screen 0 1400x900x24', 'bash', '-c', script],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+
+
+def stop_browser(browser: subprocess.Popen, timeout_s: float) -> None:
+    """Wait up to timeout_s for the browser's script to end, then end its whole group."""
+    try:
+        browser.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        pass
+    try:
+        os.killpg(browser.pid, signal.SIGKILL)  # its own group: what is left of it
+    except ProcessLookupError:
+        pass
+    browser.wait()
+
+
 def chromium_command(profile: Path) -> str:
     """Chromium in a 1400x900 window at the display's corner, software rasterizer, its own
     profile (the screenshots' regions assume that window)."""
@@ -311,9 +334,7 @@ def test_browser_shows_the_3d_view_and_the_plots(live, tmp_path):
         script = (f'{chromium_command(profile)} "{url}" & b=$!; '
                   f'for i in $(seq 60); do sleep 2; import -window root {tmp_path}/next.png && '
                   f'mv {tmp_path}/next.png {shot}; [ -e {stop} ] && break; done; kill $b')
-        browser = subprocess.Popen([XVFB, '-a', '-s', '-screen 0 1400x900x24', 'bash', '-c',
-                                    script], stdout=subprocess.DEVNULL,
-                                   stderr=subprocess.DEVNULL)
+        browser = start_browser(script)
         wanted = {'3-D view': 0.01, 'plots': 0.005}
         drawn, seen = {}, None
         while browser.poll() is None:
@@ -325,13 +346,13 @@ def test_browser_shows_the_3d_view_and_the_plots(live, tmp_path):
             if all(drawn[name] >= share for name, share in wanted.items()):
                 stop.touch()
                 break
-        browser.wait(timeout=30)
+        stop_browser(browser, 30.0)
         shutil.copy(shot, REPO / 'out' / 'view_screenshot.png') if (REPO / 'out').is_dir() \
             else None
         assert all(drawn.get(name, 0.0) >= share for name, share in wanted.items()), drawn
     finally:
-        if browser is not None and browser.poll() is None:
-            browser.kill()
+        if browser is not None:
+            stop_browser(browser, 0.0)
         view.send_signal(signal.SIGINT)
         try:
             view.wait(timeout=30)
