@@ -56,7 +56,7 @@ def promote_python_threads(priority: int, errors: list) -> int:
     scheduling (a helper started before the process was promoted: the recorder's writer,
     say). Every Python thread takes turns at the GIL with the loop: a normal one that a busy
     desktop preempts while it holds the GIL stalls the loop for as long (priority inversion;
-    a browser drawing the live view took the loop from 1000 to 700-900 Hz that way). Returns
+    a browser drawing the live view took the loop from 1000 to 680-980 Hz that way). Returns
     how many."""
     if not priority:
         return 0
