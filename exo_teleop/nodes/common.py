@@ -224,12 +224,21 @@ def list_remote_parameters(node, target: str, timeout_s: float = 5.0, spin=None)
     return response if isinstance(response, str) else sorted(response.result.names)
 
 
+def std_call(node, service: str, value: bool | None = None, timeout_s: float = 5.0,
+             attempts: int = 1, spin=None):
+    """Call a std_srvs/Trigger service (value None) or std_srvs/SetBool (value) from `node`:
+    the response, or a string saying why none came (remote_call)."""
+    from std_srvs.srv import SetBool, Trigger
+    if value is None:
+        return remote_call(node, Trigger, service, Trigger.Request(), timeout_s, attempts, spin)
+    return remote_call(node, SetBool, service, SetBool.Request(data=value), timeout_s,
+                       attempts, spin)
+
+
 def call_trigger(node, service: str, timeout_s: float = 5.0, attempts: int = 1,
                  spin=None) -> tuple[bool, str]:
     """Call a std_srvs/Trigger service from `node`; (success, message)."""
-    from std_srvs.srv import Trigger
-    response = remote_call(node, Trigger, service, Trigger.Request(), timeout_s, attempts,
-                           spin)
+    response = std_call(node, service, None, timeout_s, attempts, spin)
     return (False, response) if isinstance(response, str) else (response.success,
                                                                 response.message)
 
@@ -237,9 +246,7 @@ def call_trigger(node, service: str, timeout_s: float = 5.0, attempts: int = 1,
 def call_set_bool(node, service: str, value: bool, timeout_s: float = 5.0,
                   spin=None) -> tuple[bool, str]:
     """Call a std_srvs/SetBool service from `node`; (success, message)."""
-    from std_srvs.srv import SetBool
-    response = remote_call(node, SetBool, service, SetBool.Request(data=value), timeout_s,
-                           spin=spin)
+    response = std_call(node, service, value, timeout_s, spin=spin)
     return (False, response) if isinstance(response, str) else (response.success,
                                                                 response.message)
 

@@ -52,20 +52,17 @@ class DdsSession(Session):
         return result
 
     def trigger(self, service: str) -> tuple[bool, str]:
-        from std_srvs.srv import Trigger
-
-        from ..nodes.common import remote_call
-        response = self._answer(remote_call(self.node, Trigger, service, Trigger.Request(),
-                                            self.timeout_s, spin=self.spin))
-        return response.success, response.message
+        return self._std(service, None)
 
     def set_bool(self, service: str, value: bool) -> tuple[bool, str]:
-        from std_srvs.srv import SetBool
+        return self._std(service, value)
 
-        from ..nodes.common import remote_call
-        response = self._answer(remote_call(self.node, SetBool, service,
-                                            SetBool.Request(data=value), self.timeout_s,
-                                            spin=self.spin))
+    def _std(self, service: str, value: bool | None) -> tuple[bool, str]:
+        """(success, message) of a Trigger (value None) or SetBool call; OperatorError if
+        none came."""
+        from ..nodes.common import std_call
+        response = self._answer(std_call(self.node, service, value, self.timeout_s,
+                                         spin=self.spin))
         return response.success, response.message
 
     def get(self, node_name: str, names: list[str]) -> dict:
