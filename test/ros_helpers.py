@@ -1,11 +1,13 @@
 """Helpers for node tests without launch_testing: an executor in a thread, waiting, probes."""
 
 import os
+import statistics
 import sys
 import threading
 import time
 from pathlib import Path
 
+import numpy as np
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import SingleThreadedExecutor
 
@@ -207,3 +209,40 @@ def messages_by_topic(bag) -> dict:
         out.setdefault(m.topic, []).append((m.log_time_ns, m.publish_time_ns,
                                             deserialize_message(m.data, cls)))
     return out
+
+
+HOST_WORKLOAD_S = 0.050  # host_workload_s() on the 2-core test machine when quiet (49.4-52 ms)
+
+
+def host_workload_s() -> float:
+    """Wall time of a fixed mix of small numpy products and Python lists (the kind of work
+    the loop does), none of it the project's: how much of its cores the machine gives now."""
+    a = np.arange(16.0).reshape(4, 4) / 16.0
+    v = np.ones(4)
+    kept = {}
+    start = time.perf_counter()
+    for i in range(20000):
+        v = a @ v + 0.5
+        v /= float(v.max())
+        kept[i % 64] = [x * 1.0001 for x in v.tolist()]
+    return time.perf_counter() - start
+
+
+def workload_now_s() -> float:
+    return statistics.median(host_workload_s() for _ in range(3))
+
+
+def judged_on_a_working_host(check, slower: float, what: str) -> None:
+    """Run `check` (its asserts); if one fails while the machine runs the fixed workload
+    more than `slower` times slower than when quiet, skip with the failure and both figures:
+    a machine that does not give the session its cores says nothing about the code."""
+    try:
+        check()
+    except AssertionError as err:
+        workload_s = workload_now_s()
+        if workload_s <= slower * HOST_WORKLOAD_S:
+            raise
+        import pytest
+        pytest.skip(f'{what} not judged: the machine ran the fixed workload in '
+                    f'{workload_s * 1e3:.0f} ms against {HOST_WORKLOAD_S * 1e3:.0f} ms when '
+                    f'quiet ({str(err).splitlines()[0][:300]})')

@@ -165,6 +165,7 @@ def run_contact(link: str, passivity: bool, delay_ms: float = 50.0, stall_prob: 
             host_stalls = 0
             pushing_until = t_start + push_s
             end = pushing_until + 2.0
+            contact_s = end - t_start  # what the follower's wrenches are counted over
             while time.monotonic() < end:
                 st = plant.state
                 J = st.frame_jacobian('hand')[:3]
@@ -198,5 +199,5 @@ def run_contact(link: str, passivity: bool, delay_ms: float = 50.0, stall_prob: 
     touching = f[f > TOUCH_N] if (f > TOUCH_N).any() else np.zeros(1)
     return {'force_max_n': float(f.max()), 'force_p95_n': float(np.percentile(touching, 95)),
             'samples': len(forces), 'touching': int((f > TOUCH_N).sum()),
-            'host_stalls': host_stalls,
+            'host_stalls': host_stalls, 'wrench_hz': len(forces) / contact_s,
             'feedback_msgs': feedback['n']}

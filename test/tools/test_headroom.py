@@ -16,7 +16,6 @@ does when quiet, skips with the figures instead of judging."""
 
 import re
 import shutil
-import statistics
 import subprocess
 import sys
 import time
@@ -24,7 +23,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_helpers import free_port, output_of, start_logged, wait_for
+from ros_helpers import (
+    HOST_WORKLOAD_S,
+    free_port,
+    output_of,
+    start_logged,
+    wait_for,
+    workload_now_s,
+)
 from test_view import (
     CHROMIUM,
     IMPORT,
@@ -47,26 +53,7 @@ DRAW_BOUND_S = 15.0
 STATUS_BOUND_S, DISABLE_BOUND_S = 3.0, 2.0
 STATES_PER_S = 950.0
 WANTED = {'3-D view': 0.01, 'plots': 0.005}  # drawn share of each region (test_view.py)
-HOST_WORKLOAD_S = 0.050  # host_workload_s() on the 2-core test machine when quiet (49.4-52 ms)
 HOST_SLOWER = 1.08  # quiet runs read up to 1.04; at 1.1-1.26 drawn in 9-14 s; at 1.7 not in 30 s
-
-
-def host_workload_s() -> float:
-    """Wall time of a fixed mix of small numpy products and Python lists (the kind of work
-    the loop does), none of it the project's."""
-    a = np.arange(16.0).reshape(4, 4) / 16.0
-    v = np.ones(4)
-    kept = {}
-    start = time.perf_counter()
-    for i in range(20000):
-        v = a @ v + 0.5
-        v /= float(v.max())
-        kept[i % 64] = [x * 1.0001 for x in v.tolist()]
-    return time.perf_counter() - start
-
-
-def workload_now_s() -> float:
-    return statistics.median(host_workload_s() for _ in range(3))
 
 
 def skip_if_slow(workload_s: float, when: str, figures: str = '') -> None:
