@@ -53,7 +53,7 @@ DRAW_BOUND_S = 15.0
 STATUS_BOUND_S, DISABLE_BOUND_S = 3.0, 2.0
 STATES_PER_S = 950.0
 WANTED = {'3-D view': 0.01, 'plots': 0.005}  # drawn share of each region (test_view.py)
-HOST_SLOWER = 1.08  # quiet runs read up to 1.04; at 1.1-1.26 drawn in 9-14 s; at 1.7 not in 30 s
+HOST_SLOWER = 1.08  # quiet runs read up to 1.04; at 1.1-1.54 drawn in 9-14 s or 25-27 s
 
 
 def skip_if_slow(workload_s: float, when: str, figures: str = '') -> None:
