@@ -75,6 +75,15 @@ def promote_python_threads(priority: int, errors: list) -> int:
     return promoted
 
 
+def promote_process(priority: int, errors: list) -> None:
+    """SCHED_FIFO `priority` for the calling thread, this process's DDS threads and every
+    other Python thread still at normal scheduling: what a real-time process does once its
+    nodes are made, one below its loop thread (they all share the loop's GIL or feed it)."""
+    try_promote_thread(priority, errors)
+    promote_dds_threads(priority, errors)
+    promote_python_threads(priority, errors)
+
+
 def fifo_preexec(priority: int, then=None):
     """preexec_fn for subprocess.Popen: the child, and every thread it will start, at
     SCHED_FIFO `priority`, or at normal scheduling with 0 (whatever the parent runs at);

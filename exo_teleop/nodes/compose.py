@@ -34,7 +34,7 @@ import time
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
-from ..realtime import promote_dds_threads, promote_python_threads, try_promote_thread
+from ..realtime import promote_process
 from . import chain
 from .common import (
     EXECUTORS,
@@ -211,9 +211,7 @@ def main(argv=None) -> int:
                 # the executor thread and every other Python thread (the recorder's writer)
                 # share the loop's GIL: real-time too, one below it, or a CPU hog that
                 # preempts one while it holds the GIL stalls the loop (inversion)
-                try_promote_thread(priority - 1, loop_node.loop.errors)
-                promote_dds_threads(priority - 1, loop_node.loop.errors)
-                promote_python_threads(priority - 1, loop_node.loop.errors)
+                promote_process(priority - 1, loop_node.loop.errors)
         wall0 = time.perf_counter()
         # every spin_once rebuilds the wait set in Python (ms with this many entities): wake
         # only for work, and for the loop's end through a guard condition

@@ -20,7 +20,7 @@ from ..devices import mit
 from ..devices.can_bus import open_bus
 from ..devices.driver import ENABLE_REPLY_AGE_S, DriverCore
 from ..devices.errors import DeviceConfigError
-from ..realtime import promote_dds_threads, promote_python_threads, try_promote_thread
+from ..realtime import promote_process
 from .broadcast import diagnostics_qos
 from .common import ParameterError, accept, joint_vector, reject, run_node
 from .driver_params import (
@@ -123,10 +123,7 @@ class MotorDriver(TopicNode):
         """Alone in its process (run_node): the executor thread real-time too, one below the
         loop thread (they share the GIL; see mock_hardware.before_spin)."""
         if self.p['thread_priority'] > 1 and self.loop is not None:
-            errors = self.loop.errors
-            try_promote_thread(self.p['thread_priority'] - 1, errors)
-            promote_dds_threads(self.p['thread_priority'] - 1, errors)
-            promote_python_threads(self.p['thread_priority'] - 1, errors)
+            promote_process(self.p['thread_priority'] - 1, self.loop.errors)
 
     # -- inputs -------------------------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:
