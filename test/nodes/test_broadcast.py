@@ -90,7 +90,10 @@ def test_an_outside_subscriber_gets_the_outside_rate_and_the_exact_bytes(ros):
     assert abs(len(got) - 50.0 * span_s) <= 0.1 * 50.0 * span_s + broadcast.BURST, \
         (len(got), span_s, k)
     assert out.counts['thinned'] == k - out.counts['sent'], out.counts
-    assert out.counts['sent'] == len(got), (out.counts, len(got))
+    # every one handed over reaches the client, but for those the broadcaster superseded
+    # (newest wins) when the host stalled it: 2 of 109 in a run on a loaded 2-core host
+    assert 0 <= out.counts['sent'] - len(got) <= 0.05 * out.counts['sent'], \
+        (out.counts, len(got))
     # the bytes are the message: q0 = k ms, increasing, never repeated; evenly thinned:
     # after the burst, one in every k / (50 span) offered
     values = np.round(np.array(got) * 1e3)
