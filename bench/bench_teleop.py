@@ -4,7 +4,11 @@ no added delay:
 - `zenoh`: the Zenoh link, mutual TLS through `exo-teleop link router`, every sample
   proven and checked; remote_sim is the follower's end of the link (`remote: zenoh`);
 - `zenoh-graph`: the same, with the follower's end as a robot without the project's code in
-  its nodes has it: `teleop_link --side follower` beside remote_sim on that host's graph.
+  its nodes has it: `teleop_link --side follower` beside remote_sim on that host's graph;
+- `zenoh-direct`: the Zenoh link without a router (config/zenoh/follower-direct.json5):
+  remote_sim's end listens with mutual TLS and the access-control list, the bridge's link
+  connects to it; every sample proven and checked. DDS's path on one host has no router
+  either: this is the like-for-like row.
 teleop_bridge and remote_sim run as processes at the priorities `bringup --teleop sim` gives
 them (the bridge at the loop's SCHED_FIFO 50, remote_sim and the router at 25, the bridge's
 link at its link_priority 30); this process plays the exoskeleton at the loop's priority
@@ -47,7 +51,7 @@ RATE_HZ = 500.0
 LOOP_PRIORITY = 50  # the exoskeleton's loop and the bridge in it (bringup's thread_priority)
 STEP_EVERY = 25  # samples (50 ms) between in and out
 TICKS = os.sysconf('SC_CLK_TCK')
-LINKS = ('dds', 'zenoh', 'zenoh-graph')
+LINKS = ('dds', 'zenoh', 'zenoh-graph', 'zenoh-direct')
 
 
 def postures():
@@ -64,6 +68,13 @@ def postures():
     floor_z = z0 - 1e-4
     q_in = q_out + dq / 1e-4 * (-0.007 / dz)  # hand 7 mm lower: 5 mm into the floor
     return q_out, q_in, floor_z
+
+
+def free_port() -> int:
+    import socket
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
 
 
 def cpu_s(pid: int) -> float:
@@ -107,15 +118,21 @@ def start(kind: str, floor_z: float, tmp: Path, procs: dict) -> None:
         bridge += ['-p', f'remote_domain_id:={domain}', '-p',
                    'remote_discovery_range:=LOCALHOST']
     else:
-        from exo_teleop.link.deploy import local_sim_link
+        from exo_teleop.link import deploy
         config = {'teleop_bridge': {'remote': 'zenoh'}}
-        router = local_sim_link(config, tmp / 'zenoh')
-        procs['router'] = subprocess.Popen(py + router, **follower)
-        time.sleep(1.0)
+        if kind == 'zenoh-direct':  # no router: remote_sim listens, the bridge's link connects
+            out = deploy.make_direct_deployment(tmp / kind, f'tls/127.0.0.1:{free_port()}',
+                                                ['127.0.0.1', 'localhost'])
+            config = {'teleop_bridge': {'zenoh_config': str(out / 'leader.json5')},
+                      'remote_sim': {'zenoh_config': str(out / 'follower.json5')}}
+        else:
+            router = deploy.local_sim_link(config, tmp / kind)
+            procs['router'] = subprocess.Popen(py + router, **follower)
+            time.sleep(1.0)
         follower_config = config['remote_sim']['zenoh_config']
         env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(
             (int(os.environ.get('ROS_DOMAIN_ID', '0')) + 1) % 233))
-        if kind == 'zenoh':  # remote_sim is the follower's end of the link itself
+        if kind != 'zenoh-graph':  # remote_sim is the follower's end of the link itself
             sim += ['-p', 'remote:=zenoh', '-p', f'zenoh_config:={follower_config}']
         else:  # a robot's graph: teleop_link --side follower beside it
             procs['follower_link'] = subprocess.Popen(

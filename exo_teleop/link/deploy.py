@@ -1,6 +1,8 @@
-"""A deployment's files in one directory: a CA, role certificates and the three Zenoh
-configurations (router with its access-control list, leader, follower), from the templates
-in config/zenoh/. For `exo-teleop link certs --deployment` and the tests."""
+"""A deployment's files in one directory: a CA, role certificates and the Zenoh
+configurations, from the templates in config/zenoh/: through a router (router.json5 with its
+access-control list, leader.json5, follower.json5) or direct (follower.json5 listening, with
+the list, from follower-direct.json5; leader.json5 connecting to it as a peer). For
+`bringup --teleop sim`, the benches and the tests."""
 
 import json
 import re
@@ -44,6 +46,24 @@ def make_deployment(out: Path, router_endpoints: list[str], hosts: list[str],
     write_config('router', out / 'router.json5', router_endpoints)
     for side in ('leader', 'follower'):
         write_config(side, out / f'{side}.json5', router_endpoints[0])
+    return out
+
+
+def make_direct_deployment(out: Path, endpoint: str, hosts: list[str],
+                           names: tuple = ('leader', 'follower'), acl: bool = True) -> Path:
+    """CA + role certificates under out/certs; follower.json5 listening on endpoint (the
+    follower's certificate names hosts), leader.json5 connecting to it; no router."""
+    cert_dir = out / 'certs'
+    certs.make_ca(cert_dir)
+    for name in names:
+        certs.make_role(cert_dir, cert_dir, name if name in certs.ROLES else 'leader', name,
+                        hosts)
+    write_config('follower-direct', out / 'follower.json5', endpoint, acl=acl)
+    leader = write_config('leader', out / 'leader.json5', endpoint)
+    # a peer, not a client: the follower then knows it as a peer (its link's "connected");
+    # one that listens nowhere (a peer's default is plaintext tcp/[::]:0)
+    leader.write_text(leader.read_text().replace(
+        'mode: "client",', 'mode: "peer",\n  listen: { endpoints: [] },', 1))
     return out
 
 

@@ -101,15 +101,25 @@ def load_config(path: str | Path):
 
 
 def _endpoints(config, mode: str) -> list[str]:
-    keys = ('listen/endpoints',) if mode == 'router' else ('connect/endpoints',
-                                                           'listen/endpoints')
-    out = []
-    for key in keys:
-        value = _get(config, key, [])
-        if isinstance(value, dict):  # per-mode form: {router: [...], peer: [...]}
-            value = value.get(mode, [])
-        out.extend(value or [])
-    return out
+    prefixes = ('listen',) if mode == 'router' else ('connect', 'listen')
+    return [e for prefix in prefixes for e in _endpoints_of(config, mode, prefix)]
+
+
+def _certificate_prefixes(config, mode: str) -> list[str]:
+    """Which certificate pairs an end presents: a router its listen pair; a link end the
+    connect pair when it connects, the listen pair when it listens (a direct link's
+    listening end), both when it does both."""
+    if mode == 'router':
+        return ['listen']
+    out = [prefix for prefix in ('connect', 'listen') if _endpoints_of(config, mode, prefix)]
+    return out or ['connect']
+
+
+def _endpoints_of(config, mode: str, prefix: str) -> list[str]:
+    value = _get(config, f'{prefix}/endpoints', [])
+    if isinstance(value, dict):  # per-mode form: {router: [...], peer: [...]}
+        value = value.get(mode, [])
+    return list(value or [])
 
 
 def check_endpoints(path: Path, endpoints: list[str], insecure: bool) -> None:
@@ -140,18 +150,23 @@ def load_link(path: str | Path, name: str, side: str | None = None) -> LinkSetti
     check_endpoints(path, endpoints, insecure)
     tls = _get(config, TLS_KEY, {}) or {}
     paths = {k: Path(tls[k]) for k in FILE_KEYS if tls.get(k)}
-    prefix = 'listen' if side is None else 'connect'
     identity = key = ca = None
-    if not insecure or f'{prefix}_certificate' in paths:
+    for prefix in _certificate_prefixes(config, mode):
+        if insecure and f'{prefix}_certificate' not in paths:
+            continue
         for needed in ('root_ca_certificate', f'{prefix}_certificate', f'{prefix}_private_key'):
             if needed not in paths:
                 raise LinkConfigError(f'{path}: {TLS_KEY}/{needed} is not set')
         if not insecure and tls.get('enable_mtls') is not True:
             raise LinkConfigError(f'{path}: {TLS_KEY}/enable_mtls must be true (mutual '
                                   'authentication: each side proves its role)')
-        identity, key = certs.check_role_certificate(
+        checked = certs.check_role_certificate(
             paths['root_ca_certificate'], paths[f'{prefix}_certificate'],
             paths[f'{prefix}_private_key'], name)
+        if identity is not None and checked[0].fingerprint != identity.fingerprint:
+            raise LinkConfigError(f'{path}: {TLS_KEY}/listen_certificate and '
+                                  'connect_certificate differ: an end has one identity')
+        identity, key = checked
         ca = certs.load_certificate(paths['root_ca_certificate'])
     if side is not None:
         config.insert_json5('connect/exit_on_failure', 'false')

@@ -137,7 +137,8 @@ class ZenohLink:
         from cryptography.hazmat.primitives import serialization
 
         from .certs import load_certificate
-        path = self.settings.cert_paths['connect_certificate']
+        paths = self.settings.cert_paths  # an end has one identity (zconfig.load_link)
+        path = paths.get('connect_certificate') or paths['listen_certificate']
         return load_certificate(path).public_bytes(serialization.Encoding.DER)
 
     def _put_identity(self) -> None:
@@ -228,7 +229,7 @@ class ZenohLink:
         if self.session is None:
             state, reason = 'down', self.open_error or 'opening the session'
         elif not connected:
-            state, reason = 'down', 'no router connected'
+            state, reason = 'down', 'no router or peer connected'
         elif not peer_fresh and self.require_signature:
             state, reason = 'down', f'no checked {self.peer_name!r} heard for {PEER_SILENT_S:g} s'
         else:

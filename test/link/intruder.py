@@ -51,7 +51,8 @@ def try_connect(config_path: str) -> dict:
         session = open_session(config_path)
     except Exception as err:  # noqa: BLE001 - refused at the TLS handshake
         return {'connected': False, 'error': str(err).splitlines()[0][:200]}
-    connected = bool(list(session.info.routers_zid()))
+    time.sleep(0.2)  # a peer's session returns before its link is up
+    connected = bool(list(session.info.routers_zid()) or list(session.info.peers_zid()))
     session.close()
     return {'connected': connected}
 

@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from exo_teleop.link import deploy
+from exo_teleop.link import certs, deploy
 from exo_teleop.link.certs import CertError
 from exo_teleop.link.zconfig import LinkConfigError, key_to_ros_name, load_link, ros_name_to_key
 
@@ -78,6 +78,46 @@ def test_bad_configurations_get_one_line_naming_the_file_and_key(site, tmp_path)
         assert '\n' not in str(err.value)
     with pytest.raises(CertError, match="issued to 'leader', expected 'follower'"):
         load_link(site / 'leader.json5', 'follower', 'follower')
+
+
+def test_a_direct_link_listens_with_the_followers_certificate_and_list(tmp_path):
+    """config/zenoh/follower-direct.json5: the follower listens (its listen pair is its
+    identity) and holds the access-control list; the leader is a peer that connects and
+    listens nowhere (a peer's default would be plaintext tcp/[::]:0)."""
+    d = deploy.make_direct_deployment(tmp_path, 'tls/127.0.0.1:7448', ['127.0.0.1'])
+    follower = load_link(d / 'follower.json5', 'follower', 'follower')
+    assert follower.mode == 'peer' and follower.endpoints == ['tls/127.0.0.1:7448']
+    assert follower.identity.common_name == 'follower'
+    assert json.loads(follower.config.get_json('access_control/enabled')) is True
+    leader = load_link(d / 'leader.json5', 'leader', 'leader')
+    assert leader.mode == 'peer' and leader.endpoints == ['tls/127.0.0.1:7448']
+    text = (d / 'follower.json5').read_text()
+    cases = [
+        (text.replace('listen_private_key: "certs/follower.key",', ''),
+         'transport/link/tls/listen_private_key is not set'),
+        (text.replace('listen_certificate: "certs/follower.pem",', 'listen_certificate: '
+                      '"certs/follower.pem", connect_certificate: "certs/leader.pem", '
+                      'connect_private_key: "certs/leader.key",').replace(
+            'listen: {', 'connect: { endpoints: ["tls/127.0.0.1:7449"] },\n  listen: {'),
+         "issued to 'leader', expected 'follower'"),
+        (text.replace('listen_certificate: "certs/follower.pem",', 'listen_certificate: '
+                      '"certs/follower.pem", connect_certificate: "other/follower.pem", '
+                      'connect_private_key: "other/follower.key",').replace(
+            'listen: {', 'connect: { endpoints: ["tls/127.0.0.1:7449"] },\n  listen: {'),
+         'listen_certificate and connect_certificate differ'),
+    ]
+    certs.make_role(d / 'certs', d / 'other', 'follower', 'follower', ['127.0.0.1'])
+    for i, (bad, message) in enumerate(cases):
+        path = d / f'bad{i}.json5'
+        path.write_text(bad)
+        with pytest.raises((LinkConfigError, CertError), match=message) as err:
+            load_link(path, 'follower', 'follower')
+        assert '\n' not in str(err.value)
+    plain = d / 'leader_plain.json5'
+    plain.write_text((d / 'leader.json5').read_text().replace('  listen: { endpoints: [] },\n',
+                                                              ''))
+    with pytest.raises(LinkConfigError, match="plaintext endpoint 'tcp/"):
+        load_link(plain, 'leader', 'leader')
 
 
 def test_plaintext_only_with_insecure_in_the_metadata(site):

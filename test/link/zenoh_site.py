@@ -43,6 +43,24 @@ def make_site(d, acl: bool = True, viewer_sees_subscribers: bool = False):
     return d
 
 
+def make_direct_site(d, acl: bool = True):
+    """A direct deployment in d (the follower listens on a free port, with the list; the
+    leader connects); the intruders' files are the leader's with another certificate:
+    viewer (this CA, CN=viewer), rogue/leader (another CA, CN=leader), and none at all."""
+    endpoint = f'tls/127.0.0.1:{free_port()}'
+    deploy.make_direct_deployment(d, endpoint, ['127.0.0.1', 'localhost'],
+                                  names=('leader', 'follower', 'viewer'), acl=acl)
+    certs.make_ca(d / 'rogue')
+    certs.make_role(d / 'rogue', d / 'rogue', 'leader', hosts=['127.0.0.1'])
+    text = (d / 'leader.json5').read_text()
+    (d / 'viewer.json5').write_text(text.replace('certs/leader.', 'certs/viewer.'))
+    (d / 'rogue.json5').write_text(text.replace('"certs/leader.', '"rogue/leader.'))
+    lines = [line for line in text.splitlines() if 'connect_certificate' not in line
+             and 'connect_private_key' not in line]
+    (d / 'nocert.json5').write_text('\n'.join(lines))
+    return d
+
+
 def open_router(d):
     import zenoh
     return zenoh.open(load_link(d / 'router.json5', 'router', None).config)

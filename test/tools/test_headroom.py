@@ -10,9 +10,10 @@ These bounds are a person's, on the 2-core test machine: they hold when the mach
 session its cores. A virtual machine whose host is busy elsewhere runs everything slower, and
 then no code meets them (at 1.7 times slower than when quiet the page did not draw in 30 s;
 at 1.1-1.26 it drew in 9-14 s, close to the bound). So the test times a fixed workload that uses
-none of the project's code (HOST_WORKLOAD_S) before the session, and again after it when a
-bound was missed, and when the machine ran it more than HOST_SLOWER times slower than it
-does when quiet, skips with the figures instead of judging."""
+none of the project's code (HOST_WORKLOAD_S) before the session and after it: every bound
+met passes whatever the machine's speed; a bound missed fails, unless the machine ran the
+workload more than HOST_SLOWER times slower than it does when quiet, before or after the
+session, and then the test skips with the figures instead of judging."""
 
 import re
 import shutil
@@ -128,7 +129,6 @@ def bag_states_per_s(bag: Path) -> float:
                     'not installed (make test installs them with apt-get; it could not here)')
 def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_path):
     workload_s = workload_now_s()
-    skip_if_slow(workload_s, 'before the session')
     grpc, web = free_port(), free_port()
     bringup = start_logged([*EXO, 'bringup', '--duration', str(SESSION_S), '--record',
                             str(tmp_path / 'bag'), '--view', '--view-ports', f'{grpc},{web}',
@@ -177,8 +177,9 @@ def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_p
             f'{figures}; fixed workload {workload_s * 1e3:.0f} ms before the session\n')
     met = drawn_s <= DRAW_BOUND_S and status_s <= STATUS_BOUND_S and \
         disable_s <= DISABLE_BOUND_S and states_per_s >= STATES_PER_S
-    if not met:  # a bound missed: judged only if the machine was still itself
-        skip_if_slow(workload_now_s(), 'after the session', f' ({figures})')
+    if not met:  # a bound missed: judged only if the machine was itself throughout
+        skip_if_slow(max(workload_s, workload_now_s()), 'before or after the session',
+                     f' ({figures})')
     assert drawn_s <= DRAW_BOUND_S, figures
     assert status_s <= STATUS_BOUND_S and disable_s <= DISABLE_BOUND_S, figures
     assert states_per_s >= STATES_PER_S, figures

@@ -1,0 +1,75 @@
+"""The link on Zenoh without a router, in one process on 127.0.0.1: the follower's end
+listens with mutual TLS and holds the access-control list, the leader's end connects to it
+(config/zenoh/follower-direct.json5). Asserted: the exact bytes that arrive at each end, and
+nothing of the intruders'."""
+
+import time
+
+from intruder import forged_pose, forged_wrench, inject, try_connect
+from zenoh_site import End, make_direct_site
+
+POSE = b'\x00\x01\x00\x00' + bytes(range(60))  # CDR bytes: carried, never decoded
+WRENCH = b'\x00\x01\x00\x00' + bytes(range(100, 160))
+
+
+def open_ends(d):
+    follower, leader = End(d, 'follower'), End(d, 'leader')
+    assert follower.wait_up() and leader.wait_up(), (leader.link.status(),
+                                                     follower.link.status())
+    return leader, follower
+
+
+def test_the_cdr_bytes_cross_both_ways_signed_with_no_router(tmp_path):
+    leader, follower = open_ends(make_direct_site(tmp_path))
+    try:
+        for _ in range(20):
+            leader.link.send('/teleop/leader/pose', POSE)
+            follower.link.send('/teleop/follower/wrench', WRENCH)
+            time.sleep(0.01)
+        time.sleep(0.5)
+        assert follower.got == [('/teleop/leader/pose', POSE)] * 20
+        assert leader.got == [('/teleop/follower/wrench', WRENCH)] * 20
+        status = leader.link.status()
+        assert status['peer'] == 'follower' and follower.link.status()['peer'] == 'leader'
+        assert 0.0 < status['rtt_ms_p50'] < 1000.0
+    finally:
+        leader.close()
+        follower.close()
+
+
+def test_intruders_without_a_certificate_or_from_another_ca_do_not_connect(tmp_path):
+    d = make_direct_site(tmp_path)
+    follower = End(d, 'follower')
+    try:
+        assert not try_connect(str(d / 'nocert.json5'))['connected']
+        assert not try_connect(str(d / 'rogue.json5'))['connected']  # CN=leader, other CA
+        assert try_connect(str(d / 'viewer.json5'))['connected']  # this CA: it gets in...
+    finally:
+        follower.close()
+
+
+def test_a_certified_viewer_moves_nothing_through_the_followers_list(tmp_path):
+    leader, follower = open_ends(make_direct_site(tmp_path))
+    try:
+        sent = inject(str(tmp_path / 'viewer.json5'), 1.0)  # ...but its puts go nowhere
+        time.sleep(0.3)
+        assert sent['wrenches'] > 20 and sent['heard_genuine'] == 0
+        assert forged_pose() not in [data for _, data in follower.got]
+        assert forged_wrench() not in [data for _, data in leader.got]
+        assert follower.link.status()['refused_unsigned'] == 0  # stopped by the list
+    finally:
+        leader.close()
+        follower.close()
+
+
+def test_without_the_list_the_viewers_poses_reach_the_follower_and_are_refused(tmp_path):
+    leader, follower = open_ends(make_direct_site(tmp_path, acl=False))
+    try:
+        sent = inject(str(tmp_path / 'viewer.json5'), 1.0)
+        time.sleep(0.3)
+        status = follower.link.status()
+        assert sent['poses'] > 20 and status['refused_unsigned'] >= sent['poses'] * 0.9
+        assert not follower.got
+    finally:
+        leader.close()
+        follower.close()
