@@ -232,14 +232,16 @@ def workload_now_s() -> float:
     return statistics.median(host_workload_s() for _ in range(3))
 
 
-def judged_on_a_working_host(check, slower: float, what: str) -> None:
+def judged_on_a_working_host(check, slower: float, what: str,
+                             before_s: float | None = None) -> None:
     """Run `check` (its asserts); if one fails while the machine runs the fixed workload
-    more than `slower` times slower than when quiet, skip with the failure and both figures:
-    a machine that does not give the session its cores says nothing about the code."""
+    more than `slower` times slower than when quiet (now, or `before_s` measured before the
+    run), skip with the failure and the figures: a machine that does not give the session
+    its cores says nothing about the code."""
     try:
         check()
     except AssertionError as err:
-        workload_s = workload_now_s()
+        workload_s = max(workload_now_s(), before_s or 0.0)
         if workload_s <= slower * HOST_WORKLOAD_S:
             raise
         import pytest

@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from ros_helpers import (
-    HOST_WORKLOAD_S,
     free_port,
+    judged_on_a_working_host,
     output_of,
     start_logged,
     wait_for,
@@ -55,13 +55,6 @@ STATUS_BOUND_S, DISABLE_BOUND_S = 3.0, 2.0
 STATES_PER_S = 950.0
 WANTED = {'3-D view': 0.01, 'plots': 0.005}  # drawn share of each region (test_view.py)
 HOST_SLOWER = 1.08  # quiet runs read up to 1.04; at 1.1-1.54 drawn in 9-14 s or 25-27 s
-
-
-def skip_if_slow(workload_s: float, when: str, figures: str = '') -> None:
-    if workload_s > HOST_SLOWER * HOST_WORKLOAD_S:
-        pytest.skip(f'{when}, the machine ran the fixed workload in {workload_s * 1e3:.0f} ms '
-                    f'against {HOST_WORKLOAD_S * 1e3:.0f} ms when quiet: it is not giving the '
-                    f'session its cores, headroom not judged{figures}')
 
 
 def timed_ctl(*args) -> tuple[float, subprocess.CompletedProcess]:
@@ -175,11 +168,9 @@ def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_p
     if (REPO / 'out').is_dir():  # the figures of the last run, judged or not
         (REPO / 'out' / 'headroom.txt').write_text(
             f'{figures}; fixed workload {workload_s * 1e3:.0f} ms before the session\n')
-    met = drawn_s <= DRAW_BOUND_S and status_s <= STATUS_BOUND_S and \
-        disable_s <= DISABLE_BOUND_S and states_per_s >= STATES_PER_S
-    if not met:  # a bound missed: judged only if the machine was itself throughout
-        skip_if_slow(max(workload_s, workload_now_s()), 'before or after the session',
-                     f' ({figures})')
-    assert drawn_s <= DRAW_BOUND_S, figures
-    assert status_s <= STATUS_BOUND_S and disable_s <= DISABLE_BOUND_S, figures
-    assert states_per_s >= STATES_PER_S, figures
+
+    def check():
+        assert drawn_s <= DRAW_BOUND_S, figures
+        assert status_s <= STATUS_BOUND_S and disable_s <= DISABLE_BOUND_S, figures
+        assert states_per_s >= STATES_PER_S, figures
+    judged_on_a_working_host(check, HOST_SLOWER, 'the headroom', before_s=workload_s)
