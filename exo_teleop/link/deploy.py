@@ -1,8 +1,8 @@
 """A deployment's files in one directory: a CA, role certificates and the Zenoh
 configurations, from the templates in config/zenoh/: through a router (router.json5 with its
 access-control list, leader.json5, follower.json5) or direct (follower.json5 listening, with
-the list, from follower-direct.json5; leader.json5 connecting to it as a peer). For
-`bringup --teleop sim`, the benches and the tests."""
+the list, from follower-direct.json5; leader.json5 connecting to it, from
+leader-direct.json5). For `bringup --teleop sim`, the benches and the tests."""
 
 import json
 import re
@@ -59,11 +59,7 @@ def make_direct_deployment(out: Path, endpoint: str, hosts: list[str],
         certs.make_role(cert_dir, cert_dir, name if name in certs.ROLES else 'leader', name,
                         hosts)
     write_config('follower-direct', out / 'follower.json5', endpoint, acl=acl)
-    leader = write_config('leader', out / 'leader.json5', endpoint)
-    # a peer, not a client: the follower then knows it as a peer (its link's "connected");
-    # one that listens nowhere (a peer's default is plaintext tcp/[::]:0)
-    leader.write_text(leader.read_text().replace(
-        'mode: "client",', 'mode: "peer",\n  listen: { endpoints: [] },', 1))
+    write_config('leader-direct', out / 'leader.json5', endpoint)
     return out
 
 

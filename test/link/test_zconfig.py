@@ -114,8 +114,8 @@ def test_a_direct_link_listens_with_the_followers_certificate_and_list(tmp_path)
             load_link(path, 'follower', 'follower')
         assert '\n' not in str(err.value)
     plain = d / 'leader_plain.json5'
-    plain.write_text((d / 'leader.json5').read_text().replace('  listen: { endpoints: [] },\n',
-                                                              ''))
+    plain.write_text('\n'.join(line for line in (d / 'leader.json5').read_text().splitlines()
+                                if not line.startswith('  listen:')))
     with pytest.raises(LinkConfigError, match="plaintext endpoint 'tcp/"):
         load_link(plain, 'leader', 'leader')
 
