@@ -30,8 +30,13 @@ feedback torques received per second, follower wrenches the bridge accepted per 
 of deserializing), the CPU of each process,
 and for Zenoh the link's own in-band round trip (its ping, on /diagnostics). Asserts nothing.
 
-Run: `python bench/bench_teleop.py [--duration 60] [--rounds 5] [--seed 1]` with env.sh sourced (or
-`make bench`); writes bench/results/bench_teleop.json.
+Then, in the same rounds, the bare transports under the links (bench/teleop_transports.py:
+two processes that send a pose's bytes back and forth, no bridge, no harness): DDS as the
+DDS link's participant has it on one host, and the Zenoh link's ends with and without their
+MACs.
+
+Run: `python bench/bench_teleop.py [--duration 60] [--rounds 5] [--seed 1] [--transports
+2000]` with env.sh sourced (or `make bench`); writes bench/results/bench_teleop.json.
 """
 
 import argparse
@@ -46,6 +51,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import benchlib  # noqa: E402
+import teleop_transports  # noqa: E402
 
 RATE_HZ = 500.0
 LOOP_PRIORITY = 50  # the exoskeleton's loop and the bridge in it (bringup's thread_priority)
@@ -246,6 +252,10 @@ def table(record: dict) -> str:
         lines.append(f"| {r['link']} | {r['contacts']} | {fmt(r.get('rtt_p50_ms'))} / "
                      f"{fmt(r.get('rtt_p99_ms'))} / {fmt(r.get('rtt_max_ms'), '.1f')} | "
                      f"{r['feedback_hz']:.0f} | {r['wrench_hz']:.0f} | {cpu} | {in_band} |")
+    if 'transports' in record:
+        bare = record['transports']
+        lines += ['', teleop_transports.table(bare['rows'], bare['per_round'],
+                                              record.get('rounds', 1))]
     return '\n'.join(lines)
 
 
@@ -277,6 +287,9 @@ def main() -> int:
                         help='the links take turns this many times (the host\'s load then '
                              'falls on each alike)')
     parser.add_argument('--links', default=','.join(LINKS))
+    parser.add_argument('--transports', type=int, default=2000, metavar='N',
+                        help='round trips of each bare transport (teleop_transports.py), '
+                             'split over the rounds; 0: none')
     args = parser.parse_args()
     kinds = args.links.split(',')
     unknown = sorted(set(kinds) - set(LINKS))
@@ -285,6 +298,7 @@ def main() -> int:
     import rclpy
     rclpy.init()
     parts = {kind: [] for kind in kinds}
+    bare = {kind: [] for kind in teleop_transports.TRANSPORTS} if args.transports else {}
     rng = np.random.default_rng(args.seed)
     try:
         with tempfile.TemporaryDirectory(prefix='bench_teleop_') as tmp:
@@ -293,12 +307,18 @@ def main() -> int:
                     out = Path(tempfile.mkdtemp(dir=tmp))  # a deployment of its own
                     parts[kind].append(measure(kind, args.duration / args.rounds, out,
                                                rng))
+                for kind in bare:
+                    bare[kind].append(teleop_transports.measure(
+                        kind, args.transports // args.rounds))
     finally:
         rclpy.shutdown()
     rows = [pooled(kind, parts[kind]) for kind in kinds]
     result = {'duration_s': args.duration, 'rounds': args.rounds, 'seed': args.seed,
-              'rate_hz': RATE_HZ,
-              'rows': rows}
+              'rate_hz': RATE_HZ, 'rows': rows}
+    if bare:
+        result['transports'] = {
+            'per_round': args.transports // args.rounds,
+            'rows': [teleop_transports.pooled(kind, bare[kind]) for kind in bare]}
     path = benchlib.write('bench_teleop', result)
     print('\n' + table(benchlib.read('bench_teleop')))
     benchlib.update_docs('bench_teleop', table)

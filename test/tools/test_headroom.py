@@ -13,7 +13,9 @@ at 1.1-1.26 it drew in 9-14 s, close to the bound). So the test times a fixed wo
 none of the project's code (HOST_WORKLOAD_S) before the session and after it: every bound
 met passes whatever the machine's speed; a bound missed fails, unless the machine ran the
 workload more than HOST_SLOWER times slower than it does when quiet, before or after the
-session, and then the test skips with the figures instead of judging."""
+session, and then the test skips with the figures instead of judging. Above HOPELESS times
+slower before the session it skips at once (at 1.3 the page drew in 21 s, at 1.7 it did not
+draw in 30 s: such a run could only skip, a minute later)."""
 
 import re
 import shutil
@@ -25,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from ros_helpers import (
+    HOST_WORKLOAD_S,
     free_port,
     judged_on_a_working_host,
     output_of,
@@ -54,7 +57,8 @@ DRAW_BOUND_S = 15.0
 STATUS_BOUND_S, DISABLE_BOUND_S = 3.0, 2.0
 STATES_PER_S = 950.0
 WANTED = {'3-D view': 0.01, 'plots': 0.005}  # drawn share of each region (test_view.py)
-HOST_SLOWER = 1.08  # quiet runs read up to 1.04; at 1.1-1.54 drawn in 9-14 s or 25-27 s
+HOST_SLOWER = 1.08  # quiet runs read up to 1.04; at 1.1-1.54 drawn in 9-14 s or 21-27 s
+HOPELESS = 1.5
 
 
 def timed_ctl(*args) -> tuple[float, subprocess.CompletedProcess]:
@@ -122,6 +126,10 @@ def bag_states_per_s(bag: Path) -> float:
                     'not installed (make test installs them with apt-get; it could not here)')
 def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_path):
     workload_s = workload_now_s()
+    if workload_s > HOPELESS * HOST_WORKLOAD_S:
+        pytest.skip(f'headroom not judged: the machine ran the fixed workload in '
+                    f'{workload_s * 1e3:.0f} ms against {HOST_WORKLOAD_S * 1e3:.0f} ms when '
+                    f'quiet, over {HOPELESS:g} times slower')
     grpc, web = free_port(), free_port()
     bringup = start_logged([*EXO, 'bringup', '--duration', str(SESSION_S), '--record',
                             str(tmp_path / 'bag'), '--view', '--view-ports', f'{grpc},{web}',
