@@ -37,12 +37,6 @@ def cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / TICKS
 
 
-def free_port(kind=socket.SOCK_STREAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
-
-
 def number(text: str):
     """A diagnostics value as a float when it is one (some are words: the scheduling)."""
     try:
@@ -135,7 +129,8 @@ def composed(seconds: float) -> None:
 
 
 def separate(seconds: float) -> None:
-    can_port, elbow, hand = free_port(), free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM)
+    can_port, elbow, hand = benchlib.free_port(), benchlib.free_port(socket.SOCK_DGRAM), \
+        benchlib.free_port(socket.SOCK_DGRAM)
     procs = {'mock': [BIN / 'mock_hardware', '--ros-args', '-p', 'can_interface:=socketcand',
                       '-p', f'socketcand_port:={can_port}', '-p', f'elbow.port:={elbow}',
                       '-p', f'hand.port:={hand}']}

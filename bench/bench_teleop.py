@@ -76,13 +76,6 @@ def postures():
     return q_out, q_in, floor_z
 
 
-def free_port() -> int:
-    import socket
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
-
-
 def cpu_s(pid: int) -> float:
     try:
         fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
@@ -127,8 +120,8 @@ def start(kind: str, floor_z: float, tmp: Path, procs: dict) -> None:
         from exo_teleop.link import deploy
         config = {'teleop_bridge': {'remote': 'zenoh'}}
         if kind == 'zenoh-direct':  # no router: remote_sim listens, the bridge's link connects
-            out = deploy.make_direct_deployment(tmp / kind, f'tls/127.0.0.1:{free_port()}',
-                                                ['127.0.0.1', 'localhost'])
+            endpoint = f'tls/127.0.0.1:{benchlib.free_port()}'
+            out = deploy.make_direct_deployment(tmp / kind, endpoint, ['127.0.0.1', 'localhost'])
             config = {'teleop_bridge': {'zenoh_config': str(out / 'leader.json5')},
                       'remote_sim': {'zenoh_config': str(out / 'follower.json5')}}
         else:

@@ -15,6 +15,7 @@ import json
 import os
 import platform
 import re
+import socket
 import subprocess
 from pathlib import Path
 
@@ -122,3 +123,10 @@ def main() -> int:
 
 if __name__ == '__main__':
     raise SystemExit(main())
+
+
+def free_port(kind=socket.SOCK_STREAM) -> int:
+    """A port of 127.0.0.1 free now (TCP, or kind)."""
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]

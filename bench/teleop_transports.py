@@ -24,6 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import benchlib  # noqa: E402
+
 TRANSPORTS = ('dds', 'zenoh', 'zenoh-unsigned')
 PRIORITY = 30  # the link process's (teleop_bridge's link_priority)
 GAP_S = 0.002  # between round trips: the link's pose rate
@@ -132,10 +135,8 @@ def measure(kind: str, n: int) -> dict:
             arg = os.environ.get('ROS_DOMAIN_ID', '0')
         else:
             from exo_teleop.link import deploy
-            with __import__('socket').socket() as s:
-                s.bind(('127.0.0.1', 0))
-                port = s.getsockname()[1]
-            deploy.make_direct_deployment(Path(tmp), f'tls/127.0.0.1:{port}', ['127.0.0.1'])
+            deploy.make_direct_deployment(Path(tmp), f'tls/127.0.0.1:{benchlib.free_port()}',
+                                          ['127.0.0.1'])
             arg = tmp
         echo = subprocess.Popen([*script, kind, 'echo', arg, str(n)],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
