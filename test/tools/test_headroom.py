@@ -18,6 +18,7 @@ slower before the session it skips at once (at 1.3 the page drew in 21 s, at 1.7
 draw in 30 s: such a run could only skip, a minute later)."""
 
 import re
+import shutil
 import subprocess
 import sys
 import time
@@ -73,22 +74,18 @@ def boot_s() -> float:
 
 def first_drawn_s(shots: Path, opened_s: float, until_s: float) -> tuple[float, dict]:
     """Seconds from the page's opening to the first screenshot with both regions drawn
-    (screenshots shots/*.ppm named by the uptime they were taken at [10 ms]; each one judged
-    not drawn is deleted but the newest); inf if none until until_s after the opening."""
+    (screenshots shots/*.png named by the uptime they were taken at [10 ms]); inf if none
+    until until_s after the opening."""
     seen, drawn = set(), {}
     while boot_s() - opened_s < until_s:
-        now = sorted(shots.glob('*.ppm'))
-        for shot in now:
-            if shot in seen:
+        for shot in sorted(shots.glob('*.png')):
+            taken_s = int(shot.stem) / 100.0
+            if shot in seen or taken_s < opened_s:
                 continue
             seen.add(shot)
-            taken_s = int(shot.stem) / 100.0
-            if taken_s >= opened_s:
-                drawn = {k: drawn_fraction(r) for k, r in view_regions(shot).items()}
-                if all(drawn[k] >= share for k, share in WANTED.items()):
-                    return taken_s - opened_s, drawn
-        for shot in now[:-1]:
-            shot.unlink()
+            drawn = {k: drawn_fraction(r) for k, r in view_regions(shot).items()}
+            if all(drawn[k] >= share for k, share in WANTED.items()):
+                return taken_s - opened_s, drawn
         time.sleep(0.3)
     return float('inf'), drawn
 
@@ -96,26 +93,25 @@ def first_drawn_s(shots: Path, opened_s: float, until_s: float) -> tuple[float, 
 def browser_script(tmp: Path, shots: Path) -> str:
     """Chromium, running (on a blank page) as a person's browser is, and a screenshot of the
     display once a second, each named by the uptime it was taken at [10 ms] (written whole,
-    then renamed; uncompressed PPM: a PNG costs 0.1 s of CPU to write and 0.06 s to read,
-    which the browser would lose every second). The page opens in it, in a new tab, when the
-    test writes its URL to tmp/open; the uptime of that moment goes to tmp/opened."""
+    then renamed). The page opens in it, in a new tab, when the test writes its URL to
+    tmp/open; the uptime of that moment goes to tmp/opened."""
     chromium = chromium_command(tmp / 'profile')
     stamp = 'read up _ < /proc/uptime; t=${up/./}'
     return (f'{chromium} about:blank & b=$!; n=0; '
             f'while [ ! -e {tmp}/stop ] && [ $n -lt 600 ]; do n=$((n + 1)); sleep 0.1; '
             f'if [ -e {tmp}/open ] && [ ! -e {tmp}/opened ]; then {stamp}; '
             f'echo $t > {tmp}/opened; {chromium} "$(cat {tmp}/open)" & fi; '
-            f'if [ $((n % 10)) = 0 ]; then {stamp}; import -window root {tmp}/next.ppm '
-            f'&& mv {tmp}/next.ppm {shots}/$t.ppm; fi; done; kill $b')
+            f'if [ $((n % 10)) = 0 ]; then {stamp}; import -window root {tmp}/next.png '
+            f'&& mv {tmp}/next.png {shots}/$t.png; fi; done; kill $b')
 
 
 def browser_up(shots: Path) -> bool:
     """Whether the newest screenshot shows a window (not the bare black display)."""
-    newest = max(shots.glob('*.ppm'), default=None)
+    newest = max(shots.glob('*.png'), default=None)
     if newest is None:
         return False
     import matplotlib.image
-    return float(matplotlib.image.imread(str(newest))[..., :3].mean()) > 0.2 * 255
+    return float(matplotlib.image.imread(str(newest))[..., :3].mean()) > 0.2
 
 
 def bag_states_per_s(bag: Path) -> float:
@@ -166,11 +162,9 @@ def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_p
         if bringup.poll() is None:
             bringup.terminate()
             bringup.wait(timeout=60)
-    shot = max(shots.glob('*.ppm'), default=None)
+    shot = max(shots.glob('*.png'), default=None)
     if shot is not None and (REPO / 'out').is_dir():
-        import matplotlib.image
-        matplotlib.image.imsave(REPO / 'out' / 'headroom_screenshot.png',
-                                matplotlib.image.imread(str(shot)))
+        shutil.copy(shot, REPO / 'out' / 'headroom_screenshot.png')
     assert status.returncode == 0 and 'motors ' in status.stdout, status
     assert disable.returncode == 0 and 'ok' in disable.stdout, disable
     assert enable.returncode == 0, enable

@@ -304,8 +304,6 @@ def view_regions(path: Path) -> dict:
     """The 3-D view's and the plots' regions of a 1400x900 screenshot of the view."""
     import matplotlib.image
     image = matplotlib.image.imread(str(path))[..., :3]
-    if image.dtype == np.uint8:  # a PPM (through Pillow): 0-255, not 0-1 as from a PNG
-        image = image / 255.0
     h, w = image.shape[:2]
     return {'3-D view': image[int(0.15 * h):int(0.85 * h), int(0.05 * w):int(0.35 * w)],
             'plots': image[int(0.1 * h):int(0.9 * h), int(0.45 * w):int(0.95 * w)]}
