@@ -19,7 +19,8 @@ PO = sum F . v dt + E_diss with F the feedback force against the hand motion; wh
 damping alpha v is added. /teleop/passivity (Float64MultiArray) carries
 [E_in, E_out, E_diss, PO, alpha] for inspection.
 Link loss: no valid /teleop/follower/wrench for link_timeout_s -> the feedback fades to zero
-within fade_down_s (50 ms) and a WARN; it fades back in over fade_up_s. A wrench with a
+within fade_down_s (50 ms) and a WARN (at zero the passivity account is reset: nothing is
+damped for a debt of the lost connection); it fades back in over fade_up_s. A wrench with a
 non-finite value or another frame_id than follower_frame_id is rejected and counted. Each
 loss is counted on /diagnostics ('teleop_bridge: link': `link_losses`, and `link_lost_at_s`,
 the node's clock at the newest LOSSES_KEPT: the system time in real time, for fault
@@ -286,6 +287,12 @@ class TeleopBridge(TopicNode):
                                        f'{self.link_timeout_s * 1e3:.0f} ms (or clutch out): '
                                        'feedback fades to zero')
         gain = self.fade.step(fresh, dt)
+        if gain == 0.0:
+            # faded out: the channel carries nothing, so it neither stores nor owes energy;
+            # the passivity account closes with it (zero torque, not the controller damping
+            # the hand for a debt of the connection that is gone)
+            self.pc.reset()
+            return np.zeros(len(qd))
         felt = gain * np.concatenate([self.force_scale * self.wrench[:3],
                                       self.moment_scale * self.wrench[3:]])
         if self.passivity_on and dt > 0.0:

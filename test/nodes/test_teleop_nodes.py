@@ -212,6 +212,33 @@ def test_passivity_damps_a_port_that_returns_energy(ros):
     node.destroy_node()
 
 
+def test_with_passivity_the_feedback_is_zero_50_ms_after_a_link_loss_too(ros):
+    """A force along the hand's motion, faster than the capped damping pays it back: the
+    passivity controller owes energy when the follower goes silent. Once the fade has reached
+    zero the channel carries nothing, so it neither stores nor owes energy: the torque is
+    zero 50 ms after the loss, as without passivity (not the controller's damping, up to
+    max_damping times the hand's speed, for as long as the debt lasts)."""
+    node = make(TeleopBridge, passivity=True, force_scale=1.0, feedback_torque_limit_nm=20.0)
+    node.sent = capture(node, 'joints', 'pose', 'torque', 'passivity')
+    qd = np.array([0.0, 0.05, 0.0, 0.0])
+    v_hand = point_jacobian(Q, *HAND)[:3] @ qd
+    along = 20.0 * v_hand / np.linalg.norm(v_hand)  # 20 N; the cap pays 200 N s/m x |v|
+    assert 200.0 * np.linalg.norm(v_hand) < 20.0
+    for k in range(600):
+        node._on_wrench(wrench_msg(along))
+        feed(node, k, qd=qd)
+    assert node.pc.po < -1e-3  # owed when the link goes
+    silent = [feed(node, 600 + k, qd=qd) for k in range(300)]
+    assert np.abs(silent[97]).max() > 0.1  # under 0.1 s: not yet lost
+    assert max(np.abs(tau).max() for tau in silent[150:]) == 0.0
+    # back: a fresh account (the debt of the old connection is not paid by the new one)
+    for k in range(600):
+        node._on_wrench(wrench_msg(-along))  # against the motion: the channel takes energy
+        back = feed(node, 900 + k, qd=qd)
+    np.testing.assert_allclose(back, point_jacobian(Q, *HAND)[:3].T @ (-along), atol=1e-9)
+    node.destroy_node()
+
+
 # -- remote_sim -------------------------------------------------------------------------------
 def pose_msg(position):
     msg = PoseStamped()
