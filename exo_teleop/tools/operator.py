@@ -108,10 +108,20 @@ class BringupSession(Session):
                 if not chunk:
                     break
                 data += chunk
-        reply = json.loads(data or b'{}')
+        if not data:
+            raise OperatorError(f'the bringup on {self.path} closed the connection without '
+                                f'an answer to {message["op"]!r}')
+        reply = json.loads(data)
         if 'error' in reply:
             raise OperatorError(reply['error'])
         return reply.get('result')
+
+    def _pair(self, message: dict) -> tuple[bool, str]:
+        """(success, message) of a request that answers with one."""
+        result = self.request(message)
+        if not (isinstance(result, list) and len(result) == 2):
+            raise OperatorError(f'the bringup answered {message["op"]!r} with {result!r}')
+        return bool(result[0]), str(result[1])
 
     def close(self) -> None:
         pass
@@ -121,10 +131,10 @@ class BringupSession(Session):
         return {name: Status(*st) for name, st in found.items()}
 
     def trigger(self, service: str) -> tuple[bool, str]:
-        return tuple(self.request({'op': 'trigger', 'service': service}))
+        return self._pair({'op': 'trigger', 'service': service})
 
     def set_bool(self, service: str, value: bool) -> tuple[bool, str]:
-        return tuple(self.request({'op': 'set_bool', 'service': service, 'value': value}))
+        return self._pair({'op': 'set_bool', 'service': service, 'value': value})
 
     def get(self, node_name: str, names: list[str]) -> dict:
         return self.request({'op': 'get', 'node': node_name, 'names': names})
@@ -133,8 +143,7 @@ class BringupSession(Session):
         return self.request({'op': 'list', 'node': node_name})
 
     def set_raw(self, node_name: str, name: str, value) -> tuple[bool, str]:
-        return tuple(self.request({'op': 'set', 'node': node_name, 'name': name,
-                                   'value': value}))
+        return self._pair({'op': 'set', 'node': node_name, 'name': name, 'value': value})
 
 
 # -- the bringup's side ---------------------------------------------------------------------
@@ -180,13 +189,20 @@ def answer(supervisor, conn) -> None:
                 return
             data += chunk
         request = json.loads(data)
-        reply = {'result': handle(supervisor, request)}
-    except OperatorError as err:
-        reply = {'error': str(err)}
-    except (ValueError, KeyError, TypeError) as err:
-        reply = {'error': f'bad request ({err})'}
     except OSError:
-        return
+        return  # the client went away
+    except ValueError as err:
+        request, reply = None, {'error': f'bad request ({err})'}
+    if request is not None:
+        try:
+            reply = {'result': handle(supervisor, request)}
+        except OperatorError as err:
+            reply = {'error': str(err)}
+        except (ValueError, KeyError, TypeError) as err:
+            reply = {'error': f'bad request ({err})'}
+        except Exception as err:  # noqa: BLE001 - the client gets why, not a closed socket
+            op = request.get('op') if isinstance(request, dict) else None
+            reply = {'error': f'{op!r} failed in the bringup: {type(err).__name__}: {err}'}
     try:
         conn.sendall(json.dumps(reply).encode() + b'\n')
     except OSError:

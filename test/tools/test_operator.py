@@ -84,6 +84,39 @@ def test_only_this_user_can_open_it_and_a_live_one_is_never_taken(served):
     assert BringupSession(path, 1.0).trigger('/motor_driver/disable')[0]
 
 
+def test_a_request_that_fails_in_the_bringup_gets_why_and_a_closed_socket_says_so(served,
+                                                                                  tmp_path):
+    fake, path = served
+
+    def broken(service, timeout_s):
+        raise RuntimeError('the client was destroyed')
+    fake.trigger = broken
+    with pytest.raises(OperatorError, match="'trigger' failed in the bringup: RuntimeError: "
+                                            'the client was destroyed'):
+        BringupSession(path, 1.0).trigger('/motor_driver/enable')
+    assert BringupSession(path, 1.0).set_bool('/teleop_bridge/clutch', True) == \
+        (True, 'engaged: True')  # and the server still answers
+    # a server that reads the request and closes without a word
+    import socket
+    mute_path = tmp_path / 'mute.sock'
+    mute = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    mute.bind(str(mute_path))
+    mute.listen(4)
+
+    def hang_up():
+        for _ in range(2):  # the session's ping, then the trigger
+            conn, _ = mute.accept()
+            with conn:
+                request = conn.recv(65536)
+                if b'"ping"' in request:
+                    conn.sendall(b'{"result": "pong"}\n')
+    threading.Thread(target=hang_up, daemon=True).start()
+    with pytest.raises(OperatorError, match="closed the connection without an answer to "
+                                            "'trigger'"):
+        BringupSession(mute_path, 1.0).trigger('/motor_driver/enable')
+    mute.close()
+
+
 def test_a_stale_socket_is_replaced(tmp_path):
     path = tmp_path / 'exo' / 'ctl.sock'
     server = listen(path)
