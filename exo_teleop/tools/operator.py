@@ -174,7 +174,9 @@ def serve(supervisor, server, path: Path, stop) -> None:
                 except TimeoutError:
                     continue
                 with conn:
-                    conn.settimeout(5.0)
+                    # a client's patience: one starved between its connect and its request
+                    # (normal scheduling beside a real-time session) is still answered
+                    conn.settimeout(SOCKET_TIMEOUT_S)
                     answer(supervisor, conn)
         finally:
             path.unlink(missing_ok=True)

@@ -117,6 +117,22 @@ def test_a_request_that_fails_in_the_bringup_gets_why_and_a_closed_socket_says_s
     mute.close()
 
 
+def test_a_client_slow_to_send_its_request_is_still_answered(served):
+    """A ctl at normal scheduling can be starved between its connect and its request beside
+    a real-time session: the bringup waits for it as long as a client waits for its answer."""
+    import json
+    import socket
+    import time
+    _, path = served
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+        s.connect(str(path))
+        time.sleep(6.0)  # longer than the 5 s the bringup once waited
+        s.sendall(json.dumps({'op': 'trigger', 'service': '/motor_driver/disable'}).encode()
+                  + b'\n')
+        s.settimeout(10.0)
+        assert json.loads(s.recv(65536)) == {'result': [True, 'motors out of motor mode']}
+
+
 def test_a_stale_socket_is_replaced(tmp_path):
     path = tmp_path / 'exo' / 'ctl.sock'
     server = listen(path)
