@@ -32,14 +32,7 @@ def make_site(d, acl: bool = True, viewer_sees_subscribers: bool = False):
         text = text.replace('    policies: [', '    policies: [\n      { subjects: ["viewer"], '
                             'rules: ["follower_matches", "leader_matches"] },')
         (d / 'router.json5').write_text(text)
-    certs.make_ca(d / 'rogue')
-    certs.make_role(d / 'rogue', d / 'rogue', 'follower', hosts=['127.0.0.1'])
-    text = (d / 'follower.json5').read_text()
-    (d / 'viewer.json5').write_text(text.replace('certs/follower.', 'certs/viewer.'))
-    (d / 'rogue.json5').write_text(text.replace('"certs/follower.', '"rogue/follower.'))
-    lines = [line for line in text.splitlines() if 'connect_certificate' not in line
-             and 'connect_private_key' not in line]
-    (d / 'nocert.json5').write_text('\n'.join(lines))
+    write_intruders(d, 'follower')
     return d
 
 
@@ -50,15 +43,23 @@ def make_direct_site(d, acl: bool = True):
     endpoint = f'tls/127.0.0.1:{free_port()}'
     deploy.make_direct_deployment(d, endpoint, ['127.0.0.1', 'localhost'],
                                   names=('leader', 'follower', 'viewer'), acl=acl)
+    write_intruders(d, 'leader')
+    return d
+
+
+def write_intruders(d, posing_as: str) -> None:
+    """The intruders' files, each the `posing_as` end's file with another certificate:
+    viewer.json5 (this CA, CN=viewer), rogue.json5 (another CA, CN=posing_as) and
+    nocert.json5 (none)."""
     certs.make_ca(d / 'rogue')
-    certs.make_role(d / 'rogue', d / 'rogue', 'leader', hosts=['127.0.0.1'])
-    text = (d / 'leader.json5').read_text()
-    (d / 'viewer.json5').write_text(text.replace('certs/leader.', 'certs/viewer.'))
-    (d / 'rogue.json5').write_text(text.replace('"certs/leader.', '"rogue/leader.'))
+    certs.make_role(d / 'rogue', d / 'rogue', posing_as, hosts=['127.0.0.1'])
+    text = (d / f'{posing_as}.json5').read_text()
+    (d / 'viewer.json5').write_text(text.replace(f'certs/{posing_as}.', 'certs/viewer.'))
+    (d / 'rogue.json5').write_text(text.replace(f'"certs/{posing_as}.',
+                                                f'"rogue/{posing_as}.'))
     lines = [line for line in text.splitlines() if 'connect_certificate' not in line
              and 'connect_private_key' not in line]
     (d / 'nocert.json5').write_text('\n'.join(lines))
-    return d
 
 
 def open_router(d):
