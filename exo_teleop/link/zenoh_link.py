@@ -37,6 +37,7 @@ PEER_SILENT_S = 2.0  # no identity or echo from the peer this long: the peer is 
 OPEN_RETRY_S = 0.5
 RTT_WINDOW = 100  # round trips kept for the percentiles
 PING = struct.Struct('<Qq')  # seq, sender's monotonic ns
+RECEIVE_RING = 256  # samples a polled end holds between polls (the leader's 1000/s: 0.26 s)
 
 
 def _now_ns() -> int:
@@ -44,11 +45,17 @@ def _now_ns() -> int:
 
 
 class ZenohLink:
-    """One end of the link; `on_data(ros_name, cdr_bytes)` is called for every accepted
-    sample (from Zenoh's thread)."""
+    """One end of the link. With `on_data`, `on_data(ros_name, cdr_bytes)` is called for
+    every accepted sample, from Zenoh's thread. Without it the end is polled: samples wait
+    in a ring of RECEIVE_RING (the oldest dropped when it is full; `ring_full` counts the
+    polls that found it full) until the owner's loop calls `poll()`, which checks them and
+    returns the accepted data. An owner whose loop holds the GIL most of the time polls: a
+    callback would wait for the GIL on Zenoh's receiving thread, and every sample behind it
+    with it (remote_sim's 1 kHz cycle: poses took 1.8 ms p50 to reach it, against 1.0 ms
+    polled, docs/teleoperation.md)."""
 
     def __init__(self, settings: LinkSettings, side: str, peer_name: str,
-                 require_signature: bool, on_data, max_age_s: float = signing.MAX_AGE_S,
+                 require_signature: bool, on_data=None, max_age_s: float = signing.MAX_AGE_S,
                  log=print):
         self.settings, self.side, self.peer_side = settings, side, other_side(side)
         self.peer_name = peer_name
@@ -68,9 +75,12 @@ class ZenohLink:
         self.key_ping = 'teleop/leader/link/ping'
         self.key_pong = 'teleop/follower/link/pong'
         self.session = None
+        self.subscriber = None
         self.publishers = {}
         self.open_error = ''
         self.counts = {'sent': 0, 'received': 0, 'accepted_unsigned': 0, 'send_errors': 0}
+        if on_data is None:
+            self.counts['ring_full'] = 0
         self.rtt_ms = deque(maxlen=RTT_WINDOW)
         self.peer_heard_mono = -float('inf')
         self._ping_seq = 0
@@ -108,8 +118,9 @@ class ZenohLink:
                                        self.key_ping if self.side == 'leader' else
                                        self.key_pong)}
         # kept: zenoh undeclares a subscriber whose object is dropped
-        self.subscriber = session.declare_subscriber(f'teleop/{self.peer_side}/**',
-                                                     self._on_sample)
+        handler = (zenoh.handlers.RingChannel(RECEIVE_RING) if self.on_data is None else
+                   lambda sample: self._on_sample(sample, self.on_data))
+        self.subscriber = session.declare_subscriber(f'teleop/{self.peer_side}/**', handler)
         with self._lock:
             self.session = session
         self.open_error = ''
@@ -169,7 +180,22 @@ class ZenohLink:
         return True
 
     # -- receiving -----------------------------------------------------------------------
-    def _on_sample(self, sample) -> None:
+    def poll(self) -> list[tuple[str, bytes]]:
+        """A polled end: check every sample waiting; the accepted data, oldest first, as
+        [(ros_name, cdr_bytes)]. Identity, ping and pong are handled here too."""
+        out = []
+        subscriber = self.subscriber if self.session is not None else None
+        if subscriber is None:
+            return out
+        taken = 0
+        while (sample := subscriber.try_recv()) is not None:
+            taken += 1
+            self._on_sample(sample, lambda name, payload: out.append((name, payload)))
+        if taken >= RECEIVE_RING:
+            self.counts['ring_full'] += 1  # the oldest may have been dropped meanwhile
+        return out
+
+    def _on_sample(self, sample, deliver) -> None:
         key = str(sample.key_expr)
         payload = sample.payload.to_bytes()
         attachment = sample.attachment.to_bytes() if sample.attachment is not None else None
@@ -179,7 +205,7 @@ class ZenohLink:
         elif key in self.keys_in:
             if self._accept(key, payload, attachment, now_ns):
                 self.counts['received'] += 1
-                self.on_data(self.keys_in[key], payload)
+                deliver(self.keys_in[key], payload)
         elif key == self.key_ping and self.side == 'follower':
             if self._accept(key, payload, attachment, now_ns):
                 self.peer_heard_mono = time.monotonic()

@@ -47,7 +47,6 @@ REF_VELOCITY_HOLD_S = 0.05  # the target velocity (pose differences) is trusted 
 STALL_WARN_S = 0.05  # a gap between two cycles longer than this is logged (real time)
 STALL_LOG = 'stalled'  # the word of that log line: 'stalled 183 ms: ...'
 LINK_STATUS_LOG_S = 10.0
-LINK_POSE_BACKLOG = 64  # poses from the link kept for the next cycle (newest win)
 
 
 class RemoteSim(TopicNode):
@@ -135,18 +134,12 @@ class RemoteSim(TopicNode):
         settings, error = link_settings(config, name, 'follower', signed, log.warn)
         if error is not None:
             raise ParameterError(f'zenoh_config: {error}')
-        self.link_poses = collections.deque(maxlen=LINK_POSE_BACKLOG)  # CDR, from Zenoh's thread
-        link = ZenohLink(settings, 'follower', peer, signed, self._on_link_sample, log=log.info)
+        link = ZenohLink(settings, 'follower', peer, signed, log=log.info)  # polled, each cycle
         link.start()
         self.create_timer(LINK_STATUS_LOG_S, lambda: log.info(
             f'zenoh link status {json.dumps(link.status())}'))
         log.info(f'zenoh link: {config}')
         return link
-
-    def _on_link_sample(self, ros_name: str, payload: bytes) -> None:
-        """Zenoh's thread: keep the pose's bytes for the next cycle (decoded there)."""
-        if ros_name == '/teleop/leader/pose':
-            self.link_poses.append(payload)
 
     def _on_parameters(self, params):
         for p in params:
@@ -193,8 +186,9 @@ class RemoteSim(TopicNode):
 
     def _tick(self) -> None:
         self._note_cycle()
-        while self.link is not None and self.link_poses:
-            self._on_pose(deserialize_message(self.link_poses.popleft(), PoseStamped))
+        for ros_name, cdr in self.link.poll() if self.link is not None else ():
+            if ros_name == '/teleop/leader/pose':
+                self._on_pose(deserialize_message(cdr, PoseStamped))
         now = self.now_s()
         dt = 1.0 / self.rate_hz
         while self.incoming and self.incoming[0][0] <= now:

@@ -12,8 +12,8 @@ POSE = b'\x00\x01\x00\x00' + bytes(range(60))  # CDR bytes: carried, never decod
 WRENCH = b'\x00\x01\x00\x00' + bytes(range(100, 160))
 
 
-def open_ends(d):
-    follower, leader = End(d, 'follower'), End(d, 'leader')
+def open_ends(d, polled_follower: bool = False):
+    follower, leader = End(d, 'follower', polled=polled_follower), End(d, 'leader')
     assert follower.wait_up() and leader.wait_up(), (leader.link.status(),
                                                      follower.link.status())
     return leader, follower
@@ -70,6 +70,37 @@ def test_without_the_list_the_viewers_poses_reach_the_follower_and_are_refused(t
         status = follower.link.status()
         assert sent['poses'] > 20 and status['refused_unsigned'] >= sent['poses'] * 0.9
         assert not follower.got
+    finally:
+        leader.close()
+        follower.close()
+
+
+def test_a_polled_end_delivers_in_order_and_keeps_the_newest_when_its_ring_is_full(tmp_path):
+    """remote_sim's way: no callback, the samples wait until its cycle polls."""
+    from exo_teleop.link.zenoh_link import RECEIVE_RING
+    leader, follower = open_ends(make_direct_site(tmp_path), polled_follower=True)
+    poses = [POSE[:-2] + i.to_bytes(2, 'little') for i in range(RECEIVE_RING + 100)]
+    try:
+        for pose in poses[:20]:
+            leader.link.send('/teleop/leader/pose', pose)
+            time.sleep(0.005)
+            follower.pump()  # a cycle every 5 ms
+        time.sleep(0.3)
+        follower.pump()
+        assert follower.got == [('/teleop/leader/pose', p) for p in poses[:20]]
+        assert follower.link.counts['ring_full'] == 0
+        follower.got.clear()
+        for pose in poses[20:]:  # the follower's loop stalls meanwhile: nothing polls
+            leader.link.send('/teleop/leader/pose', pose)
+            time.sleep(0.0005)
+        time.sleep(0.3)
+        follower.pump()
+        got = [data for _, data in follower.got]
+        # the ring kept the newest RECEIVE_RING samples; a ping or an identity may be among
+        assert RECEIVE_RING - 5 <= len(got) <= RECEIVE_RING
+        assert got == poses[len(poses) - len(got):]  # the newest, in order, none twice
+        assert follower.link.counts['ring_full'] == 1
+        assert follower.link.status()['state'] == 'up'
     finally:
         leader.close()
         follower.close()

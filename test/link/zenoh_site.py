@@ -68,19 +68,26 @@ def open_router(d):
 
 
 class End:
-    """A ZenohLink end that records what it delivers: [(ros name, bytes)]."""
+    """A ZenohLink end that records what it delivers: [(ros name, bytes)]. Polled (no
+    callback): `pump()` takes what waits, as the owner's loop would."""
 
-    def __init__(self, d, side: str, require_signature: bool = True):
+    def __init__(self, d, side: str, require_signature: bool = True, polled: bool = False):
         self.got = []
         peer = 'follower' if side == 'leader' else 'leader'
+        on_data = None if polled else lambda name, data: self.got.append((name, data))
         self.link = ZenohLink(load_link(d / f'{side}.json5', side, side), side, peer,
-                              require_signature, lambda name, data: self.got.append(
-                                  (name, data)), log=lambda line: None)
+                              require_signature, on_data, log=lambda line: None)
+        self.polled = polled
         self.link.start()
+
+    def pump(self) -> None:
+        if self.polled:
+            self.got += self.link.poll()
 
     def wait_up(self, timeout_s: float = 15.0) -> bool:
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
+            self.pump()
             if self.link.status()['state'] == 'up':
                 return True
             time.sleep(0.05)
