@@ -23,8 +23,11 @@ and for the identity itself, they are signed.
 A receiver accepts a sample only when its proof verifies with a key of a certificate it
 checked (the CA's signature, validity, the expected common name: link/certs.py), its stamp is
 within `max_age_s` of the receiver's clock (both hosts keep UTC, e.g. NTP), and its sequence
-number is above every one seen before from that sender and boot. Every refusal is counted
-under its reason (REASONS).
+number is above every one seen before from that sender and boot on that key expression. (A
+sender numbers all its samples in one sequence; the receiver compares per key expression,
+because samples of different keys may be taken in another order, e.g. from one ring per key;
+the proof covers the key expression, so a sample cannot be moved to another key.) Every
+refusal is counted under its reason (REASONS).
 """
 
 import hashlib
@@ -97,7 +100,8 @@ class Channel:
         self.peers: dict[tuple[bytes, bytes], Peer] = {}  # (key id, boot) -> the peer then
         self.newest: Peer | None = None  # the boot this end sends to
         self.refused_ids: set[bytes] = set()
-        self.last_seq: dict[bytes, OrderedDict] = {}  # key id -> boot -> last seq
+        # key id -> boot -> key expression -> last seq
+        self.last_seq: dict[bytes, OrderedDict] = {}
         self.counts = dict.fromkeys(REASONS, 0)
 
     # -- sending -----------------------------------------------------------------------------
@@ -206,7 +210,7 @@ class Channel:
                            hashlib.sha256).digest()[:16]
             if not hmac.compare_digest(tag, attachment[HEADER.size + 8:]):
                 return 'bad_signature'
-            return self._fresh(peer.identity, attachment, now_ns)
+            return self._fresh(peer.identity, key_expr, attachment, now_ns)
         return 'unsigned'
 
     def _check_signed(self, identity, key_expr, payload, attachment, now_ns) -> str | None:
@@ -216,20 +220,21 @@ class Channel:
                                        _proof_bytes(header, key_expr, payload))
         except InvalidSignature:
             return 'bad_signature'
-        return self._fresh(identity, attachment, now_ns)
+        return self._fresh(identity, key_expr, attachment, now_ns)
 
-    def _fresh(self, identity, attachment, now_ns) -> str | None:
-        """Stale (stamp, certificate expiry) or replayed (sequence), else None (and the
-        sequence number is taken)."""
+    def _fresh(self, identity, key_expr, attachment, now_ns) -> str | None:
+        """Stale (stamp, certificate expiry) or replayed (sequence, per key expression),
+        else None (and the sequence number is taken)."""
         _, boot, seq, stamp_ns, kid = HEADER.unpack(attachment[:HEADER.size])
         if abs(now_ns - stamp_ns) > self.max_age_ns:
             return 'stale'
         if now_ns > int(identity.not_after.timestamp() * 1e9):
             return 'foreign'  # the certificate expired while the link ran
         boots = self.last_seq.setdefault(kid, OrderedDict())
-        if seq <= boots.get(boot, 0):
+        seen = boots.setdefault(boot, {})
+        if seq <= seen.get(key_expr, 0):
             return 'replayed'
-        boots[boot] = seq
+        seen[key_expr] = seq
         boots.move_to_end(boot)
         while len(boots) > MAX_BOOTS:
             boots.popitem(last=False)

@@ -37,7 +37,7 @@ PEER_SILENT_S = 2.0  # no identity or echo from the peer this long: the peer is 
 OPEN_RETRY_S = 0.5
 RTT_WINDOW = 100  # round trips kept for the percentiles
 PING = struct.Struct('<Qq')  # seq, sender's monotonic ns
-RECEIVE_RING = 256  # samples a polled end holds between polls (the leader's 1000/s: 0.26 s)
+RECEIVE_RING = 256  # samples of a topic a polled end holds between polls (1 s of poses)
 
 
 def _now_ns() -> int:
@@ -47,16 +47,17 @@ def _now_ns() -> int:
 class ZenohLink:
     """One end of the link. With `on_data`, `on_data(ros_name, cdr_bytes)` is called for
     every accepted sample, from Zenoh's thread. Without it the end is polled: samples wait
-    in a ring of RECEIVE_RING (the oldest dropped when it is full; `ring_full` counts the
-    polls that found it full) until the owner's loop calls `poll()`, which checks them and
-    returns the accepted data. An owner whose loop holds the GIL most of the time polls: a
-    callback would wait for the GIL on Zenoh's receiving thread, and every sample behind it
-    with it (remote_sim's 1 kHz cycle: poses took 1.8 ms p50 to reach it, against 1.0 ms
-    polled, docs/teleoperation.md)."""
+    in a ring of RECEIVE_RING per topic (the oldest dropped when it is full; `ring_full`
+    counts the polls that found one full) until the owner's loop calls `poll()`, which
+    checks them and returns the accepted data. An owner whose loop holds the GIL most of
+    the time polls: a callback would wait for the GIL on Zenoh's receiving thread, and every
+    sample behind it with it (remote_sim's 1 kHz cycle: poses took 1.8 ms p50 to reach it,
+    against 1.0 ms polled, docs/teleoperation.md). `receive` names the peer's topics this end
+    takes (default all): nothing else of the peer's crosses to it, nor costs a check."""
 
     def __init__(self, settings: LinkSettings, side: str, peer_name: str,
                  require_signature: bool, on_data=None, max_age_s: float = signing.MAX_AGE_S,
-                 log=print):
+                 log=print, receive: tuple | None = None):
         self.settings, self.side, self.peer_side = settings, side, other_side(side)
         self.peer_name = peer_name
         self.require_signature = require_signature
@@ -70,12 +71,16 @@ class ZenohLink:
         own = f'teleop/{side}/link'
         peer = f'teleop/{self.peer_side}/link'
         self.keys_out = {name: ros_name_to_key(name) for name in TOPICS[side]}
-        self.keys_in = {ros_name_to_key(name): name for name in TOPICS[self.peer_side]}
+        unknown = set(receive or ()) - set(TOPICS[self.peer_side])
+        if unknown:
+            raise ValueError(f'receive: not a topic of the {self.peer_side}: {sorted(unknown)}')
+        self.keys_in = {ros_name_to_key(name): name
+                        for name in (receive or TOPICS[self.peer_side])}
         self.key_identity, self.key_peer_identity = f'{own}/identity', f'{peer}/identity'
         self.key_ping = 'teleop/leader/link/ping'
         self.key_pong = 'teleop/follower/link/pong'
         self.session = None
-        self.subscriber = None
+        self.subscribers = []
         self.publishers = {}
         self.open_error = ''
         self.counts = {'sent': 0, 'received': 0, 'accepted_unsigned': 0, 'send_errors': 0}
@@ -117,10 +122,10 @@ class ZenohLink:
                            for key in (*self.keys_out.values(), self.key_identity,
                                        self.key_ping if self.side == 'leader' else
                                        self.key_pong)}
+        # the peer's link keys and the topics this end receives (no others cross to it);
         # kept: zenoh undeclares a subscriber whose object is dropped
-        handler = (zenoh.handlers.RingChannel(RECEIVE_RING) if self.on_data is None else
-                   lambda sample: self._on_sample(sample, self.on_data))
-        self.subscriber = session.declare_subscriber(f'teleop/{self.peer_side}/**', handler)
+        self.subscribers = [session.declare_subscriber(key, self._handler())
+                            for key in (f'teleop/{self.peer_side}/link/**', *self.keys_in)]
         with self._lock:
             self.session = session
         self.open_error = ''
@@ -180,19 +185,24 @@ class ZenohLink:
         return True
 
     # -- receiving -----------------------------------------------------------------------
+    def _handler(self):
+        import zenoh
+        if self.on_data is None:
+            return zenoh.handlers.RingChannel(RECEIVE_RING)
+        return lambda sample: self._on_sample(sample, self.on_data)
+
     def poll(self) -> list[tuple[str, bytes]]:
-        """A polled end: check every sample waiting; the accepted data, oldest first, as
-        [(ros_name, cdr_bytes)]. Identity, ping and pong are handled here too."""
+        """A polled end: check every sample waiting; the accepted data, each topic's
+        oldest first, as [(ros_name, cdr_bytes)]. Identity, ping and pong are handled here
+        too."""
         out = []
-        subscriber = self.subscriber if self.session is not None else None
-        if subscriber is None:
-            return out
-        taken = 0
-        while (sample := subscriber.try_recv()) is not None:
-            taken += 1
-            self._on_sample(sample, lambda name, payload: out.append((name, payload)))
-        if taken >= RECEIVE_RING:
-            self.counts['ring_full'] += 1  # the oldest may have been dropped meanwhile
+        for subscriber in self.subscribers if self.session is not None else ():
+            taken = 0
+            while (sample := subscriber.try_recv()) is not None:
+                taken += 1
+                self._on_sample(sample, lambda name, payload: out.append((name, payload)))
+            if taken >= RECEIVE_RING:
+                self.counts['ring_full'] += 1  # the oldest may have been dropped meanwhile
         return out
 
     def _on_sample(self, sample, deliver) -> None:

@@ -134,7 +134,8 @@ class RemoteSim(TopicNode):
         settings, error = link_settings(config, name, 'follower', signed, log.warn)
         if error is not None:
             raise ParameterError(f'zenoh_config: {error}')
-        link = ZenohLink(settings, 'follower', peer, signed, log=log.info)  # polled, each cycle
+        link = ZenohLink(settings, 'follower', peer, signed, log=log.info,  # polled, each cycle
+                         receive=('/teleop/leader/pose',))  # as on DDS: the joints unused
         link.start()
         self.create_timer(LINK_STATUS_LOG_S, lambda: log.info(
             f'zenoh link status {json.dumps(link.status())}'))
@@ -186,9 +187,8 @@ class RemoteSim(TopicNode):
 
     def _tick(self) -> None:
         self._note_cycle()
-        for ros_name, cdr in self.link.poll() if self.link is not None else ():
-            if ros_name == '/teleop/leader/pose':
-                self._on_pose(deserialize_message(cdr, PoseStamped))
+        for _, cdr in self.link.poll() if self.link is not None else ():  # poses only
+            self._on_pose(deserialize_message(cdr, PoseStamped))
         now = self.now_s()
         dt = 1.0 / self.rate_hz
         while self.incoming and self.incoming[0][0] <= now:

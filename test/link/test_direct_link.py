@@ -5,6 +5,7 @@ nothing of the intruders'."""
 
 import time
 
+import pytest
 from intruder import forged_pose, forged_wrench, inject, try_connect
 from zenoh_site import End, make_direct_site
 
@@ -12,8 +13,9 @@ POSE = b'\x00\x01\x00\x00' + bytes(range(60))  # CDR bytes: carried, never decod
 WRENCH = b'\x00\x01\x00\x00' + bytes(range(100, 160))
 
 
-def open_ends(d, polled_follower: bool = False):
-    follower, leader = End(d, 'follower', polled=polled_follower), End(d, 'leader')
+def open_ends(d, polled_follower: bool = False, receive=None):
+    follower = End(d, 'follower', polled=polled_follower, receive=receive)
+    leader = End(d, 'leader')
     assert follower.wait_up() and leader.wait_up(), (leader.link.status(),
                                                      follower.link.status())
     return leader, follower
@@ -76,12 +78,15 @@ def test_without_the_list_the_viewers_poses_reach_the_follower_and_are_refused(t
 
 
 def test_a_polled_end_delivers_in_order_and_keeps_the_newest_when_its_ring_is_full(tmp_path):
-    """remote_sim's way: no callback, the samples wait until its cycle polls."""
+    """remote_sim's way: no callback, the samples wait until its cycle polls; only the poses
+    are taken (the joint states do not cross, nor are they checked)."""
     from exo_teleop.link.zenoh_link import RECEIVE_RING
-    leader, follower = open_ends(make_direct_site(tmp_path), polled_follower=True)
+    leader, follower = open_ends(make_direct_site(tmp_path), polled_follower=True,
+                                 receive=('/teleop/leader/pose',))
     poses = [POSE[:-2] + i.to_bytes(2, 'little') for i in range(RECEIVE_RING + 100)]
     try:
         for pose in poses[:20]:
+            leader.link.send('/teleop/leader/joint_states', pose)
             leader.link.send('/teleop/leader/pose', pose)
             time.sleep(0.005)
             follower.pump()  # a cycle every 5 ms
@@ -89,6 +94,8 @@ def test_a_polled_end_delivers_in_order_and_keeps_the_newest_when_its_ring_is_fu
         follower.pump()
         assert follower.got == [('/teleop/leader/pose', p) for p in poses[:20]]
         assert follower.link.counts['ring_full'] == 0
+        assert follower.link.counts['received'] == 20  # the poses; no joint state was checked
+        assert not any(v for k, v in follower.link.status().items() if k.startswith('refused'))
         follower.got.clear()
         for pose in poses[20:]:  # the follower's loop stalls meanwhile: nothing polls
             leader.link.send('/teleop/leader/pose', pose)
@@ -96,11 +103,19 @@ def test_a_polled_end_delivers_in_order_and_keeps_the_newest_when_its_ring_is_fu
         time.sleep(0.3)
         follower.pump()
         got = [data for _, data in follower.got]
-        # the ring kept the newest RECEIVE_RING samples; a ping or an identity may be among
-        assert RECEIVE_RING - 5 <= len(got) <= RECEIVE_RING
+        assert len(got) == RECEIVE_RING  # the poses' ring kept its newest
         assert got == poses[len(poses) - len(got):]  # the newest, in order, none twice
         assert follower.link.counts['ring_full'] == 1
         assert follower.link.status()['state'] == 'up'
     finally:
         leader.close()
         follower.close()
+
+
+def test_an_end_refuses_to_receive_a_topic_its_peer_does_not_send(tmp_path):
+    from exo_teleop.link.zconfig import load_link
+    from exo_teleop.link.zenoh_link import ZenohLink
+    settings = load_link(make_direct_site(tmp_path) / 'follower.json5', 'follower', 'follower')
+    with pytest.raises(ValueError, match=r"receive: not a topic of the leader: "
+                                         r"\['/teleop/follower/wrench'\]"):
+        ZenohLink(settings, 'follower', 'leader', True, receive=('/teleop/follower/wrench',))

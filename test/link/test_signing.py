@@ -93,6 +93,21 @@ def test_a_genuine_sample_is_accepted_once(pki):
         assert leader.check(KEY, CDR, att, T0 + 6_000_000) == 'replayed'
 
 
+def test_the_sequence_is_checked_per_key_so_keys_may_be_taken_in_any_order(pki):
+    """One sequence per sender, compared per key expression: a polled end takes each key's
+    ring in turn, so a later identity may be checked before an earlier pose."""
+    leader, follower = channel(pki, 'leader', 'follower'), channel(pki, 'follower', 'leader')
+    introduce(leader, follower)
+    pose_key, ping_key = 'teleop/leader/pose', 'teleop/leader/link/ping'
+    poses = [leader.attachment(pose_key, CDR, T0) for _ in range(2)]  # seq n, n + 1
+    ping = leader.attachment(ping_key, CDR, T0)  # seq n + 2
+    assert follower.check(ping_key, CDR, ping, T0) is None
+    assert [follower.check(pose_key, CDR, a, T0) for a in poses] == [None, None]
+    assert follower.check(pose_key, CDR, poses[0], T0) == 'replayed'  # per key: still once
+    assert follower.check(ping_key, CDR, ping, T0) == 'replayed'
+    assert follower.check(ping_key, CDR, poses[1], T0) == 'bad_signature'  # not movable
+
+
 def test_each_refusal_is_counted_under_its_reason(pki):
     leader, follower = channel(pki, 'leader', 'follower'), channel(pki, 'follower', 'leader')
     introduce(leader, follower)

@@ -71,12 +71,14 @@ class End:
     """A ZenohLink end that records what it delivers: [(ros name, bytes)]. Polled (no
     callback): `pump()` takes what waits, as the owner's loop would."""
 
-    def __init__(self, d, side: str, require_signature: bool = True, polled: bool = False):
+    def __init__(self, d, side: str, require_signature: bool = True, polled: bool = False,
+                 receive=None):
         self.got = []
         peer = 'follower' if side == 'leader' else 'leader'
         on_data = None if polled else lambda name, data: self.got.append((name, data))
         self.link = ZenohLink(load_link(d / f'{side}.json5', side, side), side, peer,
-                              require_signature, on_data, log=lambda line: None)
+                              require_signature, on_data, log=lambda line: None,
+                              receive=receive)
         self.polled = polled
         self.link.start()
 
