@@ -7,7 +7,7 @@ import time
 
 import pytest
 from intruder import forged_pose, forged_wrench, inject, try_connect
-from zenoh_site import End, make_direct_site
+from zenoh_site import End, free_port, make_direct_site
 
 POSE = b'\x00\x01\x00\x00' + bytes(range(60))  # CDR bytes: carried, never decoded
 WRENCH = b'\x00\x01\x00\x00' + bytes(range(100, 160))
@@ -119,3 +119,29 @@ def test_an_end_refuses_to_receive_a_topic_its_peer_does_not_send(tmp_path):
     with pytest.raises(ValueError, match=r"receive: not a topic of the leader: "
                                          r"\['/teleop/follower/wrench'\]"):
         ZenohLink(settings, 'follower', 'leader', True, receive=('/teleop/follower/wrench',))
+
+
+@pytest.mark.parametrize('acl', [True, False])
+def test_a_plaintext_link_carries_nothing_through_the_list(tmp_path, acl):
+    """The list's subjects are certificate common names; a plaintext peer has none."""
+    from exo_teleop.link import deploy
+    deploy.make_direct_deployment(tmp_path, f'tcp/127.0.0.1:{free_port()}', ['127.0.0.1'],
+                                  acl=acl)
+    for side in ('leader', 'follower'):
+        path = tmp_path / f'{side}.json5'
+        path.write_text(path.read_text().replace('{', '{\n  metadata: { insecure: true },', 1))
+    follower, leader = End(tmp_path, 'follower'), End(tmp_path, 'leader')
+    try:
+        up = follower.wait_up(timeout_s=3.0 if acl else 15.0)
+        for _ in range(20):
+            leader.link.send('/teleop/leader/pose', POSE)
+            time.sleep(0.01)
+        time.sleep(0.5)
+        assert leader.link.connected()  # the connection is made, plaintext...
+        if acl:  # ...and the list lets nothing of it through
+            assert not up and follower.got == [] and follower.link.status()['peer'] == ''
+        else:
+            assert up and follower.got == [('/teleop/leader/pose', POSE)] * 20
+    finally:
+        leader.close()
+        follower.close()
