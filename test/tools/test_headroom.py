@@ -1,7 +1,8 @@
 """The operator keeps a core: beside a default recorded 1 kHz mock session, a person's tools
 answer. With the session running (its live view on, `bringup --record --view`):
 - the view's page, opened in Chromium (already running, as a person's browser is), draws its
-  3-D view and its plots within 15 s (the screenshot's regions, as test_view.py judges them);
+  3-D view and its plots within 15 s (the screen's regions, as test_view.py judges them, read
+  once a second from the virtual display's framebuffer);
 - `exo-teleop ctl status` answers within 3 s and `ctl disable` within 2 s, while the browser
   loads the page;
 - the session's bag holds at least 950 joint states per second.
@@ -18,7 +19,6 @@ slower before the session it skips at once (at 1.3 the page drew in 21 s, at 1.7
 draw in 30 s: such a run could only skip, a minute later)."""
 
 import re
-import shutil
 import subprocess
 import sys
 import time
@@ -37,13 +37,13 @@ from ros_helpers import (
 )
 from test_view import (
     CHROMIUM,
-    IMPORT,
     XVFB,
     chromium_command,
     drawn_fraction,
+    framebuffer,
+    regions,
     start_browser,
     stop_browser,
-    view_regions,
 )
 
 from exo_teleop.bag.reader import read_messages
@@ -59,6 +59,7 @@ STATES_PER_S = 950.0
 WANTED = {'3-D view': 0.01, 'plots': 0.005}  # drawn share of each region (test_view.py)
 HOST_SLOWER = 1.08  # quiet runs read up to 1.04; at 1.1-1.54 drawn in 9-14 s or 21-27 s
 HOPELESS = 1.5
+SHOT_EVERY_S = 1.0  # looks at the screen
 
 
 def timed_ctl(*args) -> tuple[float, subprocess.CompletedProcess]:
@@ -72,46 +73,38 @@ def boot_s() -> float:
     return time.clock_gettime(time.CLOCK_BOOTTIME)
 
 
-def first_drawn_s(shots: Path, opened_s: float, until_s: float) -> tuple[float, dict]:
-    """Seconds from the page's opening to the first screenshot with both regions drawn
-    (screenshots shots/*.png named by the uptime they were taken at [10 ms]); inf if none
-    until until_s after the opening."""
-    seen, drawn = set(), {}
-    while boot_s() - opened_s < until_s:
-        for shot in sorted(shots.glob('*.png')):
-            taken_s = int(shot.stem) / 100.0
-            if shot in seen or taken_s < opened_s:
-                continue
-            seen.add(shot)
-            drawn = {k: drawn_fraction(r) for k, r in view_regions(shot).items()}
-            if all(drawn[k] >= share for k, share in WANTED.items()):
-                return taken_s - opened_s, drawn
-        time.sleep(0.3)
-    return float('inf'), drawn
+def first_drawn_s(fbdir: Path, opened_s: float, until_s: float) -> tuple[float, dict, object]:
+    """Seconds from the page's opening to the first look at the screen (once a second) with
+    both regions drawn; inf if none until until_s after the opening. Also the shares drawn
+    and the screen of the last look."""
+    drawn, screen = {}, None
+    next_s = boot_s()
+    while next_s - opened_s < until_s:
+        time.sleep(max(0.0, next_s - boot_s()))
+        taken_s, screen = boot_s(), framebuffer(fbdir)
+        next_s += SHOT_EVERY_S
+        drawn = {k: drawn_fraction(r) for k, r in regions(screen).items()}
+        if all(drawn[k] >= share for k, share in WANTED.items()):
+            return taken_s - opened_s, drawn, screen
+    return float('inf'), drawn, screen
 
 
-def browser_script(tmp: Path, shots: Path) -> str:
-    """Chromium, running (on a blank page) as a person's browser is, and a screenshot of the
-    display once a second, each named by the uptime it was taken at [10 ms] (written whole,
-    then renamed). The page opens in it, in a new tab, when the test writes its URL to
-    tmp/open; the uptime of that moment goes to tmp/opened."""
+def browser_script(tmp: Path) -> str:
+    """Chromium, running (on a blank page) as a person's browser is. The page opens in it, in
+    a new tab, when the test writes its URL to tmp/open; the uptime of that moment [10 ms]
+    goes to tmp/opened."""
     chromium = chromium_command(tmp / 'profile')
     stamp = 'read up _ < /proc/uptime; t=${up/./}'
     return (f'{chromium} about:blank & b=$!; n=0; '
             f'while [ ! -e {tmp}/stop ] && [ $n -lt 600 ]; do n=$((n + 1)); sleep 0.1; '
             f'if [ -e {tmp}/open ] && [ ! -e {tmp}/opened ]; then {stamp}; '
-            f'echo $t > {tmp}/opened; {chromium} "$(cat {tmp}/open)" & fi; '
-            f'if [ $((n % 10)) = 0 ]; then {stamp}; import -window root {tmp}/next.png '
-            f'&& mv {tmp}/next.png {shots}/$t.png; fi; done; kill $b')
+            f'echo $t > {tmp}/opened; {chromium} "$(cat {tmp}/open)" & fi; done; kill $b')
 
 
-def browser_up(shots: Path) -> bool:
-    """Whether the newest screenshot shows a window (not the bare black display)."""
-    newest = max(shots.glob('*.png'), default=None)
-    if newest is None:
-        return False
-    import matplotlib.image
-    return float(matplotlib.image.imread(str(newest))[..., :3].mean()) > 0.2
+def browser_up(fbdir: Path) -> bool:
+    """Whether the screen shows a window (not the bare black display)."""
+    screen = framebuffer(fbdir)
+    return screen is not None and float(screen.mean()) > 0.2 * 255
 
 
 def bag_states_per_s(bag: Path) -> float:
@@ -122,8 +115,8 @@ def bag_states_per_s(bag: Path) -> float:
     return (len(steady) - 1) / (steady[-1] - steady[0])
 
 
-@pytest.mark.skipif(not (CHROMIUM and XVFB and IMPORT), reason='Chromium, Xvfb or ImageMagick '
-                    'not installed (make test installs them with apt-get; it could not here)')
+@pytest.mark.skipif(not (CHROMIUM and XVFB), reason='Chromium or Xvfb not installed (make test '
+                    'installs them with apt-get; it could not here)')
 def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_path):
     workload_s = workload_now_s()
     if workload_s > HOPELESS * HOST_WORKLOAD_S:
@@ -135,15 +128,15 @@ def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_p
                             str(tmp_path / 'bag'), '--view', '--view-ports', f'{grpc},{web}',
                             '--log-dir', str(tmp_path / 'logs')], tmp_path / 'bringup.out')
     browser = None
-    shots = tmp_path / 'shots'
-    shots.mkdir()
+    fbdir = tmp_path / 'fb'
+    fbdir.mkdir()
     try:
         assert wait_for(lambda: 'motors enabled' in output_of(bringup) or
                         bringup.poll() is not None, 120.0, 0.1), output_of(bringup)[-3000:]
         url = re.search(r'view: open (\S+)', output_of(bringup))
         assert url and 'motors enabled' in output_of(bringup), output_of(bringup)[-3000:]
-        browser = start_browser(browser_script(tmp_path, shots))
-        assert wait_for(lambda: browser_up(shots), 60.0, 0.2), 'the browser did not start'
+        browser = start_browser(browser_script(tmp_path), fbdir)
+        assert wait_for(lambda: browser_up(fbdir), 60.0, 0.2), 'the browser did not start'
         time.sleep(2.0)  # settled, as a person's browser is before they open the page
         (tmp_path / 'url').write_text(url.group(1))
         (tmp_path / 'url').rename(tmp_path / 'open')  # whole, at once
@@ -152,7 +145,7 @@ def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_p
         enable_s, enable = timed_ctl('enable')
         assert wait_for(lambda: (tmp_path / 'opened').exists(), 10.0, 0.05)
         opened_s = int((tmp_path / 'opened').read_text()) / 100.0
-        drawn_s, drawn = first_drawn_s(shots, opened_s, DRAW_BOUND_S + 15.0)
+        drawn_s, drawn, screen = first_drawn_s(fbdir, opened_s, DRAW_BOUND_S + 15.0)
         (tmp_path / 'stop').touch()
         assert wait_for(lambda: bringup.poll() is not None, SESSION_S + 60.0, 0.2)
     finally:
@@ -162,9 +155,9 @@ def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_p
         if bringup.poll() is None:
             bringup.terminate()
             bringup.wait(timeout=60)
-    shot = max(shots.glob('*.png'), default=None)
-    if shot is not None and (REPO / 'out').is_dir():
-        shutil.copy(shot, REPO / 'out' / 'headroom_screenshot.png')
+    if screen is not None and (REPO / 'out').is_dir():
+        import matplotlib.image
+        matplotlib.image.imsave(REPO / 'out' / 'headroom_screenshot.png', screen)
     assert status.returncode == 0 and 'motors ' in status.stdout, status
     assert disable.returncode == 0 and 'ok' in disable.stdout, disable
     assert enable.returncode == 0, enable

@@ -6,6 +6,7 @@ compared with the bag (the same messages, recorded by the session itself)."""
 import os
 import shutil
 import signal
+import struct
 import subprocess
 import sys
 import threading
@@ -263,13 +264,41 @@ XVFB = shutil.which('xvfb-run')
 IMPORT = shutil.which('import')
 
 
-def start_browser(script: str) -> subprocess.Popen:
+def start_browser(script: str, fbdir: Path | None = None) -> subprocess.Popen:
     """`script` (bash) on a virtual display of 1400x900, in a process group of its own: the
     group is xvfb-run, Xvfb, bash and Chromium's processes, which stop_browser ends together
-    (killing xvfb-run alone leaves Xvfb and Chromium running)."""
-    return subprocess.Popen([XVFB, '-a', '-s', '-screen 0 1400x900x24', 'bash', '-c', script],
+    (killing xvfb-run alone leaves Xvfb and Chromium running). With fbdir, Xvfb keeps its
+    screen in fbdir/Xvfb_screen0 (read by framebuffer())."""
+    screen = '-screen 0 1400x900x24' + (f' -fbdir {fbdir}' if fbdir is not None else '')
+    return subprocess.Popen([XVFB, '-a', '-s', screen, 'bash', '-c', script],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
+
+
+XWD_HEADER = struct.Struct('>25I')  # XWDFileHeader: 25 big-endian CARD32, then the name
+
+
+def framebuffer(fbdir: Path) -> np.ndarray | None:
+    """The virtual display's screen now, RGB uint8 (h, w, 3); None before Xvfb made it.
+    Xvfb -fbdir maps its framebuffer to an XWD file, so reading it costs no X request and no
+    image encoding (a screenshot with ImageMagick's import costs 0.07-0.15 s of CPU: beside a
+    page being timed, that is CPU the page does not get)."""
+    path = fbdir / 'Xvfb_screen0'
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return None
+    if len(data) < XWD_HEADER.size:
+        return None
+    (header_size, _, _, depth, width, height, _, byte_order, _, _, _, bits_per_pixel,
+     bytes_per_line, _, red_mask, _, blue_mask, _, _, ncolors, *_) = XWD_HEADER.unpack_from(data)
+    if (depth, bits_per_pixel, byte_order, red_mask, blue_mask) != (24, 32, 0, 0xff0000, 0xff):
+        raise ValueError(f'{path}: not a 24-bit LSB-first BGRX screen (depth {depth}, '
+                         f'{bits_per_pixel} bits per pixel, byte order {byte_order})')
+    offset = header_size + 12 * ncolors  # an XWDColor is 12 bytes
+    pixels = np.frombuffer(data, np.uint8, bytes_per_line * height, offset)
+    bgrx = pixels.reshape(height, bytes_per_line // 4, 4)[:, :width]
+    return bgrx[..., 2::-1]
 
 
 def stop_browser(browser: subprocess.Popen, timeout_s: float) -> None:
@@ -296,14 +325,20 @@ def chromium_command(profile: Path) -> str:
 def drawn_fraction(region: np.ndarray) -> float:
     """Share of a screenshot region's pixels in colour (max - min channel > 0.3): the arm's
     links and the plots' lines. The viewer's own chrome, grid and text are grey: a page still
-    loading, or plots without data, have none (checked on screenshots taken every 2 s)."""
-    return float(np.mean(region.max(axis=2) - region.min(axis=2) > 0.3))
+    loading, or plots without data, have none (checked on screenshots taken every 2 s). RGB in
+    [0, 1], or uint8 (0-255)."""
+    full_scale = 255 if region.dtype == np.uint8 else 1.0
+    return float(np.mean(region.max(axis=2) - region.min(axis=2) > 0.3 * full_scale))
 
 
 def view_regions(path: Path) -> dict:
     """The 3-D view's and the plots' regions of a 1400x900 screenshot of the view."""
     import matplotlib.image
-    image = matplotlib.image.imread(str(path))[..., :3]
+    return regions(matplotlib.image.imread(str(path))[..., :3])
+
+
+def regions(image: np.ndarray) -> dict:
+    """The 3-D view's and the plots' regions of a 1400x900 RGB image of the view."""
     h, w = image.shape[:2]
     return {'3-D view': image[int(0.15 * h):int(0.85 * h), int(0.05 * w):int(0.35 * w)],
             'plots': image[int(0.1 * h):int(0.9 * h), int(0.45 * w):int(0.95 * w)]}
