@@ -147,24 +147,30 @@ def test_without_signatures_an_unsigned_follower_is_accepted_and_the_viewer_stil
 
 
 @pytest.mark.realtime
-def test_the_link_resumes_within_2_s_of_the_router_coming_back(tmp_path):
+@pytest.mark.parametrize('polled', [False, True], ids=['wrenches to the leader',
+                                                      'poses to a polled follower'])
+def test_the_link_resumes_within_2_s_of_the_router_coming_back(tmp_path, polled):
     d = make_site(tmp_path)
     router = open_router(d)
-    leader, follower = End(d, 'leader'), End(d, 'follower')
+    leader, follower = End(d, 'leader'), End(d, 'follower', polled=polled)
+    sender, receiver, topic, data = ((leader, follower, '/teleop/leader/pose', POSE) if polled
+                                     else (follower, leader, '/teleop/follower/wrench', WRENCH))
     try:
         assert leader.wait_up() and follower.wait_up()
         router.close()
         time.sleep(1.5)
-        follower.link.send('/teleop/follower/wrench', WRENCH)
-        assert leader.link.status()['state'] == 'down'
-        lost = len(leader.got)
+        sender.link.send(topic, data)
+        receiver.pump()
+        assert receiver.link.status()['state'] == 'down'
+        lost = len(receiver.got)
         router = open_router(d)
         back = time.monotonic()
-        while len(leader.got) == lost and time.monotonic() - back < 10.0:
-            follower.link.send('/teleop/follower/wrench', WRENCH)
+        while len(receiver.got) == lost and time.monotonic() - back < 10.0:
+            sender.link.send(topic, data)
             time.sleep(0.01)
+            receiver.pump()
         resumed_s = time.monotonic() - back
-        assert len(leader.got) > lost and resumed_s < 2.0, resumed_s
+        assert len(receiver.got) > lost and resumed_s < 2.0, resumed_s
     finally:
         leader.close()
         follower.close()
