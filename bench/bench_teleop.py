@@ -35,6 +35,8 @@ two processes that send a pose's bytes back and forth, no bridge, no harness): D
 DDS link's participant has it on one host, and the Zenoh link's ends with and without their
 MACs.
 
+The host's speed (exo_teleop/hostspeed.py) is recorded before each round and at the end.
+
 Run: `python bench/bench_teleop.py [--duration 60] [--rounds 5] [--seed 1] [--transports
 2000]` with env.sh sourced (or `make bench`); writes bench/results/bench_teleop.json.
 """
@@ -48,6 +50,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from exo_teleop import hostspeed
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import benchlib  # noqa: E402
@@ -230,11 +234,21 @@ def fmt(value, spec='.2f') -> str:
     return '-' if value is None else format(value, spec)
 
 
+def host_speed(record: dict) -> str:
+    """How fast the host was (exo_teleop/hostspeed.py), if the record says."""
+    speed = record.get('host_workload_ms')
+    if not speed:
+        return ''
+    ms = speed['rounds']
+    return (f'; the fixed workload of exo_teleop/hostspeed.py ran in {min(ms):.0f}-'
+            f'{max(ms):.0f} ms around the rounds ({speed["quiet"]:.0f} ms when the host is quiet)')
+
+
 def table(record: dict) -> str:
     """The docs' table of a result (bench/results/bench_teleop.json)."""
     lines = [f"Round trip on loopback, {record['duration_s']:g} s per link in "
              f"{record.get('rounds', 1)} rounds, joint states at {record['rate_hz']:g} Hz, "
-             f"remote_sim at 1 kHz ({benchlib.provenance(record)}):", '',
+             f"remote_sim at 1 kHz ({benchlib.provenance(record)}){host_speed(record)}:", '',
              '| link | contacts | round trip p50 / p99 / max ms | feedback torque Hz | '
              'follower wrench Hz | CPU % per process | in-band round trip p50 / p99 ms |',
              '|---|---|---|---|---|---|---|']
@@ -293,9 +307,11 @@ def main() -> int:
     parts = {kind: [] for kind in kinds}
     bare = {kind: [] for kind in teleop_transports.TRANSPORTS} if args.transports else {}
     rng = np.random.default_rng(args.seed)
+    workload_ms = []  # the host's speed before each round and at the end (hostspeed.py)
     try:
         with tempfile.TemporaryDirectory(prefix='bench_teleop_') as tmp:
             for _ in range(args.rounds):
+                workload_ms.append(round(hostspeed.now_s() * 1e3, 1))
                 for kind in kinds:
                     out = Path(tempfile.mkdtemp(dir=tmp))  # a deployment of its own
                     parts[kind].append(measure(kind, args.duration / args.rounds, out,
@@ -303,11 +319,13 @@ def main() -> int:
                 for kind in bare:
                     bare[kind].append(teleop_transports.measure(
                         kind, args.transports // args.rounds))
+        workload_ms.append(round(hostspeed.now_s() * 1e3, 1))
     finally:
         rclpy.shutdown()
     rows = [pooled(kind, parts[kind]) for kind in kinds]
     result = {'duration_s': args.duration, 'rounds': args.rounds, 'seed': args.seed,
-              'rate_hz': RATE_HZ, 'rows': rows}
+              'rate_hz': RATE_HZ, 'rows': rows,
+              'host_workload_ms': {'quiet': hostspeed.QUIET_S * 1e3, 'rounds': workload_ms}}
     if bare:
         result['transports'] = {
             'per_round': args.transports // args.rounds,

@@ -1,16 +1,15 @@
 """Helpers for node tests without launch_testing: an executor in a thread, waiting, probes."""
 
 import os
-import statistics
 import sys
 import threading
 import time
 from pathlib import Path
 
-import numpy as np
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import SingleThreadedExecutor
 
+from exo_teleop import hostspeed
 from exo_teleop.nodes.common import GIL_SWITCH_INTERVAL_S
 
 
@@ -211,25 +210,8 @@ def messages_by_topic(bag) -> dict:
     return out
 
 
-HOST_WORKLOAD_S = 0.050  # host_workload_s() on the 2-core test machine when quiet (49.4-52 ms)
-
-
-def host_workload_s() -> float:
-    """Wall time of a fixed mix of small numpy products and Python lists (the kind of work
-    the loop does), none of it the project's: how much of its cores the machine gives now."""
-    a = np.arange(16.0).reshape(4, 4) / 16.0
-    v = np.ones(4)
-    kept = {}
-    start = time.perf_counter()
-    for i in range(20000):
-        v = a @ v + 0.5
-        v /= float(v.max())
-        kept[i % 64] = [x * 1.0001 for x in v.tolist()]
-    return time.perf_counter() - start
-
-
-def workload_now_s() -> float:
-    return statistics.median(host_workload_s() for _ in range(3))
+HOST_WORKLOAD_S = hostspeed.QUIET_S
+host_workload_s, workload_now_s = hostspeed.workload_s, hostspeed.now_s
 
 
 def judged_on_a_working_host(check, slower: float, what: str,
