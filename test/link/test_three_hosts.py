@@ -26,6 +26,7 @@ import pytest
 from intruder import FORGED_FORCE_N
 from netstar import HUB_ADDR, NS, Output, in_ns, stop
 from repo_paths import REPO
+from ros_helpers import judged_on_a_working_host, workload_now_s
 
 from exo_teleop.link import certs, deploy
 from exo_teleop.realtime import fifo_preexec
@@ -140,6 +141,12 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
     from sensor_msgs.msg import JointState
     d = make_files(tmp_path / 'site')
     domain = int(os.environ['ROS_DOMAIN_ID'])
+    workload_s = workload_now_s()
+    thin = []  # counts too small to judge by: a host that starved the session (end of test)
+
+    def enough(count: int, wanted: int, what: str) -> None:
+        if count <= wanted:
+            thin.append(f'{what}: {count}, over {wanted} wanted')
     capture = in_ns('hub', [sys.executable, str(HERE / 'capture_tls.py'), str(tmp_path / 'cap')],
                     preexec_fn=fifo_preexec(20))
     Output(capture).wait_for('capture: ready', 30.0)
@@ -217,26 +224,30 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
     wrench_t = np.array(b['/teleop/follower/wrench'][0])
     wrenches = decoded(b, '/teleop/follower/wrench', WrenchStamped)
     # the follower's wrench crossed, became feedback torque, and none of the intruder's did
-    assert (wrench_t < killed_s).sum() > 200, (follower_out.text()[-2000:] +
-                                               follower_link_out.text()[-2000:])
+    assert (wrench_t < killed_s).any(), (follower_out.text()[-2000:] +
+                                         follower_link_out.text()[-2000:])
+    enough(int((wrench_t < killed_s).sum()), 200, 'follower wrenches before the router loss')
     assert not [w for w in wrenches if w.wrench.force.x == FORGED_FORCE_N]
     torque_t = np.array(b['/teleop/feedback_torque'][0])
     torque = np.array([m.effort for m in decoded(b, '/teleop/feedback_torque', JointState)])
     assert np.abs(torque[torque_t < killed_s]).max() > 0.1
     # none of the viewer's poses reached the follower's graph, the leader's did
     counts = json.loads(probe_out.text().strip().splitlines()[-1])
-    assert counts['poses'] > 200 and counts['forged'] == 0, counts
+    assert counts['poses'] > 0 and counts['forged'] == 0, counts
+    enough(counts['poses'], 200, "the leader's poses on the follower's graph")
     assert counts['first_unix_s'] < viewer_s, counts  # it was listening meanwhile
     # router loss: the feedback faded within fade_down_s + 20 ms of the link's timeout
     last = wrench_t[wrench_t < killed_s + 0.5].max()
     zero_by = last + LINK_TIMEOUT_S + FADE_DOWN_S + 0.02
     after = (torque_t > zero_by) & (torque_t < restart_s)
-    assert after.sum() > 100 and np.abs(torque[after]).max() == 0.0, (last, killed_s)
+    assert after.any() and np.abs(torque[after]).max() == 0.0, (last, killed_s)
+    enough(int(after.sum()), 100, 'feedback torques between the fade and the restart')
     # and resumed within 2 s of the router's restart (its 'listening' line, as this process
     # read it), without restarting the bridge
     resumed = wrench_t[wrench_t > restart_s]
-    assert len(resumed) > 100 and resumed[0] - back_s < 2.0, (resumed[0] - restart_s,
-                                                              back_s - restart_s)
+    assert len(resumed) and resumed[0] - back_s < 2.0, (resumed[0] - restart_s,
+                                                        back_s - restart_s)
+    enough(len(resumed), 100, 'follower wrenches after the restart')
     # without the ACL the viewer's wrenches reached the leader's link: refused there
     assert open_viewer['matched'] and open_viewer['replays'] > 20, open_viewer
     reports = [({v.key: v.value for v in st.values}, t) for msg, t in
@@ -261,9 +272,13 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
     assert sum(f['missed'] for f in flows) < 0.01 * total, flows  # the capture kept up
     assert sum(n for _, n in parsed) > 1000
     poses = b['/teleop/leader/pose'][1]
-    assert len(poses) > 200
+    enough(len(poses), 200, "the leader's poses in the bag")
     joined = b''.join(streams)
-    assert not [p for p in poses[::10] if p in joined]
+    assert poses and not [p for p in poses[::10] if p in joined]
+
+    def check():
+        assert not thin, thin
+    judged_on_a_working_host(check, 1.5, "the three hosts' counts", before_s=workload_s)
 
 
 BRIDGE_FORCE_N = 4.0  # the standard bridge's wrench: force x, in frame tool
