@@ -240,8 +240,11 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
     last = wrench_t[wrench_t < killed_s + 0.5].max()
     zero_by = last + LINK_TIMEOUT_S + FADE_DOWN_S + 0.02
     after = (torque_t > zero_by) & (torque_t < restart_s)
-    assert after.any() and np.abs(torque[after]).max() == 0.0, (last, killed_s)
-    enough(int(after.sum()), 100, 'feedback torques between the fade and the restart')
+    if after.sum() > 100:  # the loop ran: the fade is judged on what it published
+        assert np.abs(torque[after]).max() == 0.0, (last, killed_s)
+    else:  # a loop the host stopped could not fade (a CI run at 3x: one cycle in 1.4 s)
+        enough(int(after.sum()), 100, 'feedback torques between the fade and the restart '
+               f'(largest {np.abs(torque[after]).max() if after.any() else 0.0:.2f} N m)')
     # and resumed within 2 s of the router's restart (its 'listening' line, as this process
     # read it), without restarting the bridge
     resumed = wrench_t[wrench_t > restart_s]

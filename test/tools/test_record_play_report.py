@@ -10,7 +10,15 @@ from pathlib import Path
 
 import pytest
 import rclpy
-from ros_helpers import Graph, Recorder, free_port, stop_process, wait_for
+from ros_helpers import (
+    Graph,
+    Recorder,
+    free_port,
+    judged_on_a_working_host,
+    stop_process,
+    wait_for,
+    workload_now_s,
+)
 from sensor_msgs.msg import JointState
 
 from exo_teleop.bag.reader import read_messages
@@ -100,6 +108,7 @@ def test_play_republishes_with_the_original_timing(session, ros):
     graph = Graph(probe)
     rec = Recorder(probe, JointState, '/exo/joint_states', depth=10000)
     try:
+        workload_s = workload_now_s()
         t0 = time.monotonic()
         out = subprocess.run([*EXO, 'play', str(session), '--rate', '2', '--topics',
                               '/exo/joint_states'], capture_output=True, text=True, timeout=60)
@@ -107,7 +116,11 @@ def test_play_republishes_with_the_original_timing(session, ros):
         assert out.returncode == 0, out.stderr
         assert wait_for(lambda: len(rec.messages) >= 0.99 * len(recorded), 5.0)
         span = (recorded[-1].log_time_ns - recorded[0].log_time_ns) * 1e-9
-        assert span / 2 * 0.9 < elapsed < span / 2 + 5.0  # half speed, plus start-up
+        assert span / 2 * 0.9 < elapsed, (elapsed, span)  # half speed, never faster
+
+        def check():  # plus start-up: 5 s (a host 3 times slower took 7.6 s more than span / 2)
+            assert elapsed < span / 2 + 5.0, (elapsed, span)
+        judged_on_a_working_host(check, 1.5, 'the play time', before_s=workload_s)
         assert [m.position[0] for m in rec.messages[:50]] == pytest.approx(
             [m.position[0] for m in _decode(recorded[:50])])
     finally:
