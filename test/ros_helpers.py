@@ -214,8 +214,14 @@ HOST_WORKLOAD_S = hostspeed.QUIET_S
 host_workload_s, workload_now_s = hostspeed.workload_s, hostspeed.now_s
 
 
-def judged_on_a_working_host(check, slower: float, what: str,
-                             before_s: float | None = None) -> None:
+# a machine that runs the fixed workload more than this many times slower than when quiet
+# does not give a session its cores: sessions that passed at 1.34x starved at 2.1-2.5x
+# (test_outside_clients, test_ctl, test_three_hosts, test_delayed_contact)
+WORKING_HOST_SLOWER = 1.5
+
+
+def judged_on_a_working_host(check, what: str, before_s: float | None = None,
+                             slower: float = WORKING_HOST_SLOWER) -> None:
     """Run `check` (its asserts); if one fails while the machine runs the fixed workload
     more than `slower` times slower than when quiet (now, or `before_s` measured before the
     run), skip with the failure and the figures: a machine that does not give the session

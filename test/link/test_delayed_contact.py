@@ -22,8 +22,8 @@ ATTEMPTS = 3  # a case the host stalled is measured again, this many times in al
 FOLLOWER_HZ = 600.0
 # the cases run one after another, tens of seconds apart: on a host whose speed changes
 # meanwhile, the ratio of two of them says how the host changed (a CI run at 2.2x: 2.15 times
-# the DDS link's, and its rerun passed); a miss beyond this is skipped with the figures
-HOST_SLOWER = 1.5
+# the DDS link's, and its rerun passed); a miss on a host slower than
+# ros_helpers.WORKING_HOST_SLOWER is skipped with the figures
 
 
 def measured(link: str, passivity: bool) -> dict:
@@ -58,4 +58,4 @@ def test_passivity_keeps_a_stiff_contact_bounded_across_the_zenoh_link(ros):
     def check():
         assert zenoh['force_p95_n'] <= bound, (zenoh, dds)
         assert unguarded['force_p95_n'] > bound, (unguarded, dds)
-    judged_on_a_working_host(check, HOST_SLOWER, 'the delayed contact', before_s=workload_s)
+    judged_on_a_working_host(check, 'the delayed contact', before_s=workload_s)

@@ -281,7 +281,7 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
 
     def check():
         assert not thin, thin
-    judged_on_a_working_host(check, 1.5, "the three hosts' counts", before_s=workload_s)
+    judged_on_a_working_host(check, "the three hosts' counts", before_s=workload_s)
 
 
 BRIDGE_FORCE_N = 4.0  # the standard bridge's wrench: force x, in frame tool

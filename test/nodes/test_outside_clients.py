@@ -23,7 +23,6 @@ pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it al
 OUTSIDE_RATE_HZ = 50.0  # rt_loop's default (config/bringup.yaml)
 CLIENTS = 3
 COUNT_S = 6.0
-HOST_SLOWER = 1.5  # passed at 1.34 times the quiet workload time, starved at 2.4
 
 
 def bag_rates(bag, start_s: float, end_s: float) -> dict:
@@ -85,8 +84,8 @@ def test_three_outside_clients_get_the_outside_rate_from_the_broadcaster(tmp_pat
         assert outside['thinned'] > outside['sent'], counts
         assert broadcast['published'] + broadcast['superseded'] >= 0.99 * outside['sent'], \
             counts
-    # the broadcaster and the clients run below the loop and the emulator: a machine that
-    # runs a fixed workload 1.5 times slower than when quiet starves them (a CI run at 2.4x:
-    # a client got 46.7 Hz of 47.5, then the loop dropped 315 of 8432), not the code
-    judged_on_a_working_host(check, HOST_SLOWER, 'the outside rates')
+    # the broadcaster and the clients run below the loop and the emulator: a slow machine
+    # (ros_helpers.WORKING_HOST_SLOWER) starves them, not the code (a CI run at 2.4x: a
+    # client got 46.7 Hz of 47.5, then the loop dropped 315 of 8432; passed at 1.34x)
+    judged_on_a_working_host(check, 'the outside rates')
     assert end_s - start_s > 0.5 * COUNT_S, (start_s, end_s)  # they counted together

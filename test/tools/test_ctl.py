@@ -13,7 +13,6 @@ from ros_helpers import judged_on_a_working_host, output_of, start_logged, wait_
 # the tests against a session are judged in real time (`make test` runs them alone);
 # bad input and no session are not
 REALTIME = pytest.mark.realtime
-HOST_SLOWER = 1.5  # the answer times: 2.03 s for disable at 2.1 times the quiet workload
 
 CLI = [sys.executable, '-m', 'exo_teleop.tools.cli']
 
@@ -150,7 +149,7 @@ def test_through_the_bringup_status_and_disable_answer_a_person_at_once(session,
 
     def check():  # a person's bounds: judged on a machine that gives the session its cores
         assert status_s <= 3.0 and disable_s <= 2.0, (status_s, disable_s)
-    judged_on_a_working_host(check, HOST_SLOWER, 'the answer times')
+    judged_on_a_working_host(check, 'the answer times')
 
 
 def test_via_bringup_without_one_names_the_socket(tmp_path):

@@ -174,4 +174,5 @@ def test_beside_a_session_the_view_draws_and_ctl_answers_in_a_persons_time(tmp_p
         assert drawn_s <= DRAW_BOUND_S, figures
         assert status_s <= STATUS_BOUND_S and disable_s <= DISABLE_BOUND_S, figures
         assert states_per_s >= STATES_PER_S, figures
-    judged_on_a_working_host(check, HOST_SLOWER, 'the headroom', before_s=workload_s)
+    judged_on_a_working_host(check, 'the headroom', before_s=workload_s,
+                             slower=HOST_SLOWER)

@@ -120,7 +120,7 @@ def test_play_republishes_with_the_original_timing(session, ros):
 
         def check():  # plus start-up: 5 s (a host 3 times slower took 7.6 s more than span / 2)
             assert elapsed < span / 2 + 5.0, (elapsed, span)
-        judged_on_a_working_host(check, 1.5, 'the play time', before_s=workload_s)
+        judged_on_a_working_host(check, 'the play time', before_s=workload_s)
         assert [m.position[0] for m in rec.messages[:50]] == pytest.approx(
             [m.position[0] for m in _decode(recorded[:50])])
     finally:
