@@ -218,13 +218,14 @@ class RemoteSim(TopicNode):
             self._publish_wrench(self.outgoing.popleft()[1])
 
     def _publish_wrench(self, msg: WrenchStamped) -> None:
-        """On this graph, and to the link (serialized once for both)."""
+        """To the link, then on this graph (serialized once for both): the link is the
+        haptic path, the graph's copy is for whoever records or plots here."""
         if self.link is None:
             self.wrench_pub.publish(msg)
             return
         cdr = serialize_message(msg)
-        self.wrench_pub.publish(cdr)
         self.link.send('/teleop/follower/wrench', cdr)
+        self.wrench_pub.publish(cdr)
 
     def close(self) -> None:
         """Close the link, if any."""
