@@ -11,6 +11,7 @@ the file and what is wrong.
 """
 
 import datetime
+import functools
 import ipaddress
 import os
 from dataclasses import dataclass
@@ -40,6 +41,11 @@ class Identity:
     not_after: datetime.datetime
     fingerprint: bytes  # SHA-256 of the DER certificate
     public_key: ed25519.Ed25519PublicKey
+
+    @functools.cached_property
+    def not_after_ns(self) -> int:
+        """The end of validity [unix ns] (checked on every sample the link takes)."""
+        return int(self.not_after.timestamp() * 1e9)
 
     def days_left(self, now: datetime.datetime | None = None) -> float:
         now = now or datetime.datetime.now(datetime.timezone.utc)

@@ -30,7 +30,6 @@ the proof covers the key expression, so a sample cannot be moved to another key.
 refusal is counted under its reason (REASONS).
 """
 
-import hashlib
 import hmac
 import os
 import struct
@@ -71,6 +70,11 @@ def key_id(fingerprint: bytes) -> bytes:
 
 def _proof_bytes(header: bytes, key_expr: str, payload: bytes) -> bytes:
     return b''.join((header[:4], key_expr.encode(), b'\0', header[4:], payload))
+
+
+def _mac(key: bytes, header: bytes, key_expr: str, payload: bytes) -> bytes:
+    """HMAC-SHA256 of the proof bytes, first 16 bytes (hmac.digest: OpenSSL's one-shot)."""
+    return hmac.digest(key, _proof_bytes(header, key_expr, payload), 'sha256')[:16]
 
 
 @dataclass
@@ -122,9 +126,7 @@ class Channel:
         if peer is None:
             return header + self.key.sign(_proof_bytes(header, key_expr, payload))
         header += peer.boot
-        tag = hmac.new(peer.send_key, _proof_bytes(header, key_expr, payload),
-                       hashlib.sha256).digest()[:16]
-        return header + tag
+        return header + _mac(peer.send_key, header, key_expr, payload)
 
     # -- receiving ---------------------------------------------------------------------------
     def offer_identity(self, key_expr: str, payload: bytes, attachment: bytes | None,
@@ -193,12 +195,13 @@ class Channel:
     def _reason(self, key_expr, payload, attachment, now_ns) -> str | None:
         if attachment is None or len(attachment) < HEADER.size:
             return 'unsigned'
-        magic, boot, _, _, kid = HEADER.unpack(attachment[:HEADER.size])
+        fields = HEADER.unpack_from(attachment)
+        magic, boot, _, _, kid = fields
         if magic == MAGIC_SIGNED and len(attachment) == SIGNED_BYTES:
             identity = next((p.identity for (k, _), p in self.peers.items() if k == kid), None)
             if identity is None:
                 return 'foreign' if kid in self.refused_ids else 'unknown_signer'
-            return self._check_signed(identity, key_expr, payload, attachment, now_ns)
+            return self._check_signed(identity, key_expr, payload, attachment, now_ns, fields)
         if magic == MAGIC_MAC and len(attachment) == MAC_BYTES:
             peer = self.peers.get((kid, boot))
             if peer is None:
@@ -206,29 +209,30 @@ class Channel:
             header = attachment[:HEADER.size + 8]
             if header[HEADER.size:] != self.boot:
                 return 'stale'  # for an earlier boot of this process
-            tag = hmac.new(peer.receive_key, _proof_bytes(header, key_expr, payload),
-                           hashlib.sha256).digest()[:16]
+            tag = _mac(peer.receive_key, header, key_expr, payload)
             if not hmac.compare_digest(tag, attachment[HEADER.size + 8:]):
                 return 'bad_signature'
-            return self._fresh(peer.identity, key_expr, attachment, now_ns)
+            return self._fresh(peer.identity, key_expr, fields, now_ns)
         return 'unsigned'
 
-    def _check_signed(self, identity, key_expr, payload, attachment, now_ns) -> str | None:
+    def _check_signed(self, identity, key_expr, payload, attachment, now_ns,
+                      fields=None) -> str | None:
         header = attachment[:HEADER.size]
         try:
             identity.public_key.verify(attachment[HEADER.size:],
                                        _proof_bytes(header, key_expr, payload))
         except InvalidSignature:
             return 'bad_signature'
-        return self._fresh(identity, key_expr, attachment, now_ns)
+        return self._fresh(identity, key_expr, fields or HEADER.unpack_from(attachment),
+                           now_ns)
 
-    def _fresh(self, identity, key_expr, attachment, now_ns) -> str | None:
+    def _fresh(self, identity, key_expr, fields, now_ns) -> str | None:
         """Stale (stamp, certificate expiry) or replayed (sequence, per key expression),
-        else None (and the sequence number is taken)."""
-        _, boot, seq, stamp_ns, kid = HEADER.unpack(attachment[:HEADER.size])
+        else None (and the sequence number is taken). `fields`: the header, unpacked."""
+        _, boot, seq, stamp_ns, kid = fields
         if abs(now_ns - stamp_ns) > self.max_age_ns:
             return 'stale'
-        if now_ns > int(identity.not_after.timestamp() * 1e9):
+        if now_ns > identity.not_after_ns:
             return 'foreign'  # the certificate expired while the link ran
         boots = self.last_seq.setdefault(kid, OrderedDict())
         seen = boots.setdefault(boot, {})
