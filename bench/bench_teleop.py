@@ -28,7 +28,11 @@ follower's side -> remote_sim -> back, plus one remote_sim tick and one bridge s
 feedback torques received per second, follower wrenches the bridge accepted per second (its
 /diagnostics count: this process does not subscribe to them, it would cost the host ~1 kHz
 of deserializing), the CPU of each process,
-and for Zenoh the link's own in-band round trip (its ping, on /diagnostics). Asserts nothing.
+and for Zenoh the link's own in-band round trip (its ping, on /diagnostics). Each row also
+keeps its rounds' own figures (`per_round`: the host's speed just before the turn, contacts,
+p50, p99), and the table says in how many rounds a link's p99 was at or below the DDS link's
+of the same round: the pooled p99 of 600 contacts is the sixth longest, which one stall of
+the host during one turn decides. Asserts nothing.
 
 Then, in the same rounds, the bare transports under the links (bench/teleop_transports.py:
 two processes that send a pose's bytes back and forth, no bridge, no harness): DDS as the
@@ -244,21 +248,41 @@ def host_speed(record: dict) -> str:
             f'{max(ms):.0f} ms around the rounds ({speed["quiet"]:.0f} ms when the host is quiet)')
 
 
+def turn_speeds(row: dict) -> str:
+    """The host's speed before each of a link's turns, as min-max [ms]."""
+    ms = [t['workload_ms'] for t in row.get('per_round', ()) if t.get('workload_ms')]
+    return f'{min(ms):.0f}-{max(ms):.0f}' if ms else '-'
+
+
+def paired(row: dict, dds: dict | None) -> str:
+    """In how many rounds the link's p99 was at or below the DDS link's of the same round
+    (the two measured a minute apart at most, on a host whose speed changes)."""
+    if dds is None or row is dds or 'per_round' not in row or 'per_round' not in dds:
+        return '-'
+    pairs = [(a.get('rtt_p99_ms'), b.get('rtt_p99_ms'))
+             for a, b in zip(row['per_round'], dds['per_round'], strict=False)]
+    pairs = [(a, b) for a, b in pairs if a is not None and b is not None]
+    return f'{sum(a <= b for a, b in pairs)} of {len(pairs)}' if pairs else '-'
+
+
 def table(record: dict) -> str:
     """The docs' table of a result (bench/results/bench_teleop.json)."""
     lines = [f"Round trip on loopback, {record['duration_s']:g} s per link in "
              f"{record.get('rounds', 1)} rounds, joint states at {record['rate_hz']:g} Hz, "
              f"remote_sim at 1 kHz ({benchlib.provenance(record)}){host_speed(record)}:", '',
              '| link | contacts | round trip p50 / p99 / max ms | feedback torque Hz | '
-             'follower wrench Hz | CPU % per process | in-band round trip p50 / p99 ms |',
-             '|---|---|---|---|---|---|---|']
+             'follower wrench Hz | CPU % per process | in-band round trip p50 / p99 ms | '
+             'host workload ms before its turns | rounds with p99 <= dds\'s |',
+             '|---|---|---|---|---|---|---|---|---|']
+    dds = next((r for r in record['rows'] if r['link'] == 'dds'), None)
     for r in record['rows']:
         cpu = ', '.join(f'{k} {v:.0f}' for k, v in r['cpu_pct'].items())
         in_band = (f"{fmt(r['in_band_rtt_p50_ms'])} / {fmt(r['in_band_rtt_p99_ms'])}"
                    if 'in_band_rtt_p50_ms' in r else '-')
         lines.append(f"| {r['link']} | {r['contacts']} | {fmt(r.get('rtt_p50_ms'))} / "
                      f"{fmt(r.get('rtt_p99_ms'))} / {fmt(r.get('rtt_max_ms'), '.1f')} | "
-                     f"{r['feedback_hz']:.0f} | {r['wrench_hz']:.0f} | {cpu} | {in_band} |")
+                     f"{r['feedback_hz']:.0f} | {r['wrench_hz']:.0f} | {cpu} | {in_band} | "
+                     f"{turn_speeds(r)} | {paired(r, dds)} |")
     if 'transports' in record:
         bare = record['transports']
         lines += ['', teleop_transports.table(bare['rows'], bare['per_round'],
@@ -266,10 +290,22 @@ def table(record: dict) -> str:
     return '\n'.join(lines)
 
 
+def per_round(part: dict) -> dict:
+    """One turn of a link: the host's speed just before it, its contacts and round trip."""
+    rtt_ms = part['rtt_ms']
+    out = {'workload_ms': part.get('workload_ms'), 'contacts': int(len(rtt_ms))}
+    if len(rtt_ms):
+        out.update(rtt_p50_ms=round(float(np.percentile(rtt_ms, 50)), 3),
+                   rtt_p99_ms=round(float(np.percentile(rtt_ms, 99)), 3))
+    return out
+
+
 def pooled(kind: str, parts: list) -> dict:
-    """One row from the rounds of a link: round trips pooled, rates and CPU averaged."""
+    """One row from the rounds of a link: round trips pooled, rates and CPU averaged, and
+    each round's own figures (per_round)."""
+    turns = [per_round(p) for p in parts]
     rtt_ms = np.concatenate([p.pop('rtt_ms') for p in parts])
-    row = {'link': kind, 'rounds': len(parts), 'contacts': int(len(rtt_ms))}
+    row = {'link': kind, 'rounds': len(parts), 'contacts': int(len(rtt_ms)), 'per_round': turns}
     if len(rtt_ms):
         row.update(rtt_p50_ms=float(np.percentile(rtt_ms, 50)),
                    rtt_p99_ms=float(np.percentile(rtt_ms, 99)), rtt_max_ms=float(rtt_ms.max()))
@@ -314,8 +350,9 @@ def main() -> int:
                 workload_ms.append(round(hostspeed.now_s() * 1e3, 1))
                 for kind in kinds:
                     out = Path(tempfile.mkdtemp(dir=tmp))  # a deployment of its own
-                    parts[kind].append(measure(kind, args.duration / args.rounds, out,
-                                               rng))
+                    speed_ms = round(hostspeed.now_s() * 1e3, 1)  # just before its turn
+                    parts[kind].append(dict(measure(kind, args.duration / args.rounds, out,
+                                                    rng), workload_ms=speed_ms))
                 for kind in bare:
                     bare[kind].append(teleop_transports.measure(
                         kind, args.transports // args.rounds))
