@@ -36,8 +36,9 @@ import time
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.qos import qos_profile_sensor_data
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import deserialize_message
 
+from ..bag import cdr
 from ..core.remote import FollowerParams, PointFollower
 from ..mock.timing import GapMeter
 from .common import ParameterError, accept, declare, float_list, run_node
@@ -187,8 +188,8 @@ class RemoteSim(TopicNode):
 
     def _tick(self) -> None:
         self._note_cycle()
-        for _, cdr in self.link.poll() if self.link is not None else ():  # poses only
-            self._on_pose(deserialize_message(cdr, PoseStamped))
+        for _, data in self.link.poll() if self.link is not None else ():  # poses only
+            self._on_pose(deserialize_message(data, PoseStamped))
         now = self.now_s()
         dt = 1.0 / self.rate_hz
         while self.incoming and self.incoming[0][0] <= now:
@@ -218,14 +219,14 @@ class RemoteSim(TopicNode):
             self._publish_wrench(self.outgoing.popleft()[1])
 
     def _publish_wrench(self, msg: WrenchStamped) -> None:
-        """To the link, then on this graph (serialized once for both): the link is the
-        haptic path, the graph's copy is for whoever records or plots here."""
+        """To the link, then on this graph (serialized once for both, by bag/cdr.py): the
+        link is the haptic path, the graph's copy is for whoever records or plots here."""
         if self.link is None:
-            self.wrench_pub.publish(msg)
+            self.wrench_pub.publish(msg)  # a composed subscriber takes the message itself
             return
-        cdr = serialize_message(msg)
-        self.link.send('/teleop/follower/wrench', cdr)
-        self.wrench_pub.publish(cdr)
+        data = cdr.wrench_stamped(msg)
+        self.link.send('/teleop/follower/wrench', data)
+        self.wrench_pub.publish(data)
 
     def close(self) -> None:
         """Close the link, if any."""

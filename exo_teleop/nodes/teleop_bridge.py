@@ -46,6 +46,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
+from ..bag import cdr
 from ..core.model import ExoModel
 from ..core.passivity import LeaderPassivity, PassivityParams
 from ..core.safety import ON_SCHEDULE_FRACTION, OnScheduleAge
@@ -190,7 +191,7 @@ class TeleopBridge(TopicNode):
 
     def _send_link(self, *messages) -> None:
         for tag, msg in messages:
-            self.link.send(tag, serialize_message(msg))
+            self.link.send(tag, cdr.serialize(msg, serialize_message))
 
     # -- inputs ---------------------------------------------------------------------------
     def _on_wrench(self, msg: WrenchStamped) -> bool:
