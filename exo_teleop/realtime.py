@@ -51,6 +51,44 @@ def promote_dds_threads(priority: int, errors: list) -> int:
     return promoted
 
 
+ZENOH_THREADS = ('rx-', 'tx-', 'net-', 'app-', 'acc-')  # the Zenoh runtimes' thread names
+
+
+def promote_zenoh_threads(done: set) -> int:
+    """SCHED_FIFO one above the calling thread for this process's Zenoh threads (its
+    runtimes: `rx-*` reads and decrypts the links, `tx-*`, `net-*`, `app-*`, `acc-*`), when
+    the calling thread runs SCHED_FIFO; nothing at normal scheduling. Zenoh starts them at the
+    scheduling of the process and some only once a link is up, so call it again later;
+    `done` holds the thread ids already set (filled here). At the owner's own priority a
+    sample waits for the owner's thread to block before Zenoh's reading threads run (FIFO
+    does not share a core between equals), and for each of the hops between them: a pose
+    reached remote_sim's 1 kHz cycle a cycle later than over DDS, whose one reception
+    thread hands it over directly. They only move bytes, so above the owner they cost it
+    what they take. Returns how many were set now."""
+    try:
+        if os.sched_getscheduler(0) != os.SCHED_FIFO:
+            return 0
+        priority = min(os.sched_getparam(0).sched_priority + 1, 99)
+        tasks = os.listdir('/proc/self/task')
+    except (OSError, AttributeError):
+        return 0
+    promoted = 0
+    for task in tasks:
+        tid = int(task)
+        if tid in done:
+            continue
+        try:
+            with open(f'/proc/self/task/{task}/comm') as f:
+                if not f.read().startswith(ZENOH_THREADS):
+                    continue
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+        except OSError:  # the thread ended, or no right: it stays as it was
+            continue
+        done.add(tid)
+        promoted += 1
+    return promoted
+
+
 def promote_python_threads(priority: int, errors: list) -> int:
     """SCHED_FIFO `priority` for every Python thread of this process still at normal
     scheduling (a helper started before the process was promoted: the recorder's writer,

@@ -112,3 +112,60 @@ def test_every_python_thread_left_normal_is_promoted_and_no_other():
     fifo = str(os.SCHED_FIFO)
     assert out == ['promoted 2 []', f'helper0 {fifo} 12', f'helper1 {fifo} 12',
                    f'helper2 {fifo} 20', f'main {fifo} 15'], out
+
+
+ZENOH_THREADS_SCRIPT = r'''
+import json, os, time, zenoh
+from exo_teleop.realtime import promote_zenoh_threads
+def config(**kw):
+    return zenoh.Config.from_json5(json.dumps(dict(
+        kw, scouting={'multicast': {'enabled': False}, 'gossip': {'enabled': False}})))
+port = int(os.environ['PORT'])
+listener = zenoh.open(config(mode='peer', listen={'endpoints': [f'tcp/127.0.0.1:{port}']}))
+talker = zenoh.open(config(mode='peer', connect={'endpoints': [f'tcp/127.0.0.1:{port}']}))
+ring = listener.declare_subscriber('t/**', zenoh.handlers.RingChannel(8))
+end = time.monotonic() + 10
+while not list(talker.info.peers_zid()) and time.monotonic() < end:
+    time.sleep(0.05)
+while time.monotonic() < end:  # a link up and a sample read: every runtime started
+    talker.put('t/x', b'x')
+    if ring.try_recv() is not None:
+        break
+    time.sleep(0.05)
+done = set()
+print('promoted', promote_zenoh_threads(done), 'again', promote_zenoh_threads(done))
+for task in sorted(os.listdir('/proc/self/task')):
+    name = open(f'/proc/self/task/{task}/comm').read().strip()
+    print(name, os.sched_getscheduler(int(task)), os.sched_getparam(int(task)).sched_priority)
+talker.close()
+listener.close()
+'''
+
+
+@pytest.mark.parametrize('priority', [0, 20])
+def test_the_zenoh_threads_run_one_above_a_fifo_owner_and_alone_at_normal(priority):
+    """A process at SCHED_FIFO 20 with two Zenoh sessions linked over 127.0.0.1: Zenoh's
+    threads (rx-, tx-, net-, app-, acc-) at 21 afterwards, read back from the kernel, once
+    (a second call finds none left); the main thread and every other thread keep 20. At
+    normal scheduling nothing changes."""
+    import sys
+
+    from ros_helpers import free_port
+    proc = subprocess.run([sys.executable, '-c', ZENOH_THREADS_SCRIPT], capture_output=True,
+                          text=True, timeout=60, env=dict(os.environ, PORT=str(free_port())),
+                          preexec_fn=fifo_preexec(priority))  # noqa: PLW1509
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = proc.stdout.splitlines()
+    threads = [line.rsplit(' ', 2) for line in out[1:]]
+    zenoh_threads = [t for t in threads if t[0].startswith(('rx-', 'tx-', 'net-', 'app-',
+                                                            'acc-'))]
+    others = [t for t in threads if t not in zenoh_threads]
+    assert {t[0].split('-')[0] for t in zenoh_threads} >= {'rx', 'tx', 'net'}, out
+    if priority:
+        want_zenoh, want_other = (os.SCHED_FIFO, priority + 1), (os.SCHED_FIFO, priority)
+        assert out[0] == f'promoted {len(zenoh_threads)} again 0', out
+    else:
+        want_zenoh = want_other = (os.SCHED_OTHER, 0)
+        assert out[0] == 'promoted 0 again 0', out
+    assert all((int(t[1]), int(t[2])) == want_zenoh for t in zenoh_threads), out
+    assert all((int(t[1]), int(t[2])) == want_other for t in others), out

@@ -27,6 +27,7 @@ from collections import deque
 import numpy as np
 
 from ..core.stats import percentiles
+from ..realtime import promote_zenoh_threads
 from . import signing
 from .zconfig import LinkSettings, other_side, ros_name_to_key
 
@@ -38,6 +39,7 @@ OPEN_RETRY_S = 0.5
 RTT_WINDOW = 100  # round trips kept for the percentiles
 PING = struct.Struct('<Qq')  # seq, sender's monotonic ns
 RECEIVE_RING = 256  # samples of a topic a polled end holds between polls (1 s of poses)
+PROMOTE_EVERY_S = 1.0  # Zenoh's threads set one above the owner's SCHED_FIFO (realtime.py)
 
 
 def _now_ns() -> int:
@@ -90,6 +92,7 @@ class ZenohLink:
         self.peer_heard_mono = -float('inf')
         self._ping_seq = 0
         self._last_identity_error = ''
+        self._promoted: set[int] = set()  # Zenoh's threads set above this end's owner
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._send_lock = threading.Lock()
@@ -137,9 +140,12 @@ class ZenohLink:
         """Open (retrying), then announce the identity and ping until closed."""
         while not self._stop.is_set() and not self._open():
             self._stop.wait(OPEN_RETRY_S)
-        next_identity = next_ping = 0.0
+        next_identity = next_ping = next_promote = 0.0
         while not self._stop.is_set():
             now = time.monotonic()
+            if now >= next_promote:  # Zenoh starts some of its threads once a link is up
+                promote_zenoh_threads(self._promoted)
+                next_promote = now + PROMOTE_EVERY_S
             if now >= next_identity and self.channel is not None:
                 self._put_identity()
                 next_identity = now + signing.IDENTITY_EVERY_S
