@@ -19,8 +19,8 @@ within its 2 ms tick (seeded, `--seed`): the feedback comes back on one of the h
 ticks, so with the contact always on a tick every round trip would be a whole number of
 ticks plus a constant, and two links whose times differ by less than a tick would land in
 the same step or in neighbouring ones by the phase of the processes' timers alone.
-The links take turns (`--rounds`), so that what else the host does
-falls on each alike; each link's round trips are pooled over its rounds.
+The links take turns (`--rounds`, in a seeded random order each round), so that what else
+the host does falls on each alike; each link's round trips are pooled over its rounds.
 
 Round trip = first /teleop/feedback_torque with contact torque - the joint state that moved
 the hand into the floor: exo -> bridge -> link -> (DDS, or Zenoh via the router) -> the
@@ -348,7 +348,7 @@ def main() -> int:
         with tempfile.TemporaryDirectory(prefix='bench_teleop_') as tmp:
             for _ in range(args.rounds):
                 workload_ms.append(round(hostspeed.now_s() * 1e3, 1))
-                for kind in kinds:
+                for kind in map(str, rng.permutation(kinds)):  # none always first or last
                     out = Path(tempfile.mkdtemp(dir=tmp))  # a deployment of its own
                     speed_ms = round(hostspeed.now_s() * 1e3, 1)  # just before its turn
                     parts[kind].append(dict(measure(kind, args.duration / args.rounds, out,
