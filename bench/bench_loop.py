@@ -183,7 +183,7 @@ def session(tmp: Path, label: str, extra: list[str], duration: float, config: st
     time.sleep(duration)
     cpu = {pids[p]: 100.0 * (cpu_s(p) - cpu0[p]) / (time.monotonic() - t0) for p in pids}
     spent = profile(pids, profile_s, LOGS / f'logs_{label}') if profile_s else None
-    client_hz = [c['hz'] if c else {} for c in outside_client.stop(outside)]
+    client_hz = [c['hz'] for c in outside_client.stop(outside)]
     loop = found.get('loop', [])[n_loop0:]
     n_driver = len(found.get('driver', []))
     driver = list(found.get('driver', []))

@@ -46,27 +46,57 @@ def wait_counting(clients: list) -> None:
             raise RuntimeError(f'outside client: {line!r} instead of counting')
 
 
-def stop(clients: list, timeout_s: float = 60.0) -> list:
-    """SIGINT each client; their results (the JSON line), each with 'hz': {topic: Hz}, or
-    None for a client that did not answer within timeout_s (killed: a host so short of CPU
-    that a SCHED_FIFO 30 process did not run)."""
+def stop(clients: list, timeout_s: float = 60.0, dump_after_s: float = 10.0) -> list:
+    """SIGINT each client; their results (the JSON line), each with 'hz': {topic: Hz}. A
+    client still running dump_after_s after the signal gets its Python stacks taken (py-spy
+    dump) into 'stuck', so that a client that does not stop says where it is; one still
+    running after timeout_s is killed. A client that printed no line: {'stuck': its stacks,
+    'hz': {}}."""
     for client in clients:
         client.send_signal(signal.SIGINT)
+    sent_s = time.monotonic()
     out = []
     for client in clients:
-        try:
-            text, _ = client.communicate(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            client.kill()
-            client.communicate()
-            out.append(None)
-            continue
-        result = json.loads(text.strip().splitlines()[-1])
+        text, stuck = _wait(client, sent_s + dump_after_s, sent_s + timeout_s)
+        lines = [line for line in text.splitlines() if line.startswith('{')]
+        result = json.loads(lines[-1]) if lines else {'topics': None}
         spans = result.get('spans_s', {})
         result['hz'] = {t: n / max(spans.get(t, result['span_s']), 1e-9)
-                        for t, n in result['topics'].items()}
+                        for t, n in (result['topics'] or {}).items()}
+        if stuck is not None:
+            result['stuck'] = stuck
         out.append(result)
     return out
+
+
+def _wait(client, dump_at_s: float, kill_at_s: float) -> tuple[str, str | None]:
+    """The client's output once it exits, and its stacks if it ran past dump_at_s (killed at
+    kill_at_s)."""
+    stuck = None
+    for deadline_s in (dump_at_s, kill_at_s):
+        try:
+            exited = client.poll() is not None  # a pipe to drain, not a deadline
+            text, _ = client.communicate(
+                timeout=None if exited else max(0.0, deadline_s - time.monotonic()))
+            return text or '', stuck
+        except subprocess.TimeoutExpired:
+            if stuck is None:
+                stuck = _stacks(client.pid)
+    client.kill()
+    text, _ = client.communicate()
+    return text or '', f'{stuck}\n(killed {kill_at_s - dump_at_s:.0f} s after the dump)'
+
+
+def _stacks(pid: int) -> str:
+    """py-spy dump of a running process (every thread's Python stack), or why not."""
+    import shutil
+    spy = shutil.which('py-spy') or str(Path(sys.executable).with_name('py-spy'))
+    try:
+        done = subprocess.run([spy, 'dump', '--pid', str(pid)], capture_output=True,
+                              text=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired) as err:
+        return f'no stacks: {err!r}'
+    return (done.stdout or done.stderr).strip()
 
 
 def main() -> int:

@@ -7,6 +7,7 @@ measured in bench/bench_loop.py (its "outside clients" rows)."""
 import json
 import sys
 import time
+import warnings
 
 import pytest
 from repo_paths import REPO
@@ -59,7 +60,12 @@ def test_three_outside_clients_get_the_outside_rate_from_the_broadcaster(tmp_pat
     if not loop_held(diag):
         pytest.skip(f'the host did not hold the loop: {loop_rate_hz(diag):.0f} Hz (median), '
                     'the outside rates are not judged')
-    assert None not in results, results  # each client answered
+    # each client answered (a client slow to stop says where it was: its stacks)
+    assert all(r['topics'] is not None for r in results), [r.get('stuck') for r in results]
+    for r in results:
+        if 'stuck' in r:  # in the summary's warnings, whatever the rest decides
+            warnings.warn(f"an outside client took over 10 s to stop after SIGINT:\n"
+                          f"{r['stuck']}", stacklevel=1)
     start_s = max(r['start_unix_s'] for r in results)
     end_s = min(r['end_unix_s'] for r in results)
     published = bag_rates(run.bag, start_s, end_s)
@@ -89,3 +95,20 @@ def test_three_outside_clients_get_the_outside_rate_from_the_broadcaster(tmp_pat
     # client got 46.7 Hz of 47.5, then the loop dropped 315 of 8432; passed at 1.34x)
     judged_on_a_working_host(check, 'the outside rates')
     assert end_s - start_s > 0.5 * COUNT_S, (start_s, end_s)  # they counted together
+
+
+def test_a_client_that_does_not_stop_says_where_it_is_and_the_others_still_answer():
+    """Two clients, no session (each finds no topic and counts nothing); one is frozen
+    (SIGSTOP) before the SIGINT: it is killed after the timeout, its result has no topics
+    and carries its stacks; the other's result is whole, without them."""
+    import os
+    import signal
+    clients = outside_client.start(2, find_s=1.0)
+    outside_client.wait_counting(clients)
+    os.kill(clients[0].pid, signal.SIGSTOP)
+    frozen, answered = outside_client.stop(clients, timeout_s=8.0, dump_after_s=5.0)
+    assert frozen['topics'] is None and frozen['hz'] == {}, frozen
+    assert f'Process {clients[0].pid}' in frozen['stuck'], frozen  # py-spy's header
+    assert 'killed 3 s after the dump' in frozen['stuck'], frozen
+    assert answered['topics'] == {} and 'stuck' not in answered, answered
+    assert clients[0].returncode == -signal.SIGKILL and clients[1].returncode == 0
