@@ -55,7 +55,10 @@ class ZenohLink:
     the time polls: a callback would wait for the GIL on Zenoh's receiving thread, and every
     sample behind it with it (remote_sim's 1 kHz cycle: poses took 1.8 ms p50 to reach it,
     against 1.0 ms polled, docs/teleoperation.md). `receive` names the peer's topics this end
-    takes (default all): nothing else of the peer's crosses to it, nor costs a check."""
+    takes (default all): nothing else of the peer's crosses to it, nor costs a check.
+    In a SCHED_FIFO process, the end's thread sets Zenoh's threads one priority above the
+    process's (realtime.promote_zenoh_threads), so that a sample does not wait for the
+    owner's thread to block at each of Zenoh's hops."""
 
     def __init__(self, settings: LinkSettings, side: str, peer_name: str,
                  require_signature: bool, on_data=None, max_age_s: float = signing.MAX_AGE_S,
