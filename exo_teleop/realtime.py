@@ -27,6 +27,19 @@ def try_promote_thread(priority: int, errors: list) -> str:
         return 'normal'
 
 
+def _threads_named(prefixes: tuple[str, ...]):
+    """(thread id, name) of each of this process's threads whose name starts with one of
+    `prefixes` (from /proc/self/task; a thread that ended meanwhile is left out)."""
+    for task in sorted(os.listdir('/proc/self/task')):
+        try:
+            with open(f'/proc/self/task/{task}/comm') as f:
+                name = f.read().strip()
+        except OSError:
+            continue
+        if name.startswith(prefixes):
+            yield int(task), name
+
+
 def promote_dds_threads(priority: int, errors: list) -> int:
     """SCHED_FIFO `priority` for this process's DDS threads (Fast DDS names them `dds.*`:
     reception, events, async writes), started with the first node's DDS participant at the
@@ -37,13 +50,10 @@ def promote_dds_threads(priority: int, errors: list) -> int:
     if not priority:
         return 0
     promoted = 0
-    for task in sorted(os.listdir('/proc/self/task')):
+    for tid, _ in _threads_named(('dds.',)):
         try:
-            with open(f'/proc/self/task/{task}/comm') as f:
-                name = f.read().strip()
-            if name.startswith('dds.'):
-                os.sched_setscheduler(int(task), os.SCHED_FIFO, os.sched_param(priority))
-                promoted += 1
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+            promoted += 1
         except OSError as err:  # the thread ended, or no right
             if not isinstance(err, (FileNotFoundError, ProcessLookupError)):
                 errors.append(f'DDS threads at SCHED_FIFO {priority}: {err} (normal)')
@@ -56,31 +66,25 @@ ZENOH_THREADS = ('rx-', 'tx-', 'net-', 'app-', 'acc-')  # the Zenoh runtimes' th
 
 def promote_zenoh_threads(done: set) -> int:
     """SCHED_FIFO one above the calling thread for this process's Zenoh threads (its
-    runtimes: `rx-*` reads and decrypts the links, `tx-*`, `net-*`, `app-*`, `acc-*`), when
-    the calling thread runs SCHED_FIFO; nothing at normal scheduling. Zenoh starts them at the
-    scheduling of the process and some only once a link is up, so call it again later;
-    `done` holds the thread ids already set (filled here). At the owner's own priority a
-    sample waits for the owner's thread to block before Zenoh's reading threads run (FIFO
-    does not share a core between equals), and for each of the hops between them: a pose
-    reached remote_sim's 1 kHz cycle a cycle later than over DDS, whose one reception
-    thread hands it over directly. They only move bytes, so above the owner they cost it
-    what they take. Returns how many were set now."""
+    runtimes: `rx-*` reads and decrypts the links and runs a link end's callbacks, `tx-*`,
+    `net-*`, `app-*`, `acc-*`), when the calling thread runs SCHED_FIFO; nothing at normal
+    scheduling. Zenoh starts them at the scheduling of the process and some only once a link
+    is up, so call it again later; `done` holds the thread ids already set (filled here). At
+    the owner's own priority a sample waits for the owner's thread to block before Zenoh's
+    threads run (FIFO does not share a core between equals), and for each of the hops
+    between them: a pose reached remote_sim's 1 kHz cycle a cycle later than over DDS, whose
+    one reception thread hands it over directly. Returns how many were set now."""
     try:
         if os.sched_getscheduler(0) != os.SCHED_FIFO:
             return 0
         priority = min(os.sched_getparam(0).sched_priority + 1, 99)
-        tasks = os.listdir('/proc/self/task')
     except (OSError, AttributeError):
         return 0
     promoted = 0
-    for task in tasks:
-        tid = int(task)
+    for tid, _ in _threads_named(ZENOH_THREADS):
         if tid in done:
             continue
         try:
-            with open(f'/proc/self/task/{task}/comm') as f:
-                if not f.read().startswith(ZENOH_THREADS):
-                    continue
             os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
         except OSError:  # the thread ended, or no right: it stays as it was
             continue
