@@ -67,14 +67,29 @@ class PointFollower:
                  ) * self._n
 
     def step(self, x_ref, v_ref, dt: float, substeps: int = 10) -> np.ndarray:
-        """Advance dt; returns the wall force at the end (this object's buffer)."""
+        """Advance dt; returns the wall force at the end (this object's buffer).
+
+        The substeps run on Python floats, one component at a time: on 3-vectors each numpy
+        operation costs more than the arithmetic, and remote_sim takes a step every cycle."""
         p = self.params
-        h = dt / substeps
-        x_ref, v_ref = np.asarray(x_ref, dtype=float), np.asarray(v_ref, dtype=float)
+        h, inv_m = dt / substeps, 1.0 / p.mass_kg
+        k, d, k_wall, d_wall = (p.stiffness_n_m, p.damping_n_s_m, p.wall_stiffness_n_m,
+                                p.wall_damping_n_s_m)
+        (n0, n1, n2), (w0, w1, w2) = self._n.tolist(), self._p.tolist()
+        r0, r1, r2 = (float(c) for c in x_ref)
+        s0, s1, s2 = (float(c) for c in v_ref)
+        x0, x1, x2 = self.x.tolist()
+        v0, v1, v2 = self.v.tolist()
         for _ in range(substeps):
-            force = (p.stiffness_n_m * (x_ref - self.x) + p.damping_n_s_m * (v_ref - self.v)
-                     + self.wall_force())
-            self.x += h * self.v
-            self.v += h * force / p.mass_kg
+            f0, f1, f2 = k * (r0 - x0) + d * (s0 - v0), k * (r1 - x1) + d * (s1 - v1), \
+                k * (r2 - x2) + d * (s2 - v2)
+            depth = n0 * (x0 - w0) + n1 * (x1 - w1) + n2 * (x2 - w2)
+            if depth > 0.0:  # the wall pushes back along -n (wall_force)
+                push = -(k_wall * depth + d_wall * (n0 * v0 + n1 * v1 + n2 * v2))
+                f0, f1, f2 = f0 + push * n0, f1 + push * n1, f2 + push * n2
+            x0, x1, x2 = x0 + h * v0, x1 + h * v1, x2 + h * v2
+            v0, v1, v2 = v0 + h * f0 * inv_m, v1 + h * f1 * inv_m, v2 + h * f2 * inv_m
+        self.x[:] = (x0, x1, x2)
+        self.v[:] = (v0, v1, v2)
         self.f_wall[:] = self.wall_force()
         return self.f_wall

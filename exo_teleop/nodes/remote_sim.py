@@ -210,7 +210,7 @@ class RemoteSim(TopicNode):
             self.v_ref[:] = 0.0  # no new pose: the target stands still
         force = self.robot.step(self.x_ref, self.v_ref, dt)
         msg = WrenchStamped()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = self.stamp_now()
         msg.header.frame_id = self.frame_id
         msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = force.tolist()
         if not self._drop():
