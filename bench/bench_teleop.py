@@ -32,7 +32,10 @@ and for Zenoh the link's own in-band round trip (its ping, on /diagnostics). Eac
 keeps its rounds' own figures (`per_round`: the host's speed just before the turn, contacts,
 p50, p99), and the table says in how many rounds a link's p99 was at or below the DDS link's
 of the same round: the pooled p99 of 600 contacts is the sixth longest, which one stall of
-the host during one turn decides. Asserts nothing.
+the host during one turn decides. Each Zenoh row also has its pooled p99 minus the DDS
+link's with a 95 % interval (p99_gap: a bootstrap that resamples each round's contacts
+within the round), so that a gap the contacts cannot resolve shows as an interval
+across zero. Asserts nothing.
 
 Then, in the same rounds, the bare transports under the links (bench/teleop_transports.py:
 two processes that send a pose's bytes back and forth, no bridge, no harness): DDS as the
@@ -265,6 +268,31 @@ def paired(row: dict, dds: dict | None) -> str:
     return f'{sum(a <= b for a, b in pairs)} of {len(pairs)}' if pairs else '-'
 
 
+def p99_gap(rounds_ms: list, dds_rounds_ms: list, rng: np.random.Generator,
+            reps: int = 2000) -> dict:
+    """The link's pooled round-trip p99 minus the DDS link's [ms], and its 95 % interval by a
+    bootstrap that resamples each round's contacts within that round (the two links of one
+    round shared the host's speed then; the rounds stay as they were)."""
+    def pooled_p99(rounds, draw):
+        return float(np.percentile(np.concatenate([draw(r) for r in rounds]), 99))
+    gap = pooled_p99(rounds_ms, lambda r: r) - pooled_p99(dds_rounds_ms, lambda r: r)
+
+    def resample(r):
+        return r[rng.integers(0, len(r), len(r))]
+    gaps = [pooled_p99(rounds_ms, resample) - pooled_p99(dds_rounds_ms, resample)
+            for _ in range(reps)]
+    low, high = np.percentile(gaps, [2.5, 97.5])
+    return {'ms': gap, 'low_ms': float(low), 'high_ms': float(high)}
+
+
+def gap_text(row: dict) -> str:
+    """'+4.5 (+1.2 to +8.1)': the p99 gap to DDS's and its interval, or '-'."""
+    gap = row.get('p99_minus_dds')
+    if gap is None:
+        return '-'
+    return f"{gap['ms']:+.1f} ({gap['low_ms']:+.1f} to {gap['high_ms']:+.1f})"
+
+
 def table(record: dict) -> str:
     """The docs' table of a result (bench/results/bench_teleop.json)."""
     lines = [f"Round trip on loopback, {record['duration_s']:g} s per link in "
@@ -272,8 +300,9 @@ def table(record: dict) -> str:
              f"remote_sim at 1 kHz ({benchlib.provenance(record)}){host_speed(record)}:", '',
              '| link | contacts | round trip p50 / p99 / max ms | feedback torque Hz | '
              'follower wrench Hz | CPU % per process | in-band round trip p50 / p99 ms | '
-             'host workload ms before its turns | rounds with p99 <= dds\'s |',
-             '|---|---|---|---|---|---|---|---|---|']
+             'host workload ms before its turns | rounds with p99 <= dds\'s | '
+             'p99 - dds\'s ms (95 % interval) |',
+             '|---|---|---|---|---|---|---|---|---|---|']
     dds = next((r for r in record['rows'] if r['link'] == 'dds'), None)
     for r in record['rows']:
         cpu = ', '.join(f'{k} {v:.0f}' for k, v in r['cpu_pct'].items())
@@ -282,7 +311,7 @@ def table(record: dict) -> str:
         lines.append(f"| {r['link']} | {r['contacts']} | {fmt(r.get('rtt_p50_ms'))} / "
                      f"{fmt(r.get('rtt_p99_ms'))} / {fmt(r.get('rtt_max_ms'), '.1f')} | "
                      f"{r['feedback_hz']:.0f} | {r['wrench_hz']:.0f} | {cpu} | {in_band} | "
-                     f"{turn_speeds(r)} | {paired(r, dds)} |")
+                     f"{turn_speeds(r)} | {paired(r, dds)} | {gap_text(r)} |")
     if 'transports' in record:
         bare = record['transports']
         lines += ['', teleop_transports.table(bare['rows'], bare['per_round'],
@@ -359,7 +388,12 @@ def main() -> int:
         workload_ms.append(round(hostspeed.now_s() * 1e3, 1))
     finally:
         rclpy.shutdown()
+    rounds_ms = {kind: [p['rtt_ms'] for p in parts[kind]] for kind in kinds}
     rows = [pooled(kind, parts[kind]) for kind in kinds]
+    if 'dds' in kinds and all(len(r) for r in rounds_ms['dds']):
+        for row in rows:
+            if row['link'] != 'dds' and all(len(r) for r in rounds_ms[row['link']]):
+                row['p99_minus_dds'] = p99_gap(rounds_ms[row['link']], rounds_ms['dds'], rng)
     result = {'duration_s': args.duration, 'rounds': args.rounds, 'seed': args.seed,
               'rate_hz': RATE_HZ, 'rows': rows,
               'host_workload_ms': {'quiet': hostspeed.QUIET_S * 1e3, 'rounds': workload_ms}}
