@@ -10,8 +10,8 @@ no added delay:
   connects to it; every sample proven and checked. DDS's path on one host has no router
   either: this is the like-for-like row.
 teleop_bridge and remote_sim run as processes at the priorities `bringup --teleop sim` gives
-them (the bridge at the loop's SCHED_FIFO 50, remote_sim and the router at 25, the bridge's
-link at its link_priority 30); this process plays the exoskeleton at the loop's priority
+them (the bridge at the loop's SCHED_FIFO 50, remote_sim at 25, the router at 26, the
+bridge's link at its link_priority 30); this process plays the exoskeleton at the loop's priority
 (publishes /exo/joint_states at 500 Hz) and moves the hand 7 mm down, into the follower's
 floor 0.1 mm below it, and out again every 50 ms. The follower weighs 10 g, so its own
 motion adds about 1 ms. The joint state that moves the hand in is sent at a random phase
@@ -116,7 +116,7 @@ def start(kind: str, floor_z: float, tmp: Path, procs: dict) -> None:
            '-p', 'rate_hz:=1000.0', '-p', 'mass_kg:=0.01', '-p', 'damping_n_s_m:=6.0']
     bridge = ['-p', 'passivity:=false', '-p', 'fade_up_s:=0.001']
     from exo_teleop.realtime import fifo_preexec
-    from exo_teleop.tools.bringup import REMOTE_SIM_PRIORITY
+    from exo_teleop.tools.bringup import REMOTE_SIM_PRIORITY, ROUTER_PRIORITY
     quiet = {'stdout': subprocess.DEVNULL, 'stderr': subprocess.DEVNULL}
     follower = dict(quiet, preexec_fn=fifo_preexec(REMOTE_SIM_PRIORITY))
     if kind == 'dds':
@@ -137,7 +137,8 @@ def start(kind: str, floor_z: float, tmp: Path, procs: dict) -> None:
                       'remote_sim': {'zenoh_config': str(out / 'follower.json5')}}
         else:
             router = deploy.local_sim_link(config, tmp / kind)
-            procs['router'] = subprocess.Popen(py + router, **follower)
+            procs['router'] = subprocess.Popen(py + router, **dict(
+                quiet, preexec_fn=fifo_preexec(ROUTER_PRIORITY)))
             time.sleep(1.0)
         follower_config = config['remote_sim']['zenoh_config']
         env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(

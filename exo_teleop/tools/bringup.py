@@ -38,6 +38,7 @@ from .bringup_plan import (  # noqa: F401 - the planning names benches and tests
     REFERENCES,
     REMOTE_SIM_DOMAIN_OFFSET,
     REMOTE_SIM_PRIORITY,
+    ROUTER_PRIORITY,
     TOPOLOGIES,
     apply_overrides,
     configure_teleop,
@@ -169,9 +170,9 @@ def run(args) -> int:
     if not supervisor.serve(socket_path()):  # `exo-teleop ctl` through this process
         say(f'another bringup answers ctl on ROS_DOMAIN_ID {os.environ.get("ROS_DOMAIN_ID")}: '
             'ctl reaches this session through DDS')
-    # the router stands for the network between the sites: real-time like the follower
+    # the router stands for the network between the sites: real-time, above the follower
     children = [Child('router', [sys.executable, '-m', *router], log_dir / 'router.log',
-                      priority=REMOTE_SIM_PRIORITY)] \
+                      priority=ROUTER_PRIORITY)] \
         if router else []
     children += start_children(args, names, params, executor, log_dir)
     topology = 'loop' if args.topology == 'loop' else \

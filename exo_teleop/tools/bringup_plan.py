@@ -159,6 +159,11 @@ REMOTE_SIM_DOMAIN_OFFSET = 1  # --teleop sim: the simulated follower's domain (l
 # remote_sim stands for another host: SCHED_FIFO, below the loop, the emulated devices and
 # the bridge's link (at normal scheduling the loaded host starved it into link losses)
 REMOTE_SIM_PRIORITY = 25
+# the router between them (one host: --teleop sim with remote zenoh) one above the follower:
+# it only forwards, in short bursts, and at the follower's own priority each of its hops
+# waited for the follower's cycle to block (FIFO does not share a core between equals);
+# one above, a round trip through it took 4.06 / 9.63 ms p50 / p99 against 4.66 / 11.27
+ROUTER_PRIORITY = REMOTE_SIM_PRIORITY + 1
 
 
 def dds_scope(args, names: list[str]) -> str:

@@ -71,7 +71,7 @@ class LoopPriority:
 def start_processes(link: str, passivity: bool, wall_point, direction, tmp: Path,
                     delay_ms: float, stall_prob: float, seed: int) -> list:
     from exo_teleop.realtime import fifo_preexec
-    from exo_teleop.tools.bringup import REMOTE_SIM_PRIORITY
+    from exo_teleop.tools.bringup import REMOTE_SIM_PRIORITY, ROUTER_PRIORITY
     py = [sys.executable, '-m']
     domain = int(os.environ.get('ROS_DOMAIN_ID', '0'))
     follower_env = dict(os.environ, ROS_DOMAIN_ID=str((domain + 1) % 233))
@@ -96,7 +96,8 @@ def start_processes(link: str, passivity: bool, wall_point, direction, tmp: Path
                                    ['127.0.0.1'])
         deploy.write_config('leader', d / 'leader.json5', f'tls/127.0.0.1:{relay_port}')
         procs.append(subprocess.Popen(py + ['exo_teleop.tools.cli', 'link', 'router',
-                                            '--config', str(d / 'router.json5')], **remote))
+                                            '--config', str(d / 'router.json5')],
+                                      **dict(remote, preexec_fn=fifo_preexec(ROUTER_PRIORITY))))
         procs.append(subprocess.Popen(py + [
             'exo_teleop.link.relay', '--listen', f'127.0.0.1:{relay_port}', '--upstream',
             f'127.0.0.1:{router_port}', '--delay-ms', str(delay_ms), '--jitter-ms', '1',
