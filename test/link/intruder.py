@@ -14,6 +14,7 @@ import sys
 import time
 
 FORGED_FORCE_N = 12345.0  # a value nothing genuine has: the tests look for it
+FRESH_S = 0.5  # a replay put again within this of the sample's stamp: well inside max_age_s
 WRENCH_KEY, POSE_KEY = 'teleop/follower/wrench', 'teleop/leader/pose'
 
 
@@ -73,7 +74,8 @@ def inject(config_path: str, seconds: float, sign: bool = False, replay: bool = 
     waited = time.monotonic() + 3.0
     while time.monotonic() < waited and not publishers[WRENCH_KEY].matching_status.matching:
         time.sleep(0.05)
-    counts = {'wrenches': 0, 'poses': 0, 'replays': 0,
+    from exo_teleop.link.signing import HEADER
+    counts = {'wrenches': 0, 'poses': 0, 'replays': 0, 'replays_fresh': 0,
               'matched': publishers[WRENCH_KEY].matching_status.matching}
     end = time.monotonic() + seconds
     while time.monotonic() < end:
@@ -91,6 +93,11 @@ def inject(config_path: str, seconds: float, sign: bool = False, replay: bool = 
             if attachment is not None and payload != wrench and attachment not in replayed:
                 replayed.add(attachment)
                 counts['replays'] += 1
+                # how old the copy is (its stamp, this host's clock): a starved intruder puts
+                # some again after the link's max_age_s, and they are refused as stale
+                stamp_ns = HEADER.unpack_from(attachment)[3] if len(attachment) >= HEADER.size \
+                    else time.time_ns()
+                counts['replays_fresh'] += time.time_ns() - stamp_ns <= FRESH_S * 1e9
                 publishers[WRENCH_KEY].put(payload, attachment=attachment)
         time.sleep(0.01)
     counts['heard_genuine'] = len(replayed) + sum(1 for p, _ in heard if p != wrench)

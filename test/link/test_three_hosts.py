@@ -260,7 +260,15 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
     timeline = [(round(t - restart_s, 2), v['link_refused_unsigned'], v['samples'])
                 for v, t in reports]
     assert int(values['link_refused_unsigned']) >= 0.9 * open_viewer['wrenches'], timeline
-    assert int(values['link_refused_replayed']) >= 0.9 * open_viewer['replays'], values
+    refused = {k[len('link_refused_'):]: int(v) for k, v in values.items()
+               if k.startswith('link_refused_')}
+    # every replay is refused: as replayed, or as stale where the intruder (normal
+    # scheduling, beside the real-time processes) put it again over max_age_s after its
+    # stamp (a CI run at 2.1x: 732 of 1366 replays counted replayed)
+    whole = f'refused {refused}, intruder {open_viewer}'  # a str: pytest cuts a dict's repr
+    assert refused['replayed'] >= 0.9 * open_viewer['replays_fresh'], whole
+    enough(open_viewer['replays_fresh'], 20, 'replays put again within 0.5 s of their stamp')
+    assert refused['replayed'] + refused['stale'] >= 0.9 * open_viewer['replays'], whole
     assert values['link_peer'] == 'follower' and float(values['link_rtt_ms_p50']) > 0.0
     # nothing in the clear: every connection through the hub is TLS records from its start,
     # and none of the leader's poses (their CDR bytes, from the bag) is in any of them
