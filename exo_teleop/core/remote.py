@@ -47,6 +47,7 @@ class PointFollower:
         self._n = np.asarray(params.wall_normal, dtype=float)
         self._n /= np.linalg.norm(self._n)
         self._p = np.asarray(params.wall_point_m, dtype=float)
+        self._n_list, self._p_list = self._n.tolist(), self._p.tolist()
         self.x = np.zeros(3)
         self.v = np.zeros(3)
         self.f_wall = np.zeros(3)
@@ -59,12 +60,18 @@ class PointFollower:
 
     def wall_force(self) -> np.ndarray:
         """Force of the wall on the tool at the current state [N] (a new array)."""
-        depth = float(self._n @ (self.x - self._p))
+        return self._wall_push(self.x.tolist(), self.v.tolist()) * self._n
+
+    def _wall_push(self, x, v) -> float:
+        """The wall's force along its normal n [N] at position x, velocity v (3 floats each):
+        -(k e + d n.v) with e = n.(x - p) the depth, when inside (e > 0), else 0."""
+        (n0, n1, n2), (w0, w1, w2) = self._n_list, self._p_list
+        depth = n0 * (x[0] - w0) + n1 * (x[1] - w1) + n2 * (x[2] - w2)
         if depth <= 0.0:
-            return np.zeros(3)
+            return 0.0
         p = self.params
-        return -(p.wall_stiffness_n_m * depth + p.wall_damping_n_s_m * float(self._n @ self.v)
-                 ) * self._n
+        return -(p.wall_stiffness_n_m * depth
+                 + p.wall_damping_n_s_m * (n0 * v[0] + n1 * v[1] + n2 * v[2]))
 
     def step(self, x_ref, v_ref, dt: float, substeps: int = 10) -> np.ndarray:
         """Advance dt; returns the wall force at the end (this object's buffer).
@@ -73,20 +80,17 @@ class PointFollower:
         operation costs more than the arithmetic, and remote_sim takes a step every cycle."""
         p = self.params
         h, inv_m = dt / substeps, 1.0 / p.mass_kg
-        k, d, k_wall, d_wall = (p.stiffness_n_m, p.damping_n_s_m, p.wall_stiffness_n_m,
-                                p.wall_damping_n_s_m)
-        (n0, n1, n2), (w0, w1, w2) = self._n.tolist(), self._p.tolist()
+        k, d = p.stiffness_n_m, p.damping_n_s_m
+        n0, n1, n2 = self._n_list
         r0, r1, r2 = (float(c) for c in x_ref)
         s0, s1, s2 = (float(c) for c in v_ref)
         x0, x1, x2 = self.x.tolist()
         v0, v1, v2 = self.v.tolist()
         for _ in range(substeps):
-            f0, f1, f2 = k * (r0 - x0) + d * (s0 - v0), k * (r1 - x1) + d * (s1 - v1), \
-                k * (r2 - x2) + d * (s2 - v2)
-            depth = n0 * (x0 - w0) + n1 * (x1 - w1) + n2 * (x2 - w2)
-            if depth > 0.0:  # the wall pushes back along -n (wall_force)
-                push = -(k_wall * depth + d_wall * (n0 * v0 + n1 * v1 + n2 * v2))
-                f0, f1, f2 = f0 + push * n0, f1 + push * n1, f2 + push * n2
+            push = self._wall_push((x0, x1, x2), (v0, v1, v2))
+            f0 = k * (r0 - x0) + d * (s0 - v0) + push * n0
+            f1 = k * (r1 - x1) + d * (s1 - v1) + push * n1
+            f2 = k * (r2 - x2) + d * (s2 - v2) + push * n2
             x0, x1, x2 = x0 + h * v0, x1 + h * v1, x2 + h * v2
             v0, v1, v2 = v0 + h * f0 * inv_m, v1 + h * f1 * inv_m, v2 + h * f2 * inv_m
         self.x[:] = (x0, x1, x2)
