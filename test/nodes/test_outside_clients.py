@@ -11,7 +11,7 @@ import warnings
 
 import pytest
 from repo_paths import REPO
-from ros_helpers import judged_on_a_working_host
+from ros_helpers import judged_on_a_working_host, workload_now_s
 from test_node_graph import Bringup, loop_held, loop_rate_hz
 
 from exo_teleop.tools.session_diagnostics import read_session_diagnostics
@@ -24,6 +24,7 @@ pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it al
 OUTSIDE_RATE_HZ = 50.0  # rt_loop's default (config/bringup.yaml)
 CLIENTS = 3
 COUNT_S = 6.0
+HOST_SLOWER = 1.3  # judged up to this much slower than quiet (the comment at the check)
 
 
 def bag_rates(bag, start_s: float, end_s: float) -> dict:
@@ -44,6 +45,7 @@ def compose_line(logs, prefix: str) -> dict:
 
 
 def test_three_outside_clients_get_the_outside_rate_from_the_broadcaster(tmp_path):
+    workload_s = workload_now_s()  # the host's speed before the session, too
     run = Bringup(tmp_path, '--duration', '18')
     run.wait_enabled()
     time.sleep(1.0)
@@ -91,9 +93,11 @@ def test_three_outside_clients_get_the_outside_rate_from_the_broadcaster(tmp_pat
         assert broadcast['published'] + broadcast['superseded'] >= 0.99 * outside['sent'], \
             counts
     # the broadcaster and the clients run below the loop and the emulator: a slow machine
-    # (ros_helpers.WORKING_HOST_SLOWER) starves them, not the code (a CI run at 2.4x: a
-    # client got 46.7 Hz of 47.5, then the loop dropped 315 of 8432; passed at 1.34x)
-    judged_on_a_working_host(check, 'the outside rates')
+    # (HOST_SLOWER, before or after the session) starves them, not the code (a CI run at
+    # 2.4x: a client got 46.7 Hz of 47.5, then the loop dropped 315 of 8432; passed at
+    # 1.34x; one at 1.44x by the next test: the loop dropped 155 of 8504, a client 36.9 Hz)
+    judged_on_a_working_host(check, 'the outside rates', before_s=workload_s,
+                             slower=HOST_SLOWER)
     assert end_s - start_s > 0.5 * COUNT_S, (start_s, end_s)  # they counted together
 
 
