@@ -24,7 +24,9 @@ the host does falls on each alike; each link's round trips are pooled over its r
 
 Round trip = first /teleop/feedback_torque with contact torque - the joint state that moved
 the hand into the floor: exo -> bridge -> link -> (DDS, or Zenoh via the router) -> the
-follower's side -> remote_sim -> back, plus one remote_sim tick and one bridge sample. Also:
+follower's side -> remote_sim -> back, plus one remote_sim tick and one bridge sample. A
+contact with nothing back before the next one (100 ms) is missed: counted, and taken as 100
+ms in the percentiles (left out, the worst contacts would vanish from the p99). Also:
 feedback torques received per second, follower wrenches the bridge accepted per second (its
 /diagnostics count: this process does not subscribe to them, it would cost the host ~1 kHz
 of deserializing), the CPU of each process,
@@ -158,6 +160,34 @@ def start(kind: str, floor_z: float, tmp: Path, procs: dict) -> None:
         preexec_fn=fifo_preexec(LOOP_PRIORITY))
 
 
+class Contacts:
+    """The round trip of each contact: from the joint state that moved the hand in to the
+    first feedback torque with contact torque. It is awaited until the next contact begins
+    (the hand goes in every WINDOW_S; it is out for the second half of that, and what comes
+    back then is still this contact's: out of the floor the follower pushes nothing). A
+    contact with no feedback by then is missed and counts as WINDOW_S (100 ms), the longest
+    the bench can tell: a p99 there is a floor, not a measure. Times [s], monotonic."""
+
+    WINDOW_S = 2 * STEP_EVERY / RATE_HZ
+
+    def __init__(self):
+        self.sent_s, self.rtt_s, self.missed = None, [], 0
+
+    def begin(self, now_s: float) -> None:
+        if self.sent_s is not None:  # the one before had nothing back
+            self.missed += 1
+            self.rtt_s.append(self.WINDOW_S)
+        self.sent_s = now_s
+
+    def feedback(self, now_s: float) -> None:
+        if self.sent_s is not None:
+            self.rtt_s.append(min(now_s - self.sent_s, self.WINDOW_S))
+            self.sent_s = None
+
+    def round_trips_ms(self) -> np.ndarray:
+        return np.array(self.rtt_s) * 1e3
+
+
 def measure(kind: str, duration_s: float, tmp: Path, rng: np.random.Generator) -> dict:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -175,14 +205,13 @@ def measure(kind: str, duration_s: float, tmp: Path, rng: np.random.Generator) -
     try_promote_thread(LOOP_PRIORITY, refused)
     promote_dds_threads(LOOP_PRIORITY, refused)
     procs = {}
-    state = {'k': 0, 'inside': False, 'sent_at': None, 'rtt': [], 'torques': 0,
-             'wrenches': [], 'link': {}}
+    state = {'k': 0, 'inside': False, 'torques': 0, 'wrenches': [], 'link': {}}
+    contacts = Contacts()
 
     def on_torque(msg):
         state['torques'] += 1
-        if state['sent_at'] is not None and max(map(abs, msg.effort)) > 1e-3:
-            state['rtt'].append(time.monotonic() - state['sent_at'])
-            state['sent_at'] = None
+        if max(map(abs, msg.effort)) > 1e-3:
+            contacts.feedback(time.monotonic())
 
     def on_diag(msg):
         for st in msg.status:
@@ -195,10 +224,9 @@ def measure(kind: str, duration_s: float, tmp: Path, rng: np.random.Generator) -
         k = state['k'] = state['k'] + 1
         if k % STEP_EVERY == 0 and measuring:
             state['inside'] = not state['inside']
-            state['sent_at'] = None
             if state['inside']:  # at a random phase within the tick (see the docstring)
                 time.sleep(rng.uniform(0.0, 1.0 / RATE_HZ))
-                state['sent_at'] = time.monotonic()
+                contacts.begin(time.monotonic())
         q = q_in if state['inside'] else q_out
         pub.publish(joint_state(node.get_clock().now().to_msg(), q, [0.0] * 4, [0.0] * 4))
     pub = node.create_publisher(JointState, '/exo/joint_states', 10)
@@ -227,7 +255,8 @@ def measure(kind: str, duration_s: float, tmp: Path, rng: np.random.Generator) -
             proc.terminate()
             proc.wait(timeout=10)
     (t0_s, n0), (t1_s, n1) = state['wrenches'][0], state['wrenches'][-1]
-    row = {'rtt_ms': np.array(state['rtt']) * 1e3, 'feedback_hz': state['torques'] / span,
+    row = {'rtt_ms': contacts.round_trips_ms(), 'missed': contacts.missed,
+           'feedback_hz': state['torques'] / span,
            'wrench_hz': (n1 - n0) / (t1_s - t0_s),
            'cpu_pct': cpu, 'fifo_refused': bool(refused)}
     if kind != 'dds':
@@ -294,6 +323,12 @@ def gap_text(row: dict) -> str:
     return f"{gap['ms']:+.1f} ({gap['low_ms']:+.1f} to {gap['high_ms']:+.1f})"
 
 
+def contacts_text(row: dict) -> str:
+    """'600', or '600 (3 missed)': a missed contact counts as Contacts.WINDOW_S."""
+    missed = row.get('missed', 0)
+    return f"{row['contacts']} ({missed} missed)" if missed else str(row['contacts'])
+
+
 def table(record: dict) -> str:
     """The docs' table of a result (bench/results/bench_teleop.json)."""
     lines = [f"Round trip on loopback, {record['duration_s']:g} s per link in "
@@ -309,7 +344,7 @@ def table(record: dict) -> str:
         cpu = ', '.join(f'{k} {v:.0f}' for k, v in r['cpu_pct'].items())
         in_band = (f"{fmt(r['in_band_rtt_p50_ms'])} / {fmt(r['in_band_rtt_p99_ms'])}"
                    if 'in_band_rtt_p50_ms' in r else '-')
-        lines.append(f"| {r['link']} | {r['contacts']} | {fmt(r.get('rtt_p50_ms'))} / "
+        lines.append(f"| {r['link']} | {contacts_text(r)} | {fmt(r.get('rtt_p50_ms'))} / "
                      f"{fmt(r.get('rtt_p99_ms'))} / {fmt(r.get('rtt_max_ms'), '.1f')} | "
                      f"{r['feedback_hz']:.0f} | {r['wrench_hz']:.0f} | {cpu} | {in_band} | "
                      f"{turn_speeds(r)} | {paired(r, dds)} | {gap_text(r)} |")
@@ -323,7 +358,8 @@ def table(record: dict) -> str:
 def per_round(part: dict) -> dict:
     """One turn of a link: the host's speed just before it, its contacts and round trip."""
     rtt_ms = part['rtt_ms']
-    out = {'workload_ms': part.get('workload_ms'), 'contacts': int(len(rtt_ms))}
+    out = {'workload_ms': part.get('workload_ms'), 'contacts': int(len(rtt_ms)),
+           'missed': part['missed']}
     if len(rtt_ms):
         out.update(rtt_p50_ms=round(float(np.percentile(rtt_ms, 50)), 3),
                    rtt_p99_ms=round(float(np.percentile(rtt_ms, 99)), 3))
@@ -335,7 +371,8 @@ def pooled(kind: str, parts: list) -> dict:
     each round's own figures (per_round)."""
     turns = [per_round(p) for p in parts]
     rtt_ms = np.concatenate([p.pop('rtt_ms') for p in parts])
-    row = {'link': kind, 'rounds': len(parts), 'contacts': int(len(rtt_ms)), 'per_round': turns}
+    row = {'link': kind, 'rounds': len(parts), 'contacts': int(len(rtt_ms)),
+           'missed': sum(p['missed'] for p in parts), 'per_round': turns}
     if len(rtt_ms):
         row.update(rtt_p50_ms=float(np.percentile(rtt_ms, 50)),
                    rtt_p99_ms=float(np.percentile(rtt_ms, 99)), rtt_max_ms=float(rtt_ms.max()))

@@ -34,3 +34,19 @@ def test_two_alike_links_have_an_interval_around_zero():
                                reps=500)
     assert gap['low_ms'] < 0.0 < gap['high_ms']
     assert bench_teleop.gap_text({}) == '-'
+
+
+def test_a_contact_with_nothing_back_counts_as_missed_at_the_window():
+    contacts = bench_teleop.Contacts()
+    contacts.begin(0.0)
+    contacts.feedback(0.004)  # 4 ms
+    contacts.feedback(0.006)  # a later torque of the same contact: not a round trip
+    contacts.begin(0.1)  # nothing back for this one ...
+    contacts.begin(0.2)  # ... by the next
+    contacts.feedback(0.27)  # 70 ms: late, still measured
+    contacts.begin(0.3)
+    contacts.feedback(0.45)  # over the window: as long as the bench can tell
+    assert contacts.missed == 1
+    assert np.allclose(contacts.round_trips_ms(), [4.0, 100.0, 70.0, 100.0])
+    row = {'contacts': 4, 'missed': 1}
+    assert bench_teleop.contacts_text(row) == '4 (1 missed)'
