@@ -93,6 +93,33 @@ def promote_zenoh_threads(done: set) -> int:
     return promoted
 
 
+def thread_count() -> int:
+    """This process's threads now (/proc/self/stat: one read, about 20 us against about 0.3-0.7
+    ms to read every thread's name)."""
+    with open('/proc/self/stat', 'rb') as f:
+        return int(f.read().rsplit(b')', 1)[1].split()[17])
+
+
+class ZenohThreadPromoter:
+    """promote_zenoh_threads, called as often as a caller likes, that reads the threads'
+    names only when the process's thread count changed, or RECHECK_S after it last did (a
+    thread that started as another ended leaves the count as it was)."""
+
+    RECHECK_S = 10.0
+
+    def __init__(self):
+        self.promoted: set[int] = set()  # the thread ids set (promote_zenoh_threads' done)
+        self._count, self._next_walk_s = -1, 0.0
+
+    def __call__(self, now_s: float) -> int:
+        """Promote what is new; now_s is the caller's monotonic time [s]. Returns how many."""
+        count = thread_count()
+        if count == self._count and now_s < self._next_walk_s:
+            return 0
+        self._count, self._next_walk_s = count, now_s + self.RECHECK_S
+        return promote_zenoh_threads(self.promoted)
+
+
 def promote_python_threads(priority: int, errors: list) -> int:
     """SCHED_FIFO `priority` for every Python thread of this process still at normal
     scheduling (a helper started before the process was promoted: the recorder's writer,

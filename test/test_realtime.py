@@ -169,3 +169,49 @@ def test_the_zenoh_threads_run_one_above_a_fifo_owner_and_alone_at_normal(priori
         assert out[0] == 'promoted 0 again 0', out
     assert all((int(t[1]), int(t[2])) == want_zenoh for t in zenoh_threads), out
     assert all((int(t[1]), int(t[2])) == want_other for t in others), out
+
+
+PROMOTER_SCRIPT = r'''
+import os, threading
+from exo_teleop.realtime import ZenohThreadPromoter
+def named(name, ready, rename=None, renamed=None):
+    def run():
+        with open(f'/proc/self/task/{threading.get_native_id()}/comm', 'w') as f:
+            f.write(name)
+        ready.set()
+        if rename:
+            renamed.wait()
+            with open(f'/proc/self/task/{threading.get_native_id()}/comm', 'w') as f:
+                f.write(rename)
+        stop.wait()
+    return threading.Thread(target=run, daemon=True)
+stop, later, renamed = threading.Event(), threading.Event(), threading.Event()
+promote = ZenohThreadPromoter()
+a_ready, b_ready = threading.Event(), threading.Event()
+b = named('other', b_ready, rename='tx-b', renamed=renamed)
+b.start(); b_ready.wait()
+print(promote(0.0))  # no Zenoh thread yet
+a = named('rx-a', a_ready); a.start(); a_ready.wait()
+print(promote(1.0))  # one thread more: rx-a
+renamed.set()
+while open(f'/proc/self/task/{b.native_id}/comm').read().strip() != 'tx-b':
+    pass
+print(promote(2.0))  # as many threads as before: not looked at
+print(promote(1.0 + ZenohThreadPromoter.RECHECK_S + 0.5))  # the recheck finds tx-b
+for t in (a, b):
+    print(os.sched_getscheduler(t.native_id), os.sched_getparam(t.native_id).sched_priority)
+stop.set()
+'''
+
+
+def test_the_promoter_reads_the_names_when_the_thread_count_changes_or_at_its_recheck():
+    """At SCHED_FIFO 20: a thread named rx-a started after the first call is set to 21 at
+    the next; a thread renamed tx-b (the count unchanged) is left until the recheck, then
+    set too (read back from the kernel)."""
+    import sys
+    proc = subprocess.run([sys.executable, '-c', PROMOTER_SCRIPT], capture_output=True,
+                          text=True, timeout=60, preexec_fn=fifo_preexec(20))  # noqa: PLW1509
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    fifo = str(os.SCHED_FIFO)
+    assert proc.stdout.split('\n')[:-1] == ['0', '1', '0', '1', f'{fifo} 21', f'{fifo} 21'], \
+        proc.stdout

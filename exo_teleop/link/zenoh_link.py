@@ -27,7 +27,7 @@ from collections import deque
 import numpy as np
 
 from ..core.stats import percentiles
-from ..realtime import promote_zenoh_threads
+from ..realtime import ZenohThreadPromoter
 from . import signing
 from .zconfig import LinkSettings, other_side, ros_name_to_key
 
@@ -95,7 +95,7 @@ class ZenohLink:
         self.peer_heard_mono = -float('inf')
         self._ping_seq = 0
         self._last_identity_error = ''
-        self._promoted: set[int] = set()  # Zenoh's threads set above this end's owner
+        self._promote = ZenohThreadPromoter()  # Zenoh's threads, above this end's owner
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._send_lock = threading.Lock()
@@ -147,7 +147,7 @@ class ZenohLink:
         while not self._stop.is_set():
             now = time.monotonic()
             if now >= next_promote:  # Zenoh starts some of its threads once a link is up
-                promote_zenoh_threads(self._promoted)
+                self._promote(now)
                 next_promote = now + PROMOTE_EVERY_S
             if now >= next_identity and self.channel is not None:
                 self._put_identity()
