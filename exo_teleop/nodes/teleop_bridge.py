@@ -189,10 +189,6 @@ class TeleopBridge(TopicNode):
         self._drain_link(now)
         self.link.watch(now)
 
-    def _send_link(self, *messages) -> None:
-        for tag, msg in messages:
-            self.link.send(tag, cdr.serialize(msg, serialize_message))
-
     # -- inputs ---------------------------------------------------------------------------
     def _on_wrench(self, msg: WrenchStamped) -> bool:
         f, m = msg.wrench.force, msg.wrench.torque
@@ -265,11 +261,14 @@ class TeleopBridge(TopicNode):
         q_remote, qd_remote = self.joint_map.apply(q, qd)
         leader_joints = joint_state(stamp, q_remote, qd_remote, joints=self.joint_map.names)
         leader_pose = self._pose(stamp, target, hand_pose[:3, :3])
-        self.pubs['joints'].publish(leader_joints)
-        self.pubs['pose'].publish(leader_pose)
-        if self.link is not None:
-            self._send_link((link_datagrams.LEADER_JOINTS, leader_joints),
-                            (link_datagrams.LEADER_POSE, leader_pose))
+        for key, tag, msg in (('joints', link_datagrams.LEADER_JOINTS, leader_joints),
+                              ('pose', link_datagrams.LEADER_POSE, leader_pose)):
+            if self.link is None:
+                self.pubs[key].publish(msg)
+                continue
+            data = cdr.serialize(msg, serialize_message)  # once, for the graph and the link
+            self.pubs[key].publish(data)
+            self.link.send(tag, data)
 
     # -- the feedback -------------------------------------------------------------------
     def _feedback(self, J_hand: np.ndarray, qd: np.ndarray, dt: float, now: float
