@@ -1,4 +1,6 @@
-"""`exo-teleop ctl` against a mock session (with the simulated follower), and against none.
+"""`exo-teleop ctl` against a mock session (with the simulated follower across the one-host
+Zenoh deployment that the bringup makes: a router on 127.0.0.1, mutual TLS, signed samples),
+and against none.
 Each subcommand is checked by what changed in the session: a topic, a parameter, a state the
 nodes report; never by ctl's own words alone."""
 
@@ -29,7 +31,8 @@ def session(tmp_path_factory):
     # that a host stalling the emulator's core for 100 ms (a CI run latched
     # "motor 1 silent for 101 ms" under test_enable_disable) does not fault the session
     proc = start_logged([*CLI, 'bringup', '--teleop', '--duration', '120', '--log-dir',
-                         str(logs), '--set', 'motor_driver.silent_timeout_s=0.5'],
+                         str(logs), '--set', 'motor_driver.silent_timeout_s=0.5',
+                         '--set', 'teleop_bridge.remote=zenoh'],
                         logs / 'bringup.out')
     assert wait_for(lambda: 'motors enabled' in output_of(proc) or proc.poll() is not None,
                     90.0, 0.1), output_of(proc)[-3000:]
@@ -123,6 +126,69 @@ def test_the_command_line_status_and_a_refusal(session):
     assert all(w in out.stdout for w in wanted), out.stdout
     out = ctl('param', 'set', 'motor_driver', 'torque_limit_nm', '60')
     assert out.returncode == 1 and 'above its value at start' in out.stdout, out
+
+
+def descendants(pid: int) -> dict:
+    """{pid: command line} of every process under pid (from /proc)."""
+    children: dict[int, list[int]] = {}
+    cmdlines = {}
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/stat') as f:
+                ppid = int(f.read().rsplit(')', 1)[1].split()[1])
+            with open(f'/proc/{entry}/cmdline', 'rb') as f:
+                cmdlines[int(entry)] = f.read().replace(b'\0', b' ').decode()
+        except (OSError, ValueError):
+            continue
+        children.setdefault(ppid, []).append(int(entry))
+    found, todo = {}, list(children.get(pid, ()))
+    while todo:
+        child = todo.pop()
+        found[child] = cmdlines.get(child, '')
+        todo += children.get(child, ())
+    return found
+
+
+def thread_scheduling(pid: int) -> dict:
+    """{thread name: {(policy, priority), ...}} of a process, read from the kernel."""
+    out: dict[str, set] = {}
+    for task in os.listdir(f'/proc/{pid}/task'):
+        try:
+            with open(f'/proc/{pid}/task/{task}/comm') as f:
+                name = f.read().strip()
+            tid = int(task)
+            policy = (os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
+        except OSError:
+            continue
+        out.setdefault(name, set()).add(policy)
+    return out
+
+
+@REALTIME
+def test_the_one_host_zenoh_link_is_up_with_the_router_above_the_follower(session):
+    """`ctl status` shows the link up with the follower as its peer; read back from the
+    kernel, the router runs SCHED_FIFO 26 (every thread), one above remote_sim's 25, and
+    remote_sim's Zenoh threads (rx-, tx-) one above it, at 26."""
+    end = time.monotonic() + 20.0
+    while True:
+        out = ctl('status')
+        if 'link        up, peer follower' in out.stdout or time.monotonic() > end:
+            break
+        time.sleep(0.5)
+    assert 'link        up, peer follower' in out.stdout, out.stdout
+    procs = descendants(session.pid)
+    router = [p for p, cmd in procs.items() if ' link router ' in f'{cmd} ']
+    follower = [p for p, cmd in procs.items() if 'remote_sim' in cmd and 'link router' not in cmd]
+    assert len(router) == 1 and len(follower) == 1, procs
+    fifo = os.SCHED_FIFO
+    router_threads = thread_scheduling(router[0])
+    assert set().union(*router_threads.values()) == {(fifo, 26)}, router_threads
+    follower_threads = thread_scheduling(follower[0])
+    zenoh = {n: p for n, p in follower_threads.items() if n.startswith(('rx-', 'tx-'))}
+    assert zenoh and set().union(*zenoh.values()) == {(fifo, 26)}, follower_threads
+    assert (fifo, 25) in set().union(*follower_threads.values()), follower_threads
 
 
 @REALTIME
