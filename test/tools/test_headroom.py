@@ -15,8 +15,9 @@ none of the project's code (HOST_WORKLOAD_S) before the session and after it: ev
 met passes whatever the machine's speed; a bound missed fails, unless the machine ran the
 workload more than HOST_SLOWER times slower than it does when quiet, before or after the
 session, and then the test skips with the figures instead of judging. Above HOPELESS times
-slower before the session it skips at once (at 1.3 the page drew in 21 s, at 1.7 it did not
-draw in 30 s: such a run could only skip, a minute later)."""
+slower before the session it skips at once (no run drew in time above 1.26: at 1.3 the page
+drew in 21 s, at 1.26-1.54 in 25-27 s, at 1.7 not in 30 s; such a run could only skip, 60-90
+s later, in a CI run near its time limit)."""
 
 import re
 import subprocess
@@ -58,7 +59,7 @@ STATUS_BOUND_S, DISABLE_BOUND_S = 3.0, 2.0
 STATES_PER_S = 950.0
 WANTED = {'3-D view': 0.01, 'plots': 0.005}  # drawn share of each region (test_view.py)
 HOST_SLOWER = 1.08  # quiet runs read up to 1.04; at 1.1-1.54 drawn in 9-14 s or 21-27 s
-HOPELESS = 1.5
+HOPELESS = 1.3  # the slowest host any run drew in time on: 1.26 (13 s); at 1.3, 21 s
 SHOT_EVERY_S = 1.0  # looks at the screen
 
 
