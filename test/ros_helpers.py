@@ -172,6 +172,31 @@ def enable_motors(node, timeout_s=15.0, attempts=5):
     return response
 
 
+def descendants_of(pid: int) -> list[int]:
+    """Every process below pid (from /proc: each thread's children)."""
+    out = []
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        for child in map(int, (task / 'children').read_text().split()):
+            out += [child, *descendants_of(child)]
+    return out
+
+
+def thread_scheduling(pid: int) -> dict:
+    """{thread name: {(policy, priority), ...}} of a process, read from the kernel (a thread
+    that ended meanwhile is left out)."""
+    out: dict[str, set] = {}
+    for task in os.listdir(f'/proc/{pid}/task'):
+        try:
+            with open(f'/proc/{pid}/task/{task}/comm') as f:
+                name = f.read().strip()
+            tid = int(task)
+            policy = (os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
+        except OSError:
+            continue
+        out.setdefault(name, set()).add(policy)
+    return out
+
+
 def sockets_of(pids: list[int], protocols=('tcp', 'tcp6', 'udp', 'udp6')) -> list[tuple]:
     """(protocol, local 'HEXIP:HEXPORT', TCP state hex) of every socket the processes hold,
     read from /proc (their fds, then their network namespace's tables), not from the code."""

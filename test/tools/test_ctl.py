@@ -10,7 +10,14 @@ import sys
 import time
 
 import pytest
-from ros_helpers import judged_on_a_working_host, output_of, start_logged, wait_for
+from ros_helpers import (
+    descendants_of,
+    judged_on_a_working_host,
+    output_of,
+    start_logged,
+    thread_scheduling,
+    wait_for,
+)
 
 # the tests against a session are judged in real time (`make test` runs them alone);
 # bad input and no session are not
@@ -128,42 +135,12 @@ def test_the_command_line_status_and_a_refusal(session):
     assert out.returncode == 1 and 'above its value at start' in out.stdout, out
 
 
-def descendants(pid: int) -> dict:
-    """{pid: command line} of every process under pid (from /proc)."""
-    children: dict[int, list[int]] = {}
-    cmdlines = {}
-    for entry in os.listdir('/proc'):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f'/proc/{entry}/stat') as f:
-                ppid = int(f.read().rsplit(')', 1)[1].split()[1])
-            with open(f'/proc/{entry}/cmdline', 'rb') as f:
-                cmdlines[int(entry)] = f.read().replace(b'\0', b' ').decode()
-        except (OSError, ValueError):
-            continue
-        children.setdefault(ppid, []).append(int(entry))
-    found, todo = {}, list(children.get(pid, ()))
-    while todo:
-        child = todo.pop()
-        found[child] = cmdlines.get(child, '')
-        todo += children.get(child, ())
-    return found
-
-
-def thread_scheduling(pid: int) -> dict:
-    """{thread name: {(policy, priority), ...}} of a process, read from the kernel."""
-    out: dict[str, set] = {}
-    for task in os.listdir(f'/proc/{pid}/task'):
-        try:
-            with open(f'/proc/{pid}/task/{task}/comm') as f:
-                name = f.read().strip()
-            tid = int(task)
-            policy = (os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
-        except OSError:
-            continue
-        out.setdefault(name, set()).add(policy)
-    return out
+def cmdline(pid: int) -> str:
+    try:
+        with open(f'/proc/{pid}/cmdline', 'rb') as f:
+            return f.read().replace(b'\0', b' ').decode()
+    except OSError:  # ended meanwhile
+        return ''
 
 
 @REALTIME
@@ -178,7 +155,7 @@ def test_the_one_host_zenoh_link_is_up_with_the_router_above_the_follower(sessio
             break
         time.sleep(0.5)
     assert 'link        up, peer follower' in out.stdout, out.stdout
-    procs = descendants(session.pid)
+    procs = {pid: cmdline(pid) for pid in descendants_of(session.pid)}
     router = [p for p, cmd in procs.items() if ' link router ' in f'{cmd} ']
     follower = [p for p, cmd in procs.items() if 'remote_sim' in cmd and 'link router' not in cmd]
     assert len(router) == 1 and len(follower) == 1, procs

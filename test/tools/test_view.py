@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_helpers import free_port, sockets_of, wait_for
+from ros_helpers import descendants_of, free_port, sockets_of, wait_for
 
 from exo_teleop.bag.reader import read_messages
 from exo_teleop.core.model import ExoModel
@@ -69,15 +69,6 @@ def is_loopback(proto: str, local: str) -> bool:
     if proto.endswith('6'):
         return address in ('00000000000000000000000001000000',)  # ::1
     return address == '0100007F'  # 127.0.0.1, little-endian hex
-
-
-def descendants_of(pid: int) -> list[int]:
-    """Every process below pid."""
-    out = []
-    for task in Path(f'/proc/{pid}/task').iterdir():
-        for child in map(int, (task / 'children').read_text().split()):
-            out += [child, *descendants_of(child)]
-    return out
 
 
 @pytest.fixture(scope='module')
