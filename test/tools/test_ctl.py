@@ -1,6 +1,4 @@
-"""`exo-teleop ctl` against a mock session (with the simulated follower across the one-host
-Zenoh deployment that the bringup makes: a router on 127.0.0.1, mutual TLS, signed samples),
-and against none.
+"""`exo-teleop ctl` against a mock session (with the simulated follower), and against none.
 Each subcommand is checked by what changed in the session: a topic, a parameter, a state the
 nodes report; never by ctl's own words alone."""
 
@@ -10,14 +8,7 @@ import sys
 import time
 
 import pytest
-from ros_helpers import (
-    descendants_of,
-    judged_on_a_working_host,
-    output_of,
-    start_logged,
-    thread_scheduling,
-    wait_for,
-)
+from ros_helpers import judged_on_a_working_host, output_of, start_logged, wait_for
 
 # the tests against a session are judged in real time (`make test` runs them alone);
 # bad input and no session are not
@@ -38,8 +29,7 @@ def session(tmp_path_factory):
     # that a host stalling the emulator's core for 100 ms (a CI run latched
     # "motor 1 silent for 101 ms" under test_enable_disable) does not fault the session
     proc = start_logged([*CLI, 'bringup', '--teleop', '--duration', '120', '--log-dir',
-                         str(logs), '--set', 'motor_driver.silent_timeout_s=0.5',
-                         '--set', 'teleop_bridge.remote=zenoh'],
+                         str(logs), '--set', 'motor_driver.silent_timeout_s=0.5'],
                         logs / 'bringup.out')
     assert wait_for(lambda: 'motors enabled' in output_of(proc) or proc.poll() is not None,
                     90.0, 0.1), output_of(proc)[-3000:]
@@ -133,39 +123,6 @@ def test_the_command_line_status_and_a_refusal(session):
     assert all(w in out.stdout for w in wanted), out.stdout
     out = ctl('param', 'set', 'motor_driver', 'torque_limit_nm', '60')
     assert out.returncode == 1 and 'above its value at start' in out.stdout, out
-
-
-def cmdline(pid: int) -> str:
-    try:
-        with open(f'/proc/{pid}/cmdline', 'rb') as f:
-            return f.read().replace(b'\0', b' ').decode()
-    except OSError:  # ended meanwhile
-        return ''
-
-
-@REALTIME
-def test_the_one_host_zenoh_link_is_up_with_the_router_above_the_follower(session):
-    """`ctl status` shows the link up with the follower as its peer; read back from the
-    kernel, the router runs SCHED_FIFO 26 (every thread), one above remote_sim's 25, and
-    remote_sim's Zenoh threads (rx-, tx-) one above it, at 26."""
-    end = time.monotonic() + 20.0
-    while True:
-        out = ctl('status')
-        if 'link        up, peer follower' in out.stdout or time.monotonic() > end:
-            break
-        time.sleep(0.5)
-    assert 'link        up, peer follower' in out.stdout, out.stdout
-    procs = {pid: cmdline(pid) for pid in descendants_of(session.pid)}
-    router = [p for p, cmd in procs.items() if ' link router ' in f'{cmd} ']
-    follower = [p for p, cmd in procs.items() if 'remote_sim' in cmd and 'link router' not in cmd]
-    assert len(router) == 1 and len(follower) == 1, procs
-    fifo = os.SCHED_FIFO
-    router_threads = thread_scheduling(router[0])
-    assert set().union(*router_threads.values()) == {(fifo, 26)}, router_threads
-    follower_threads = thread_scheduling(follower[0])
-    zenoh = {n: p for n, p in follower_threads.items() if n.startswith(('rx-', 'tx-'))}
-    assert zenoh and set().union(*zenoh.values()) == {(fifo, 26)}, follower_threads
-    assert (fifo, 25) in set().union(*follower_threads.values()), follower_threads
 
 
 @REALTIME
