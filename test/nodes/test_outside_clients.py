@@ -19,7 +19,7 @@ from exo_teleop.tools.session_diagnostics import read_session_diagnostics
 sys.path.insert(0, str(REPO / 'bench'))
 import outside_client  # noqa: E402
 
-pytestmark = pytest.mark.realtime  # judged in real time: `make test` runs it alone
+REALTIME = pytest.mark.realtime  # a session judged in real time: `make test` runs it alone
 
 OUTSIDE_RATE_HZ = 50.0  # rt_loop's default (config/bringup.yaml)
 CLIENTS = 3
@@ -44,6 +44,7 @@ def compose_line(logs, prefix: str) -> dict:
                            if line.startswith(prefix))[len(prefix):])
 
 
+@REALTIME
 def test_three_outside_clients_get_the_outside_rate_from_the_broadcaster(tmp_path):
     workload_s = workload_now_s()  # the host's speed before the session, too
     run = Bringup(tmp_path, '--duration', '18')
