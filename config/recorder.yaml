@@ -15,6 +15,8 @@
     max_bag_duration_s: 0.0
     # split above this size (0 = never), >= 0; read at start
     max_bag_size_bytes: 0
+    # messages waiting for the bag writer process, at most (beyond: dropped, counted as lost), >= 1048576; read at start
+    max_queue_bytes: 268435456
     # bag directory (must not exist or be empty); read at start
     # output: session_<start time>
     # topics to record; empty = every /exo /teleop /mock /diagnostics topic; read at start

@@ -96,6 +96,11 @@ class BagProcess:
             raise BagError(f'bag writer process {self.pid} gone ({err.strerror}; exit code '
                            f'{self._child.poll()})') from err
 
+    def kill(self) -> None:
+        """End the child at once (SIGKILL): the bag is left unfinished."""
+        self._child.kill()
+        self._child.wait()
+
     def close(self) -> dict:
         """Send the rest, end the pipe, wait for the child to finish the bag; its summary."""
         try:

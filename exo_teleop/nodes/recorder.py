@@ -10,6 +10,12 @@ indexes and compression on an interpreter of its own), so that composed in the r
 loop (where its callbacks run in the loop thread) recording costs the loop one serialization
 per message and the process's GIL a frame header per message. A recorder killed outright
 still leaves a finished bag: the writer process reads to the end of the pipe and closes it.
+
+The writer process runs at normal scheduling: on a busy desktop it takes its turns with the
+person's tools. What it cannot take yet waits in the recorder's queue, up to
+`max_queue_bytes`; beyond that a message is dropped and counted as lost (an error in the log
+says so once, and when the queue has drained), so that a stalled disk or writer costs the
+bag messages, never the real-time process its memory.
 """
 
 import collections
@@ -33,6 +39,7 @@ QUEUE_DEPTH = 1000
 # so that theirs are recorded as well (nodes/intra.py `from_dds`); the loop's own topics come
 # by hand-off, and nothing outside can inject into them
 FROM_DDS_TOPICS = ('/diagnostics',)
+WRITER_TIMEOUT_S = 30.0  # close(): the writer thread's last send, at most (then killed)
 
 
 def message_class(type_name: str):
@@ -82,6 +89,10 @@ class Recorder(TopicNode):
                                min_value=0.0)
         period = declare(self, 'discovery_period_s', 0.5, 'how often to look for new topics',
                          read_only=True, min_value=0.01)
+        self.max_queue_bytes = declare(
+            self, 'max_queue_bytes', 256 * 1024 * 1024, 'messages waiting for the bag writer '
+            'process, at most (beyond: dropped, counted as lost)', read_only=True,
+            min_value=1024 * 1024)
         try:
             self.bag = BagProcess(output, compression, chunk, max_size, max_duration)
         except ValueError as err:
@@ -90,6 +101,10 @@ class Recorder(TopicNode):
         self.received = {}
         self.skipped = {}  # topic -> reason
         self._queue = collections.deque()  # (topic, bytes, log ns, has a header)
+        self._queue_lock = threading.Lock()  # the queued bytes' count: callbacks and writer
+        self.queued_bytes = 0  # in the queue now
+        self.dropped = 0  # messages lost to a full queue (counted in lost too)
+        self._dropping, self._dropped_before = False, 0  # the writer thread's log of it
         self._bag_lock = threading.Lock()
         self._writer_stop = threading.Event()
         self._writer = threading.Thread(target=self._write_queued, name='recorder-writer',
@@ -162,6 +177,12 @@ class Recorder(TopicNode):
             if self.bag is None:
                 self.lost += 1
                 return
+            with self._queue_lock:
+                if self.queued_bytes + len(data) > self.max_queue_bytes:
+                    self.dropped += 1
+                    self.lost += 1
+                    return
+                self.queued_bytes += len(data)
             self._queue.append((topic, data, self.now_ns(), stamped))
         return on_message
 
@@ -176,13 +197,32 @@ class Recorder(TopicNode):
             if self.bag is None:
                 return
             queue, write = self._queue, self.bag.write
+            taken_bytes = 0
             for _ in range(len(queue)):
                 topic, data, log_ns, stamped = queue.popleft()
                 write(topic, data, log_ns, header_stamp_ns(data) if stamped else log_ns)
+                taken_bytes += len(data)
             try:
-                self.bag.flush()
+                self.bag.flush()  # blocks while the writer process is behind
             except BagError as err:
                 self._writer_failed(err)
+            with self._queue_lock:
+                self.queued_bytes -= taken_bytes
+            self._say_dropped()
+
+    def _say_dropped(self) -> None:
+        """Writer thread: an error when messages start being dropped, and when the queue is
+        back under half its bound."""
+        if not self._dropping and self.dropped > self._dropped_before:
+            self._dropping = True
+            self.get_logger().error(
+                f'the bag writer process is {self.max_queue_bytes} bytes behind (max_queue_bytes):'
+                ' new messages are dropped, counted as lost')
+        elif self._dropping and self.queued_bytes < self.max_queue_bytes // 2:
+            self._dropping = False
+            self.get_logger().error(f'the bag writer process caught up: '
+                                    f'{self.dropped - self._dropped_before} messages dropped')
+            self._dropped_before = self.dropped
 
     def _writer_failed(self, err: BagError) -> None:
         """The writer process is gone: say so once, count what is lost, record no more."""
@@ -191,6 +231,18 @@ class Recorder(TopicNode):
         self.lost += sum(self.received.values()) - self.bag.delivered
         self._queue.clear()
         self.bag = None
+
+    def _kill_stuck_writer(self) -> None:
+        """The writer thread is still sending to a writer process that takes nothing (stopped,
+        or on a stalled disk): kill that process, so that close() returns (the writer thread
+        sees the pipe close and counts the rest as lost); the bag is left unfinished."""
+        bag = self.bag
+        if bag is not None:
+            self.get_logger().error(f'bag writer process {bag.pid} took nothing for '
+                                    f'{WRITER_TIMEOUT_S:g} s: killed, {bag.directory} is left '
+                                    'unfinished')
+            bag.kill()
+        self._writer.join(timeout=5.0)
 
     def _on_stop(self, request, response):
         self.close()
@@ -203,7 +255,9 @@ class Recorder(TopicNode):
         """Close the bag (idempotent)."""
         self._writer_stop.set()
         if self._writer is not threading.current_thread():
-            self._writer.join(timeout=30.0)
+            self._writer.join(timeout=WRITER_TIMEOUT_S)
+            if self._writer.is_alive():
+                self._kill_stuck_writer()
         self._flush()
         with self._bag_lock:
             bag, self.bag = self.bag, None

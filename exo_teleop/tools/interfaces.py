@@ -189,13 +189,17 @@ def _value(value) -> str:
     return f'`{text}`' if len(text) < 60 else f'`{text[:56]}...`'
 
 
+def _bound(value) -> str:
+    return str(value) if isinstance(value, int) else f'{value:g}'
+
+
 def _range(p: dict) -> str:
     if 'min' in p and 'max' in p:
-        return f'{p["min"]:g} .. {p["max"]:g}'
+        return f'{_bound(p["min"])} .. {_bound(p["max"])}'
     if 'min' in p:
-        return f'>= {p["min"]:g}'
+        return f'>= {_bound(p["min"])}'
     if 'max' in p:
-        return f'<= {p["max"]:g}'
+        return f'<= {_bound(p["max"])}'
     return ''
 
 

@@ -1,5 +1,6 @@
 """recorder: what it writes, read back with the mcap reader and with rosbags (independent)."""
 
+import threading
 import time
 
 import pytest
@@ -171,3 +172,91 @@ def test_a_dead_bag_writer_stops_the_recording_with_an_error_and_a_count(ros, tm
         recorder.close()
     finally:
         graph.close()
+
+
+def big_joint_state(k: int, floats: int) -> JointState:
+    """A joint state of `floats` positions (8 bytes each), the first one k."""
+    return JointState(position=[float(k)] + [0.5] * (floats - 1))
+
+
+def test_a_stalled_bag_writer_costs_the_bag_messages_not_the_recorders_memory(ros, tmp_path):
+    """The writer process frozen (SIGSTOP): the recorder holds at most max_queue_bytes for
+    it, beyond the pipe's 1 MiB; later messages are dropped and counted as lost. Thawed, the
+    bag holds the first ones, in order, and takes new ones again."""
+    import os
+    import signal
+    floats, bound_bytes, pipe_bytes = 1250, 1024 * 1024, 1024 * 1024  # 10 kB messages
+    message_bytes = len(serialize_message(big_joint_state(0, floats)))
+    source = rclpy.create_node('bag_source_stalled_writer')
+    pub = source.create_publisher(JointState, '/exo/joint_states', 1000)
+    recorder = Recorder(parameter_overrides=[Parameter('output', value=str(tmp_path / 'b')),
+                                             Parameter('discovery_period_s', value=0.1),
+                                             Parameter('max_queue_bytes', value=bound_bytes)])
+    graph = Graph(source, recorder)
+    try:
+        assert wait_for(lambda: '/exo/joint_states' in recorder.received, 10.0)
+        time.sleep(0.5)
+        os.kill(recorder.bag.pid, signal.SIGSTOP)
+        for k in range(600):  # 6 MB: three times the bound and the pipe
+            pub.publish(big_joint_state(k, floats))
+            time.sleep(0.001)
+        assert wait_for(lambda: recorder.received['/exo/joint_states'] == 600, 10.0)
+        lost_frozen = recorder.lost
+        assert recorder.queued_bytes <= bound_bytes
+        kept = 600 - lost_frozen
+        assert lost_frozen > 0 and kept * message_bytes <= bound_bytes + pipe_bytes + message_bytes
+        os.kill(recorder.bag.pid, signal.SIGCONT)
+        assert wait_for(lambda: recorder.queued_bytes == 0, 10.0)
+        for k in range(600, 650):  # taken again once it caught up
+            pub.publish(big_joint_state(k, floats))
+            time.sleep(0.002)
+        assert wait_for(lambda: recorder.received['/exo/joint_states'] == 650, 10.0)
+        recorder.close()
+    finally:
+        if recorder.bag is not None:
+            os.kill(recorder.bag.pid, signal.SIGCONT)  # a failed assert must not hang close()
+        graph.close()
+    firsts = [deserialize_message(m.data, JointState).position[0]
+              for m in read_messages(tmp_path / 'b', topics=['/exo/joint_states'])]
+    assert firsts == [float(k) for k in [*range(kept), *range(600, 650)]]
+    assert recorder.lost == lost_frozen == recorder.dropped
+
+
+def test_closing_on_a_writer_process_that_takes_nothing_kills_it_and_returns(ros, tmp_path,
+                                                                             monkeypatch):
+    """The writer process frozen while the pipe is full: close() waits WRITER_TIMEOUT_S for
+    the writer thread, then kills the process and returns; what it did not take is lost."""
+    import os
+    import signal
+
+    from exo_teleop.nodes import recorder as recorder_module
+    monkeypatch.setattr(recorder_module, 'WRITER_TIMEOUT_S', 2.0)
+    source = rclpy.create_node('bag_source_frozen_writer')
+    pub = source.create_publisher(JointState, '/exo/joint_states', 1000)
+    recorder = Recorder(parameter_overrides=[Parameter('output', value=str(tmp_path / 'b')),
+                                             Parameter('discovery_period_s', value=0.1)])
+    graph = Graph(source, recorder)
+    pid = recorder.bag.pid
+    try:
+        assert wait_for(lambda: '/exo/joint_states' in recorder.received, 10.0)
+        time.sleep(0.5)
+        os.kill(pid, signal.SIGSTOP)
+        for k in range(300):  # 3 MB: the pipe (1 MiB) full, the writer thread blocked
+            pub.publish(big_joint_state(k, 1250))
+            time.sleep(0.001)
+        assert wait_for(lambda: recorder.received['/exo/joint_states'] == 300, 10.0)
+        start = time.monotonic()
+        closer = threading.Thread(target=recorder.close)
+        closer.start()
+        closer.join(timeout=20.0)
+        closed_s = time.monotonic() - start if not closer.is_alive() else float('inf')
+    finally:
+        try:
+            os.kill(pid, signal.SIGCONT)  # if still there, it must not hang the test
+        except ProcessLookupError:
+            pass
+        graph.close()
+    assert 2.0 <= closed_s < 20.0, closed_s  # inf: close() still waiting
+    assert recorder.bag is None and 0 < recorder.lost < 300, recorder.lost
+    with pytest.raises(ProcessLookupError):
+        os.kill(pid, 0)  # killed and reaped
