@@ -29,6 +29,8 @@
     fault_sensor_stall: ''
     # CAN id of a motor that stops answering (0 none); changeable while running
     fault_silent_motor: 0
+    # the joints' Coulomb, static and viscous friction as a multiple of the model's (core/friction.py): a rig whose cables run easier or stiffer, 0 .. 10; read at start
+    friction_scale: 1.0
     # RDT stream rate [Hz], 1 .. 7000; read at start
     ft_rate_hz: 1000.0
     # UDP port of sensor hand on 127.0.0.1, 0 .. 65535; read at start

@@ -37,3 +37,8 @@ rig_check:
     hold_s: 2.0                       # gravity compensation only, at hold_torque_nm at most
     hold_torque_nm: 3.0
     drift_limit_rad: 0.02
+    # the rig's joint friction, which the direction steps' model assumes (the model's here:
+    # measure the rig's, docs/devices.md "Real hardware", step 5)
+    friction_coulomb_nm: [1.5, 1.5, 1.5, 1.5]
+    friction_static_nm: [2.0, 2.0, 2.0, 2.0]
+    friction_viscous_nm_s_rad: [0.8, 0.8, 0.8, 0.8]

@@ -29,6 +29,17 @@ class FrictionParams:
         if np.any(np.asarray(self.static_nm) < np.asarray(self.coulomb_nm)):
             raise ValueError('static_nm must be >= coulomb_nm for every joint')
 
+    def scaled(self, factor: float) -> 'FrictionParams':
+        """Coulomb, static and viscous friction times `factor` (>= 0); the same Stribeck
+        velocity."""
+        if not factor >= 0.0:
+            raise ValueError(f'friction scale: must be >= 0, got {factor}')
+        return FrictionParams(
+            coulomb_nm=tuple(factor * v for v in self.coulomb_nm),
+            static_nm=tuple(factor * v for v in self.static_nm),
+            stribeck_velocity_rad_s=self.stribeck_velocity_rad_s,
+            viscous_nm_s_rad=tuple(factor * v for v in self.viscous_nm_s_rad))
+
 
 class KarnoppFriction:
     """Stick-slip friction for an explicit Euler step.

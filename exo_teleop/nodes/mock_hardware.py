@@ -39,6 +39,7 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
 from ..bag import cdr
+from ..core.friction import FrictionParams
 from ..core.human import CuffTrack, HumanArm, HumanArmParams, random_smooth_motion
 from ..core.plant import Plant, PlantParams
 from ..core.tables import JOINT_NAMES, N_JOINTS
@@ -78,7 +79,8 @@ class MockHardware(TopicNode):
         super().__init__(self.NAME, **kwargs)
         p = self.p = declare_mock_parameters(self)
         check_mock_parameters(p)
-        self.plant = Plant(PlantParams(q0_rad=tuple(p['q0_rad'])))
+        self.plant = Plant(PlantParams(q0_rad=tuple(p['q0_rad']),
+                                       friction=FrictionParams().scaled(p['friction_scale'])))
         self.dt = 1.0 / p['rate_hz']
         self.arm = self._make_arm(p['scenario'], p['seed'])
         self.cuffs = CuffTrack(self.arm)  # the arm at each plant step, from 10 ms samples

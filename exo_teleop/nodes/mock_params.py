@@ -86,6 +86,11 @@ def declare_mock_parameters(node) -> dict:
         'missing_sensor': declare(node, 'missing_sensor', '',
                                   'sensor that is not there: no RDT answer (empty none)',
                                   read_only=True),
+        'friction_scale': declare(node, 'friction_scale', 1.0,
+                                  'the joints\' Coulomb, static and viscous friction as a '
+                                  'multiple of the model\'s (core/friction.py): a rig whose '
+                                  'cables run easier or stiffer', read_only=True,
+                                  min_value=0.0, max_value=10.0),
         'sensor_rate_hz': declare(node, 'sensor_rate_hz', [0.0],
                                   'RDT stream rate per sensor, in `sensors` order ([0.0]: '
                                   'every sensor at ft_rate_hz) [Hz]', read_only=True),

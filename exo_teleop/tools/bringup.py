@@ -133,6 +133,16 @@ class StopRequest:
         return self.signal is not None
 
 
+def session_config(path: str) -> dict:
+    """The nodes' sections of a config file; a rig's file (config/rig.yaml) also holds the
+    rig check's section, which the session does not use (its names are checked all the
+    same)."""
+    from .rig_cmd import sections
+    config = load_config(path, sections())
+    config.pop('rig_check', None)
+    return config
+
+
 def run(args) -> int:
     """Start, enable, supervise, stop (see the module docstring)."""
     if args.report and not args.record:
@@ -143,7 +153,7 @@ def run(args) -> int:
     if record and record.exists() and (not record.is_dir() or any(record.iterdir())):
         raise ValueError(f'--record {args.record}: exists and is not empty (a bag is never '
                          'overwritten)')
-    config = load_config(args.config)
+    config = session_config(args.config)
     apply_overrides(config, args.set)
     names = plan(args, config)
     check_free(mock_ports(args, config, names))  # names whoever holds them

@@ -32,7 +32,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.commissioning import PulseParams
+from ..core.commissioning import MODEL, PulseParams
+from ..core.friction import FrictionParams
+from ..core.plant import PlantParams
 from ..core.tables import N_JOINTS, check_positive, check_vector
 from ..paths import config_path
 from . import rig_steps as steps
@@ -40,6 +42,7 @@ from . import rig_steps as steps
 # the motor steps after the CAN interface, in order (skipped when what they need failed)
 AFTER_CAN = ('motor IDs', 'reply ranges', 'zero offsets', 'direction', 'gravity hold')
 MOCK_READY_S = 30.0  # the mock's start (imports pinocchio) on a loaded host
+FRICTION = ('friction_coulomb_nm', 'friction_static_nm', 'friction_viscous_nm_s_rad')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,12 +62,38 @@ class RigCheckParams:
     hold_s: float = 2.0
     hold_torque_nm: float = 3.0  # the gravity hold's torque limit
     drift_limit_rad: float = 0.02
+    # the rig's joint friction (Bowden cables) that the direction steps' model assumes, per
+    # joint; the model's (core/friction.py) unless measured on the rig
+    friction_coulomb_nm: tuple = MODEL.friction.coulomb_nm
+    friction_static_nm: tuple = MODEL.friction.static_nm
+    friction_viscous_nm_s_rad: tuple = MODEL.friction.viscous_nm_s_rad
 
     def __post_init__(self):
         check_vector('rig_check.posture_rad', self.posture_rad, N_JOINTS)
         for f in dataclasses.fields(self):
-            if f.name not in ('posture_rad', 'can_bitrate', 'scan_max_id'):
+            if f.name not in ('posture_rad', 'can_bitrate', 'scan_max_id') + FRICTION:
                 check_positive(f'rig_check.{f.name}', getattr(self, f.name))
+        self.model()  # ValueError naming the friction setting
+
+    def model(self) -> PlantParams:
+        """The plant the direction steps judge the rig against: the model's, with this
+        friction."""
+        values = {}
+        for name in FRICTION:
+            values[name] = tuple(float(v) for v in check_vector(
+                f'rig_check.{name}', getattr(self, name), N_JOINTS))
+            if min(values[name]) < 0.0:
+                raise ValueError(f'rig_check.{name}: must be >= 0 per joint, got '
+                                 f'{list(values[name])}')
+        if any(s < c for s, c in zip(values['friction_static_nm'],
+                                     values['friction_coulomb_nm'], strict=True)):
+            raise ValueError('rig_check.friction_static_nm: must be >= friction_coulomb_nm '
+                             'per joint (the break-away torque)')
+        friction = FrictionParams(
+            coulomb_nm=values['friction_coulomb_nm'], static_nm=values['friction_static_nm'],
+            stribeck_velocity_rad_s=MODEL.friction.stribeck_velocity_rad_s,
+            viscous_nm_s_rad=values['friction_viscous_nm_s_rad'])
+        return dataclasses.replace(MODEL, friction=friction)
         if not 1 <= self.scan_max_id <= 0x7FE:
             raise ValueError(f'rig_check.scan_max_id: 1 .. 2046, got {self.scan_max_id}')
         if self.can_bitrate <= 0:
@@ -112,8 +141,9 @@ def with_defaults(config: dict, node: str) -> dict:
 
 def rig_params(config: dict) -> RigCheckParams:
     values = dict(config.get('rig_check', {}))
-    if 'posture_rad' in values:
-        values['posture_rad'] = tuple(values['posture_rad'])
+    for name in ('posture_rad', *FRICTION):
+        if name in values:
+            values[name] = tuple(values[name])
     return RigCheckParams(**values)
 
 
@@ -249,7 +279,7 @@ def check_motors(driver: dict, rig: RigCheckParams) -> list[steps.Step]:
         zero = np.asarray(driver['zero_offset_rad'], dtype=float)
         ids = [c.motor_id for c in configs]
         for joint in range(N_JOINTS):
-            out.append(steps.check_direction(mover, joint, zero, pulse, ids))
+            out.append(steps.check_direction(mover, joint, zero, pulse, ids, rig.model()))
             mover.too_fast = ''
         hold = steps.Mover(chain, min(rig.hold_torque_nm, float(driver['torque_limit_nm'])),
                            rig.max_velocity_rad_s / 4.0)

@@ -14,7 +14,8 @@ from pathlib import Path
 import can
 import numpy as np
 
-from ..core.commissioning import PulseParams, gravity_torque, judge_pulse
+from ..core.commissioning import MODEL, PulseParams, gravity_torque, judge_pulse
+from ..core.plant import PlantParams
 from ..core.tables import JOINT_NAMES
 from ..devices import mit, rdt
 from ..devices.datagram import UdpEndpoint
@@ -221,8 +222,9 @@ class Mover:
 
 
 def check_direction(mover: Mover, joint: int, zero_rad: np.ndarray, pulse: PulseParams,
-                    ids: list[int]) -> Step:
-    """A pulse pair on one joint, judged against the model (core/commissioning.py)."""
+                    ids: list[int], model: PlantParams = MODEL) -> Step:
+    """A pulse pair on one joint, judged against the model (core/commissioning.py) with the
+    rig's friction (`model`)."""
     name, motor = f'direction {JOINT_NAMES[joint]}', ids[joint]
     n = len(ids)
 
@@ -236,7 +238,7 @@ def check_direction(mover: Mover, joint: int, zero_rad: np.ndarray, pulse: Pulse
     if mover.too_fast:
         return Step(name, 'fail', f'stopped: {mover.too_fast} during the pulses',
                     'lower rig_check.pulse_torque_nm; check that the cable is on its pulley')
-    verdict = judge_pulse(joint, t_s, q, zero_rad, pulse)
+    verdict = judge_pulse(joint, t_s, q, zero_rad, pulse, model)
     fits = f'(RMS as configured {verdict.rms_rad["as configured"]:.3f} rad'
     configs = mover.chain.configs
     if verdict.best == 'reversed':
@@ -255,13 +257,17 @@ def check_direction(mover: Mover, joint: int, zero_rad: np.ndarray, pulse: Pulse
                     f'{JOINT_NAMES[joint]} {fits}, {verdict.best} '
                     f'{verdict.rms_rad[verdict.best]:.3f})',
                     f'motors {motor} and {ids[other]} are on each other\'s joints: set '
-                    f'motor_driver.motor_ids to {swapped} (or exchange the cables)')
+                    f'motor_driver.motor_ids to {swapped} (or exchange the cables); a rig '
+                    'whose friction is not the model\'s can look like this too: with other '
+                    'joints off the model as well, set rig_check.friction_* first')
     rms = verdict.rms_rad['as configured']
     size = f'moved {verdict.excursion_rad:.3f} rad, model {verdict.predicted_excursion_rad:.3f}'
     if rms > max(0.01, 0.3 * verdict.predicted_excursion_rad):
         return Step(name, 'fail', f'{size}: off the model by {rms:.3f} rad RMS',
-                    'check the transmission ratio (motor_driver.transmission_ratio), the '
-                    'cable\'s tension, and the model\'s friction')
+                    'check the transmission ratio (motor_driver.transmission_ratio) and the '
+                    'cable\'s tension; a rig whose friction is not the model\'s: measure it and '
+                    'set rig_check.friction_coulomb_nm, friction_static_nm and '
+                    'friction_viscous_nm_s_rad')
     blind = [label for label, seen in verdict.observable.items() if not seen]
     note = f'; not observable at this posture: {", ".join(blind)} (no gravity load: watch ' \
         f'`exo-teleop ctl jog {joint + 1}`)' if blind else ''

@@ -61,3 +61,15 @@ def test_friction_never_does_positive_work(rng):
 def test_bad_parameters_name_the_field(kwargs, name):
     with pytest.raises(ValueError, match=name):
         FrictionParams(**kwargs)
+
+
+def test_scaled_friction_is_the_curve_times_the_factor_and_a_negative_one_is_refused():
+    """Scaling Fc, Fs and Fv by k (the same Stribeck velocity) scales the kinetic curve by k
+    at every speed: the hand-computed curve at 0.7 times the default's."""
+    easier = KarnoppFriction(FrictionParams().scaled(0.7))
+    v = np.array([-0.3, 0.01, 0.05, 1.0])
+    fc, fs, vs, fv = 1.5, 2.0, 0.05, 0.8
+    expected = 0.7 * (np.sign(v) * (fc + (fs - fc) * np.exp(-(v / vs) ** 2)) + fv * v)
+    np.testing.assert_allclose(easier.kinetic(v), expected, rtol=1e-12)
+    with pytest.raises(ValueError, match='friction scale'):
+        FrictionParams().scaled(-0.1)

@@ -7,7 +7,7 @@ from rclpy.parameter import Parameter
 from repo_paths import REPO
 
 from exo_teleop.nodes.compose import node_classes
-from exo_teleop.tools.bringup import flatten, load_config
+from exo_teleop.tools.bringup import flatten, session_config
 
 # deterministic: each node is built without devices (tools/interfaces.hardware_safe: virtual
 # CAN, ports the system picks, normal scheduling) and only its declarations are read
@@ -49,9 +49,18 @@ def test_node_file_holds_every_declared_default(ros, name, tmp_path):
         assert (list(got) if isinstance(value, list) else got) == value, key
 
 
-@pytest.mark.parametrize('config', ['bringup.yaml', 'demo.yaml'])
+@pytest.mark.parametrize('config', ['bringup.yaml', 'demo.yaml', 'rig.yaml'])
 def test_bringup_files_name_only_declared_parameters(ros, config, tmp_path):
-    for name, values in load_config(str(REPO / 'config' / config)).items():
+    """As `exo-teleop bringup --config` reads them (the rig's file with its rig_check section
+    set aside)."""
+    for name, values in session_config(str(REPO / 'config' / config)).items():
         defaults = code_defaults(name, tmp_path)
         unknown = sorted(set(values) - set(defaults))
         assert not unknown, f'{config}: {name} has no parameters {unknown}'
+
+
+def test_a_session_config_refuses_a_section_that_is_neither_a_node_nor_the_rig_check(tmp_path):
+    path = tmp_path / 'bad.yaml'
+    path.write_text('rig_chek:\n  ros__parameters:\n    hold_s: 2.0\n')
+    with pytest.raises(ValueError, match="no node 'rig_chek'"):
+        session_config(str(path))

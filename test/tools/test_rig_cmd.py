@@ -183,3 +183,37 @@ def test_miswired_mock_names_each_fault_with_its_fix(tmp_path):
     assert hand and 95 <= int(hand.group(1)) <= 105, hand_text
     assert 'shoulder_3' in steps_by_name['gravity hold']['value']
     assert_report_matches_print(out, report)
+
+
+@pytest.mark.realtime
+def test_a_rig_whose_cables_run_easier_is_judged_against_its_own_friction(tmp_path):
+    """The mock's joints at 0.7 times the model's friction; rig_check's friction set to that
+    on shoulder_2 and shoulder_3 and left at the model's on shoulder_1 and the elbow. The
+    pulses of the joints whose friction the check knows fit the model; the other two do
+    not (in the model, shoulder_1 at the lower friction moves like a motor on the elbow)."""
+    coulomb, static, viscous = 1.5, 2.0, 0.8  # the model's (core/friction.py)
+    mine = [False, True, True, False]
+
+    def per_joint(model_value):
+        return '[' + ','.join(f'{0.7 * model_value if m else model_value:g}' for m in mine) + ']'
+    out, report = rig_check(tmp_path, 'mock_hardware.friction_scale=0.7',
+                            f'rig_check.friction_coulomb_nm={per_joint(coulomb)}',
+                            f'rig_check.friction_static_nm={per_joint(static)}',
+                            f'rig_check.friction_viscous_nm_s_rad={per_joint(viscous)}')
+    assert out.returncode == 1, out.stdout + out.stderr
+    assert set(report['failed']) == {'direction shoulder_1', 'direction elbow'}, out.stdout
+    elbow = {s['step']: s for s in report['steps']}['direction elbow']
+    assert 'off the model' in elbow['value'] and 'rig_check.friction_coulomb_nm' in elbow['fix']
+    assert_report_matches_print(out, report)
+
+
+def test_a_rig_friction_that_is_not_one_is_refused_naming_it(tmp_path):
+    for setting, wanted in (('rig_check.friction_coulomb_nm=[1.5,1.5,1.5]',
+                             'rig_check.friction_coulomb_nm'),
+                            ('rig_check.friction_static_nm=[1.0,1.0,1.0,1.0]',
+                             'rig_check.friction_static_nm'),
+                            ('rig_check.friction_viscous_nm_s_rad=[-1.0,0.8,0.8,0.8]',
+                             'rig_check.friction_viscous_nm_s_rad')):
+        out = subprocess.run([*CLI, '--hardware', 'mock', '--set', setting],
+                             capture_output=True, text=True, timeout=60)
+        assert out.returncode == 2 and wanted in out.stderr, (setting, out.stderr)
