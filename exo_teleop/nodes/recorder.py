@@ -216,8 +216,8 @@ class Recorder(TopicNode):
         if not self._dropping and self.dropped > self._dropped_before:
             self._dropping = True
             self.get_logger().error(
-                f'the bag writer process is {self.max_queue_bytes} bytes behind (max_queue_bytes):'
-                ' new messages are dropped, counted as lost')
+                f'the bag writer process is {self.max_queue_bytes / 2 ** 20:g} MiB behind '
+                '(max_queue_bytes): new messages are dropped, counted as lost')
         elif self._dropping and self.queued_bytes < self.max_queue_bytes // 2:
             self._dropping = False
             self.get_logger().error(f'the bag writer process caught up: '
