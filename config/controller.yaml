@@ -9,6 +9,8 @@
     executor: events
     # older feedback -> unused [s], 0.0001 .. 10; changeable while running
     feedback_timeout_s: 0.05
+    # pd_mo: the friction feed-forward fades in with the reference's speed, full above this (0: always full) [rad/s], 0 .. 10; read at start
+    friction_ff_speed_rad_s: 0.01
     # older friction -> unused [s], 0.0001 .. 10; changeable while running
     friction_timeout_s: 0.05
     # gravity in exo_base; read at start

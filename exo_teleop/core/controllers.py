@@ -3,7 +3,8 @@
 Every controller maps (q, q', q_ref, q_ref', g(q), tau_f_hat) to a motor torque [N m]:
 - `zero`:  0 (transparency baseline)
 - `pd`:    Kp (q_ref - q) + Kd (q_ref' - q') + g(q)
-- `pd_mo`: the above + tau_f_hat (friction feed-forward from the momentum observer)
+- `pd_mo`: the above + tau_f_hat (friction feed-forward from the momentum observer), faded
+  in with the reference's speed (PDParams.friction_ff_speed_rad_s)
 - `rbf`:   the PD + g + W phi(x), x = [q, q'], W' = beta s phi^T, s = e' + lambda e (eq. 5)
 """
 
@@ -21,6 +22,7 @@ from .tables import (
 )
 
 MODES = ('zero', 'pd', 'pd_mo', 'rbf')
+FRICTION_FF_SPEED_RAD_S = 0.01  # see PDParams.friction_ff_speed_rad_s
 
 
 def _check_gains(name: str, value) -> np.ndarray:
@@ -37,11 +39,15 @@ class PDParams:
     kp_nm_rad: tuple = (50.0,) * N_JOINTS
     kd_nm_s_rad: tuple = (20.0,) * N_JOINTS
     torque_limit_nm: float = 20.0
+    # pd_mo: the friction feed-forward fades in with the reference's speed, full above this
+    # (0: always full, as the paper writes it; at rest it hunts, see friction_share)
+    friction_ff_speed_rad_s: float = FRICTION_FF_SPEED_RAD_S
 
     def __post_init__(self):
         _check_gains('kp_nm_rad', self.kp_nm_rad)
         _check_gains('kd_nm_s_rad', self.kd_nm_s_rad)
         check_positive('torque_limit_nm', self.torque_limit_nm)
+        check_positive('friction_ff_speed_rad_s', self.friction_ff_speed_rad_s, allow_zero=True)
 
 
 @dataclass(frozen=True)
@@ -86,11 +92,23 @@ class PDController:
         """Kp e + Kd e' + g, unsaturated (a new array)."""
         return self._kp * (q_ref - q) + self._kd * (qd_ref - qd) + g
 
+    def friction_share(self, qd_ref) -> np.ndarray | float:
+        """How much of the observer's friction estimate is fed forward, per joint: |q_ref'| /
+        friction_ff_speed_rad_s, at most 1 (1 when that speed is 0).
+
+        At rest the friction is static: it balances whatever the motor gives, so the
+        observer's residual follows the PD term and, fed forward, integrates it like an
+        I-term until the joint breaks away and sticks again (a limit cycle: +-2.2 N m at the
+        elbow, idle, in lockstep). A reference at rest asks for no friction to be overcome,
+        and the feed-forward is off there."""
+        speed = self.params.friction_ff_speed_rad_s
+        return np.minimum(1.0, np.abs(qd_ref) / speed) if speed > 0.0 else 1.0
+
     def step(self, q, qd, q_ref, qd_ref, g, tau_f_hat, dt: float) -> np.ndarray:
         """Motor torque [N m], saturated at +-torque_limit_nm (this object's buffer)."""
         tau = self.pd_gravity(q, qd, q_ref, qd_ref, g)
         if self.friction_feedforward:
-            tau += tau_f_hat
+            tau += self.friction_share(qd_ref) * tau_f_hat
         self.tau[:] = tau
         return clip_inplace(self.tau, -self._limit, self._limit)
 

@@ -28,7 +28,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 
 from ..core.blend import TorqueBlend
-from ..core.controllers import MODES, PDParams, RBFController, RBFParams, make_controller
+from ..core.controllers import (
+    FRICTION_FF_SPEED_RAD_S,
+    MODES,
+    PDParams,
+    RBFController,
+    RBFParams,
+    make_controller,
+)
 from ..core.jog import Jog, jog_refusal
 from ..core.model import ExoModel, ModelParams
 from ..core.safety import ON_SCHEDULE_FRACTION, OnScheduleAge
@@ -90,6 +97,10 @@ class ControllerNode(TopicNode):
                         min_value=1e-3, max_value=1e3)
         gravity = float_list(self, 'gravity_m_s2', [0.0, 0.0, -9.81], 'gravity in exo_base',
                              length=3, read_only=True)
+        self.friction_ff_speed_rad_s = declare(
+            self, 'friction_ff_speed_rad_s', FRICTION_FF_SPEED_RAD_S,
+            'pd_mo: the friction feed-forward fades in with the reference\'s speed, full above '
+            'this (0: always full) [rad/s]', read_only=True, min_value=0.0, max_value=10.0)
         rbf = RBFParams(
             n_centres=declare(self, 'rbf.n_centres', 50, 'RBF centres (paper: 50 on hardware)',
                               read_only=True, min_value=1, max_value=10000),
@@ -142,7 +153,8 @@ class ControllerNode(TopicNode):
         self.get_logger().info(f'mode {self.mode}, limit {limit:g} N m')
 
     def _make_controllers(self, kp, kd, limit: float) -> dict:
-        pd = PDParams(kp_nm_rad=tuple(kp), kd_nm_s_rad=tuple(kd), torque_limit_nm=limit)
+        pd = PDParams(kp_nm_rad=tuple(kp), kd_nm_s_rad=tuple(kd), torque_limit_nm=limit,
+                      friction_ff_speed_rad_s=self.friction_ff_speed_rad_s)
         made = {mode: make_controller(mode, pd, self.rbf_params) for mode in MODES}
         old = getattr(self, 'controllers', None)
         if old is not None:  # keep what the RBF has learnt

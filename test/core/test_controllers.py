@@ -22,12 +22,33 @@ def test_pd_gravity_hand_computed():
     np.testing.assert_allclose(tau, [5.0, -1.0 + 2.0 - 0.87, -4.0 - 0.05, 2.5 - 0.05])
 
 
-def test_pd_mo_adds_the_friction_estimate():
+def test_pd_mo_adds_the_friction_estimate_while_the_reference_moves():
     q = np.zeros(4)
+    qd_ref = np.array([0.5, -0.2, 0.01, 1.0])  # at or above friction_ff_speed_rad_s (0.01)
     tau_f_hat = np.array([1.0, -2.0, 0.5, 0.0])
-    pd = make_controller('pd').step(q, q, q, q, G, tau_f_hat, 0.001).copy()
-    pd_mo = make_controller('pd_mo').step(q, q, q, q, G, tau_f_hat, 0.001)
+    pd = make_controller('pd').step(q, q, q, qd_ref, G, tau_f_hat, 0.001).copy()
+    pd_mo = make_controller('pd_mo').step(q, q, q, qd_ref, G, tau_f_hat, 0.001)
     np.testing.assert_allclose(pd_mo - pd, tau_f_hat)
+
+
+def test_pd_mo_fades_the_friction_estimate_out_with_the_reference_speed():
+    """|q_ref'| / 0.02 rad/s of the estimate, at most all of it: at rest none (the static
+    friction then balances the PD term, and feeding it forward would hunt), 0.005 rad/s a
+    quarter, 0.03 all of it; 0 rad/s as the speed feeds it all always (the paper's law)."""
+    q = np.zeros(4)
+    qd_ref = np.array([0.0, -0.005, 0.01, 0.03])
+    tau_f_hat = np.array([1.0, -2.0, 0.5, 4.0])
+    params = PDParams(friction_ff_speed_rad_s=0.02)
+    pd = PDController(params).step(q, q, q, qd_ref, G, tau_f_hat, 0.001).copy()
+    pd_mo = PDController(params, friction_feedforward=True).step(q, q, q, qd_ref, G,
+                                                                 tau_f_hat, 0.001)
+    np.testing.assert_allclose(pd_mo - pd, [0.0, -0.5, 0.25, 4.0])
+    always = PDController(PDParams(friction_ff_speed_rad_s=0.0), friction_feedforward=True)
+    pd_always = PDController(PDParams(friction_ff_speed_rad_s=0.0))
+    np.testing.assert_allclose(always.step(q, q, q, q, G, tau_f_hat, 0.001)
+                               - pd_always.step(q, q, q, q, G, tau_f_hat, 0.001), tau_f_hat)
+    with pytest.raises(ValueError, match='friction_ff_speed_rad_s'):
+        PDParams(friction_ff_speed_rad_s=-0.01)
 
 
 def test_output_saturates_at_the_torque_limit():

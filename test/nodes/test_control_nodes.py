@@ -86,7 +86,8 @@ def test_controller_rejects_bad_references_and_keeps_the_last_good_one(controlle
 
 def test_controller_mode_switch_is_bumpless(controller):
     assert set_param(controller, 'blend_s', 0.2).successful
-    controller._on_reference(joint_state(stamp(0.0), Q, QD))
+    moving = QD + [0.0, 0.0, 0.0, 0.1]  # every joint's reference moving: pd_mo's whole
+    controller._on_reference(joint_state(stamp(0.0), Q, moving))  # feed-forward applies
     friction = np.array([3.0, -2.0, 2.5, 4.0])
     controller._on_effort('friction', joint_state(stamp(0.0), effort=friction))
     before = feed(controller, 1)

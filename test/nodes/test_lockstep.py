@@ -50,3 +50,20 @@ def test_mode_switch_in_lockstep_is_bumpless(tmp_path):
     before = steps[k - 1000:k - 5]  # the second before: the loop's own step size
     assert around.max() < max(0.25 * feedforward_nm, 2.0 * before.max()), \
         (around.max(), before.max(), feedforward_nm)
+
+
+def test_pd_mo_at_rest_holds_still_without_hunting(tmp_path):
+    """pd_mo, the reference at rest, nobody in the cuffs: the joints' static friction holds
+    them, and the command stays at the gravity torque. Fed forward at rest, the observer's
+    residual integrates the PD term against static friction until the joint breaks away and
+    sticks again: with controller.friction_ff_speed_rad_s 0 (the feed-forward always full) the
+    command swings 2-5 N m peak to peak (the model's static friction is 2 N m)."""
+    run = lockstep(tmp_path, 'rest', '--mode', 'pd_mo', '--scenario', 'idle', '--duration', '6')
+    series = load_series(run['bag'])['series']
+    cmd, state = series['/exo/command'], series['/exo/joint_states']
+    steady = cmd['stamp'] > cmd['stamp'][0] + 2.0
+    swing_nm = np.ptp(cmd['values']['effort'][steady], axis=0)
+    assert np.all(swing_nm < 0.3), swing_nm
+    moved_rad = np.ptp(state['values']['position'][state['stamp'] > state['stamp'][0] + 2.0],
+                       axis=0)
+    assert np.all(moved_rad < 1e-4), moved_rad
