@@ -73,6 +73,10 @@ class RigCheckParams:
         for f in dataclasses.fields(self):
             if f.name not in ('posture_rad', 'can_bitrate', 'scan_max_id') + FRICTION:
                 check_positive(f'rig_check.{f.name}', getattr(self, f.name))
+        if not 1 <= self.scan_max_id <= 0x7FE:
+            raise ValueError(f'rig_check.scan_max_id: 1 .. 2046, got {self.scan_max_id}')
+        if self.can_bitrate <= 0:
+            raise ValueError(f'rig_check.can_bitrate: must be > 0, got {self.can_bitrate}')
         self.model()  # ValueError naming the friction setting
 
     def model(self) -> PlantParams:
@@ -94,10 +98,6 @@ class RigCheckParams:
             stribeck_velocity_rad_s=MODEL.friction.stribeck_velocity_rad_s,
             viscous_nm_s_rad=values['friction_viscous_nm_s_rad'])
         return dataclasses.replace(MODEL, friction=friction)
-        if not 1 <= self.scan_max_id <= 0x7FE:
-            raise ValueError(f'rig_check.scan_max_id: 1 .. 2046, got {self.scan_max_id}')
-        if self.can_bitrate <= 0:
-            raise ValueError(f'rig_check.can_bitrate: must be > 0, got {self.can_bitrate}')
 
 
 def add_parser(sub, name: str) -> None:

@@ -217,3 +217,10 @@ def test_a_rig_friction_that_is_not_one_is_refused_naming_it(tmp_path):
         out = subprocess.run([*CLI, '--hardware', 'mock', '--set', setting],
                              capture_output=True, text=True, timeout=60)
         assert out.returncode == 2 and wanted in out.stderr, (setting, out.stderr)
+
+
+@pytest.mark.parametrize('field, value', [('scan_max_id', 0), ('scan_max_id', 0x7FF),
+                                          ('can_bitrate', 0), ('pulse_torque_nm', -1.0)])
+def test_a_rig_check_setting_out_of_range_is_refused_naming_it(field, value):
+    with pytest.raises(ValueError, match=f'rig_check.{field}'):
+        RigCheckParams(**{field: value})
