@@ -64,16 +64,17 @@ def inject(config_path: str, seconds: float, sign: bool = False, replay: bool = 
     import zenoh
     session = open_session(config_path)
     heard, replayed = [], set()
-    # a channel, read in this thread (a callback in zenoh's thread that waits for the GIL
-    # while this one puts can deadlock the two)
-    sub = session.declare_subscriber(WRENCH_KEY, zenoh.handlers.FifoChannel(10000))
     wrench, pose = forged_wrench(force_n), forged_pose()
     publishers = {key: session.declare_publisher(key) for key in (WRENCH_KEY, POSE_KEY)}
     # a publisher sends once it knows of a subscriber: wait for that (at most 3 s; never,
-    # where the ACL hides the subscriptions from this client)
+    # where the ACL hides the subscriptions from this client), before this session's own
+    # subscriber exists, which would match at once
     waited = time.monotonic() + 3.0
     while time.monotonic() < waited and not publishers[WRENCH_KEY].matching_status.matching:
         time.sleep(0.05)
+    # a channel, read in this thread (a callback in zenoh's thread that waits for the GIL
+    # while this one puts can deadlock the two)
+    sub = session.declare_subscriber(WRENCH_KEY, zenoh.handlers.FifoChannel(10000))
     from exo_teleop.link.signing import HEADER
     counts = {'wrenches': 0, 'poses': 0, 'replays': 0, 'replays_fresh': 0,
               'matched': publishers[WRENCH_KEY].matching_status.matching}

@@ -259,7 +259,10 @@ def test_three_hosts_and_an_intruder(star, tmp_path):
     values = reports[-1][0]
     timeline = [(round(t - restart_s, 2), v['link_refused_unsigned'], v['samples'])
                 for v, t in reports]
-    assert int(values['link_refused_unsigned']) >= 0.9 * open_viewer['wrenches'], timeline
+    enough(open_viewer['wrenches'], 50, "the viewer's forged wrenches (an intruder at normal "
+           'scheduling that the host starves puts few: 5 in 3 s once, against about 300)')
+    if open_viewer['wrenches'] >= 50:
+        assert int(values['link_refused_unsigned']) >= 0.9 * open_viewer['wrenches'], timeline
     refused = {k[len('link_refused_'):]: int(v) for k, v in values.items()
                if k.startswith('link_refused_')}
     # every replay is refused: as replayed, or as stale where the intruder (normal

@@ -111,8 +111,10 @@ def test_one_joint_state_carries_the_whole_chain_within_its_cycle(composed):
         state, ref = new['/exo/joint_states'][0], new['/exo/reference'][0]
         friction, command = new['/exo/observer/friction'][0], new['/exo/command'][0]
         q, qd = np.array(state.position), np.array(state.velocity)
+        # pd_mo's feed-forward: all of it above 0.01 rad/s of the reference, less below
+        share = np.minimum(1.0, np.abs(np.array(ref.velocity)) / 0.01)
         expected = (KP * (np.array(ref.position) - q) + KD * (np.array(ref.velocity) - qd)
-                    + gravity_torque(q) + np.array(friction.effort))
+                    + gravity_torque(q) + share * np.array(friction.effort))
         assert np.allclose(command.effort, expected, atol=1e-6), (k, command.effort, expected)
         assert np.abs(np.array(friction.effort)).max() > 0.1  # the feed-forward is in it
     assert hub.errors == 0
