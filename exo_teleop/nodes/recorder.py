@@ -113,8 +113,11 @@ class Recorder(TopicNode):
         self._raw_subscriptions = {}
         self.create_service(Trigger, '~/stop', self._on_stop)
         self.discovery_timer = self.create_timer(period, self.discover)
-        self.get_logger().info(f'recording to {self.bag.directory} ({compression})')
         self.discover()
+        # last: a SIGTERM before this line stops a node that does not exist yet (run_node
+        # then has nothing to close; the writer process still finishes the bag at the pipe's
+        # end), one after it a node that close() finishes (test_writer waits for the line)
+        self.get_logger().info(f'recording to {self.bag.directory} ({compression})')
 
     def _wanted(self, topic: str) -> bool:
         if self.topic_filter:
