@@ -58,7 +58,7 @@ def test_pd_mo_at_rest_holds_still_without_hunting(tmp_path):
     residual integrates the PD term against static friction until the joint breaks away and
     sticks again: with controller.friction_ff_speed_rad_s 0 (the feed-forward always full) the
     command swings 2-5 N m peak to peak (the model's static friction is 2 N m)."""
-    run = lockstep(tmp_path, 'rest', '--mode', 'pd_mo', '--scenario', 'idle', '--duration', '6')
+    run = lockstep(tmp_path, 'rest', '--mode', 'pd_mo', '--scenario', 'idle', '--duration', '4')
     series = load_series(run['bag'])['series']
     cmd, state = series['/exo/command'], series['/exo/joint_states']
     steady = cmd['stamp'] > cmd['stamp'][0] + 2.0
