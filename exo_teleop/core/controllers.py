@@ -83,6 +83,8 @@ class PDController:
         self._kd = np.asarray(params.kd_nm_s_rad, dtype=float)
         self._limit = params.torque_limit_nm
         self.tau = np.zeros(N_JOINTS)
+        self._share = np.zeros(N_JOINTS)  # friction_share's buffer
+        self._feedforward = np.zeros(N_JOINTS)
 
     def reset(self) -> None:
         """No internal state beyond the last output."""
@@ -94,7 +96,7 @@ class PDController:
 
     def friction_share(self, qd_ref) -> np.ndarray | float:
         """How much of the observer's friction estimate is fed forward, per joint: |q_ref'| /
-        friction_ff_speed_rad_s, at most 1 (1 when that speed is 0).
+        friction_ff_speed_rad_s, at most 1 (1 when that speed is 0); this object's buffer.
 
         At rest the friction is static: it balances whatever the motor gives, so the
         observer's residual follows the PD term and, fed forward, integrates it like an
@@ -102,13 +104,17 @@ class PDController:
         elbow, idle, in lockstep). A reference at rest asks for no friction to be overcome,
         and the feed-forward is off there."""
         speed = self.params.friction_ff_speed_rad_s
-        return np.minimum(1.0, np.abs(qd_ref) / speed) if speed > 0.0 else 1.0
+        if speed <= 0.0:
+            return 1.0
+        share = np.abs(qd_ref, out=self._share)  # in place: no array per cycle
+        share /= speed
+        return np.minimum(share, 1.0, out=share)
 
     def step(self, q, qd, q_ref, qd_ref, g, tau_f_hat, dt: float) -> np.ndarray:
         """Motor torque [N m], saturated at +-torque_limit_nm (this object's buffer)."""
         tau = self.pd_gravity(q, qd, q_ref, qd_ref, g)
         if self.friction_feedforward:
-            tau += self.friction_share(qd_ref) * tau_f_hat
+            tau += np.multiply(self.friction_share(qd_ref), tau_f_hat, out=self._feedforward)
         self.tau[:] = tau
         return clip_inplace(self.tau, -self._limit, self._limit)
 
